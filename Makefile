@@ -1,0 +1,38 @@
+# heli-afsmc: `make demo` runs the main job, `make test` the tests. Both bootstrap .venv.
+SHELL := /bin/bash
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+# DDS never leaves this machine; each make invocation gets its own domain unless one is given.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
+export MPLBACKEND ?= Agg
+
+.PHONY: venv demo test lint bench clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt pyproject.toml setup.py
+	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 11), "Python 3.11 is required (ROS 2 Jazzy wheels are cp311)"'
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	@touch $@
+
+demo: venv
+	$(VENV)/bin/heli-afsmc fly --engine offline --controller smc --out out/paper/smc
+	$(VENV)/bin/heli-afsmc fly --engine offline --controller afsmc --out out/paper/afsmc
+	$(PY) -c 'import json; [print(c, {k: json.load(open(f"out/paper/{c}/metrics.json"))[k] for k in ("mae_m", "mae_after_15s_m", "iae_paper", "overshoot_pct")}) for c in ("smc", "afsmc")]'
+
+test: venv
+	$(PY) -m ruff check .
+	$(PY) -m pytest -q
+
+lint: venv
+	$(PY) -m ruff check .
+
+clean:
+	rm -rf out build install log .pytest_cache

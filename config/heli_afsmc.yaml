@@ -1,0 +1,63 @@
+# heli-afsmc: the one parameter file. Every node loads its own section as ROS parameters
+# (`--ros-args --params-file config/heli_afsmc.yaml`); the offline engine reads the same values.
+# Units are SI (m, s, rad, N, N m). Vectors of 3 are per axis [x, y, z] for the position loop and
+# per Euler angle [phi (roll), theta (pitch), psi (yaw)] for the attitude loop.
+#
+# Design choices (the paper gives none of these; see README "Design choices"):
+# - "Shared" gains (c, k, command filter, rates, tilt limit) are identical for SMC and AFSMC.
+# - The switching gain eta is NOT shared; each follows its own stability condition:
+#     SMC   (3.35-3.37): eta >= B + D,     B bounds the whole model mismatch |f - f_nominal|
+#     AFSMC (3.48):      eta >= eps_N + D, eps_N bounds the residual |f - f_nominal - f_hat|
+#   D bounds the wind (5.50): 1 m/s^2 on x, y, z and 0 on the attitude channels.
+#   Both bounds are taken over the design class "nominal plant +-20 % on m, inertias and rotor
+#   coefficients" (shared.design_uncertainty), along the paper's flight after 15 s, on the
+#   0.2 s moving average of the mismatch (its high-frequency part is made by the switching
+#   itself). `heli-afsmc bounds` recomputes them; measured (rounded up):
+#     B     = [1.7, 2.8, 5.8] m/s^2, [5.8, 3.8, 2.0] rad/s^2   -> SMC eta below
+#     eps_N = [1.1, 0.9, 0.5] m/s^2, [0.15, 0.15, 0.15] rad/s^2 -> AFSMC eta below
+#   A test checks that the SMC gains still dominate B for the nominal plant.
+
+/**:
+  ros__parameters:
+    # Simulation rates, Hz. physics_hz must be a multiple of control_hz, and control_hz a
+    # multiple of approximation_hz and adaptation_hz (all loops tick on the control grid).
+    rates:
+      physics_hz: 1000
+      control_hz: 500
+      approximation_hz: 250
+      adaptation_hz: 100
+
+heli_controller_node:
+  ros__parameters:
+    controller: afsmc            # afsmc | smc
+    shared:
+      c_position: [1.5, 1.5, 1.5]      # sliding-surface slope c of S = e_dot + c e, 1/s
+      k_position: [2.0, 2.0, 2.0]      # linear reaching gain k (k S beside eta sign S), 1/s
+      c_attitude: [15.0, 15.0, 10.0]   # 1/s
+      k_attitude: [20.0, 20.0, 10.0]   # 1/s
+      filter_omega: 30.0               # desired-attitude command filter triple pole, rad/s
+      tilt_max_deg: 35.0               # bound on the desired thrust tilt from vertical, deg
+      design_uncertainty: 0.2          # +- relative parameter uncertainty the SMC bound covers
+      disturbance_bound: [1.0, 1.0, 1.0]  # D of (3.29), m/s^2, from eq (5.50)
+    smc:
+      eta_position: [2.8, 3.8, 6.8]    # m/s^2: B + D
+      eta_attitude: [5.8, 3.8, 2.0]    # rad/s^2: B (D = 0 on attitude)
+      boundary_layer: 0.0              # 0: sign(S); > 0: sat(S / boundary_layer)
+    afsmc:
+      eta_position: [2.1, 1.9, 1.5]    # m/s^2: eps_N + D
+      eta_attitude: [0.15, 0.15, 0.15] # rad/s^2: eps_N
+      boundary_layer: 0.0
+      gain_position: 60.0              # adaptation gain 1/rho of theta_dot = -(1/rho) S xi
+                                       # (30-100 measured good here; 300 oscillates on x, y)
+      gain_attitude: 300.0
+      theta_max_position: 8.0          # projection bound on each weight, m/s^2
+      theta_max_attitude: 30.0         # rad/s^2
+    fuzzy:                             # 5 Gaussian sets per input, 25 rules per channel
+      position_e_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]        # m
+      position_e_sigma: 0.25
+      position_edot_centers: [-2.0, -1.0, 0.0, 1.0, 2.0]     # m/s
+      position_edot_sigma: 0.5
+      attitude_e_centers: [-0.2, -0.1, 0.0, 0.1, 0.2]        # rad
+      attitude_e_sigma: 0.05
+      attitude_edot_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]     # rad/s
+      attitude_edot_sigma: 0.25

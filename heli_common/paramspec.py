@@ -1,0 +1,113 @@
+"""Declarative parameter specifications shared by the nodes and the offline engine.
+
+A :class:`ParamSpec` names a parameter (ROS dotted name, e.g. ``shared.c_position``), its type,
+default, description and allowed range. Nodes turn specs into ``ParameterDescriptor``s; the
+offline engine validates the same YAML values with :func:`validate` so both see one truth.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+DEFAULT_PARAMS_FILE = Path(__file__).resolve().parent.parent / "config" / "heli_afsmc.yaml"
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: ``kind`` is ``float``, ``int``, ``str``, ``float[]`` or ``bool``."""
+
+    name: str
+    kind: str
+    default: Any
+    description: str
+    low: float | None = None
+    high: float | None = None
+    length: int | None = None  # for float[]: required length
+    choices: tuple[str, ...] | None = None
+    read_only: bool = False
+
+    def check(self, value: Any) -> Any:
+        """Return ``value`` normalised to the spec's type, or raise ValueError naming the parameter."""
+        n = self.name
+        if self.kind == "str":
+            if not isinstance(value, str):
+                raise ValueError(f"{n}: expected a string, got {value!r}")
+            if self.choices and value not in self.choices:
+                raise ValueError(f"{n}: {value!r} is not one of {', '.join(self.choices)}")
+            return value
+        if self.kind == "bool":
+            if not isinstance(value, bool):
+                raise ValueError(f"{n}: expected true or false, got {value!r}")
+            return value
+        if self.kind == "float[]":
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+                raise ValueError(f"{n}: expected a list of numbers, got {value!r}")
+            vals = [self._number(v, float) for v in value]
+            if self.length is not None and len(vals) != self.length:
+                raise ValueError(f"{n}: expected {self.length} values, got {len(vals)}")
+            for v in vals:
+                self._range(v)
+            return vals
+        v = self._number(value, int if self.kind == "int" else float)
+        self._range(v)
+        return v
+
+    def _number(self, value: Any, typ: type) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{self.name}: expected a number, got {value!r}")
+        if typ is int:
+            if isinstance(value, float) and not value.is_integer():
+                raise ValueError(f"{self.name}: expected an integer, got {value!r}")
+            return int(value)
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"{self.name}: must be finite, got {value!r}")
+        return value
+
+    def _range(self, v: float) -> None:
+        if (self.low is not None and v < self.low) or (self.high is not None and v > self.high):
+            raise ValueError(f"{self.name}: {v!r} is outside [{self.low}, {self.high}]")
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{'a': {'b': 1}}`` -> ``{'a.b': 1}``, the way ROS reads nested parameter YAML."""
+    out: dict[str, Any] = {}
+    for k, v in tree.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def load_node_parameters(node_name: str, path: Path | str | None = None) -> dict[str, Any]:
+    """Flat parameters a node named ``node_name`` gets from a params file (``/**`` then its own section)."""
+    path = Path(path) if path is not None else DEFAULT_PARAMS_FILE
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"cannot read parameter file {path}: {exc}") from exc
+    out: dict[str, Any] = {}
+    for key in ("/**", node_name, f"/{node_name}"):
+        section = doc.get(key)
+        if section is not None:
+            out.update(flatten(section.get("ros__parameters", {})))
+    return out
+
+
+def validate(specs: Iterable[ParamSpec], values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
+    """Defaults overridden by ``values``, each checked; unknown names raise when ``strict``."""
+    specs = list(specs)
+    known = {s.name: s for s in specs}
+    if strict:
+        unknown = sorted(set(values) - set(known))
+        if unknown:
+            raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
+    return {s.name: s.check(values.get(s.name, s.default)) for s in specs}

@@ -1,0 +1,142 @@
+"""Flight scenarios: initial condition, duration, wind, plant perturbation, rates, trajectory.
+
+A scenario file is YAML with any of the keys of :class:`Scenario`; no file means the paper's
+scenario (section 5). Unknown keys and bad values raise :class:`ScenarioError` naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from heli_common.params import SCALABLE
+from heli_common.rates import Rates
+
+WINDS = ("paper", "none")
+TRAJECTORIES = ("figure8", "hover")
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value is invalid; the message names the key."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What to fly. Defaults are the paper's section 5."""
+
+    initial_position: tuple[float, float, float] = (3.0, -2.0, 0.0)
+    initial_yaw: float = 0.0
+    duration_s: float = 120.0
+    wind: str = "paper"
+    plant_scale: Mapping[str, float] = field(default_factory=dict)
+    rates: Rates = field(default_factory=Rates)
+    trajectory: str = "figure8"
+
+    def with_duration(self, duration_s: float | None) -> Scenario:
+        if duration_s is None:
+            return self
+        return replace(self, duration_s=_positive("duration_s", duration_s))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data, as in a scenario file."""
+        r = self.rates
+        return {
+            "initial_position": list(self.initial_position),
+            "initial_yaw": self.initial_yaw,
+            "duration_s": self.duration_s,
+            "wind": self.wind,
+            "plant_scale": dict(self.plant_scale),
+            "rates": {"physics_hz": r.physics_hz, "control_hz": r.control_hz,
+                      "approximation_hz": r.approximation_hz, "adaptation_hz": r.adaptation_hz},
+            "trajectory": self.trajectory,
+        }
+
+
+def _number(key: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise ScenarioError(f"scenario key {key!r}: expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _positive(key: str, v: Any) -> float:
+    x = _number(key, v)
+    if x <= 0.0:
+        raise ScenarioError(f"scenario key {key!r}: must be positive, got {v!r}")
+    return x
+
+
+def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None) -> Scenario:
+    """Build a :class:`Scenario` from plain data; ``base`` gives the rates not set in ``data``."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"a scenario must be a mapping of keys to values, got {type(data).__name__}")
+    known = {"initial_position", "initial_yaw", "duration_s", "wind", "plant_scale", "rates", "trajectory"}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ScenarioError(f"unknown scenario key(s) {', '.join(map(repr, unknown))}; known: {', '.join(sorted(known))}")
+    kw: dict[str, Any] = {}
+    if "initial_position" in data:
+        p = data["initial_position"]
+        if not isinstance(p, (list, tuple)) or len(p) != 3:
+            raise ScenarioError(f"scenario key 'initial_position': expected [x, y, z] in m, got {p!r}")
+        kw["initial_position"] = tuple(_number("initial_position", v) for v in p)
+    if "initial_yaw" in data:
+        kw["initial_yaw"] = _number("initial_yaw", data["initial_yaw"])
+    if "duration_s" in data:
+        kw["duration_s"] = _positive("duration_s", data["duration_s"])
+    if "wind" in data:
+        if data["wind"] not in WINDS:
+            raise ScenarioError(f"scenario key 'wind': expected one of {', '.join(WINDS)}, got {data['wind']!r}")
+        kw["wind"] = data["wind"]
+    if "trajectory" in data:
+        if data["trajectory"] not in TRAJECTORIES:
+            raise ScenarioError(f"scenario key 'trajectory': expected one of {', '.join(TRAJECTORIES)}, got {data['trajectory']!r}")
+        kw["trajectory"] = data["trajectory"]
+    if "plant_scale" in data:
+        ps = data["plant_scale"]
+        if not isinstance(ps, Mapping):
+            raise ScenarioError(f"scenario key 'plant_scale': expected a map of parameter names to factors, got {ps!r}")
+        scale = {}
+        for name, factor in ps.items():
+            if name not in SCALABLE:
+                raise ScenarioError(f"scenario key 'plant_scale.{name}': unknown parameter; known: {', '.join(SCALABLE)}")
+            scale[name] = _positive(f"plant_scale.{name}", factor)
+        kw["plant_scale"] = scale
+    rates = base or Rates()
+    if "rates" in data:
+        r = data["rates"]
+        if not isinstance(r, Mapping):
+            raise ScenarioError(f"scenario key 'rates': expected a map, got {r!r}")
+        fields_ = ("physics_hz", "control_hz", "approximation_hz", "adaptation_hz")
+        bad = sorted(set(r) - set(fields_))
+        if bad:
+            raise ScenarioError(f"scenario key 'rates.{bad[0]}': unknown; known: {', '.join(fields_)}")
+        vals = {f: getattr(rates, f) for f in fields_}
+        for f, v in r.items():
+            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+                raise ScenarioError(f"scenario key 'rates.{f}': expected a positive integer, got {v!r}")
+            vals[f] = v
+        try:
+            rates = Rates(**vals)
+        except ValueError as exc:
+            raise ScenarioError(f"scenario key 'rates': {exc}") from exc
+    kw["rates"] = rates
+    return Scenario(**kw)
+
+
+def load_scenario(path: Path | str | None, base: Rates | None = None) -> Scenario:
+    """Read a scenario file (None: the paper's scenario)."""
+    if path is None:
+        return Scenario(rates=base or Rates())
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario file {path}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"scenario file {path} is not valid YAML: {exc}") from exc
+    return scenario_from_dict(data or {}, base)

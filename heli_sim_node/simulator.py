@@ -1,0 +1,75 @@
+"""The plant's simulation loop: state, simulated time, held actuator command, wind.
+
+Used as is by the offline engine and by ``heli_sim_node``: both advance the same object one
+control period at a time, so both integrate identically.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from heli_common.params import NOMINAL, HeliParams
+from heli_common.rates import Rates
+from heli_common.scenario import Scenario
+from heli_inverter_node.inverter import hover_trim
+from heli_sim_node.plant import STATE_SIZE, HelicopterPlant, initial_state
+from heli_sim_node.wind import wind_acceleration
+
+
+class Simulator:
+    """Integrate the full model at the physics rate with a zero-order-held command.
+
+    Time is kept as an integer count of physics steps, so stamps are exact:
+    ``t = step / physics_hz``.
+    """
+
+    def __init__(self, scenario: Scenario, nominal: HeliParams = NOMINAL) -> None:
+        self.scenario = scenario
+        self.rates: Rates = scenario.rates
+        self.params = nominal.scaled(scenario.plant_scale)
+        self.plant = HelicopterPlant(self.params, 1.0 / self.rates.physics_hz)
+        self.state: list[float] = initial_state(scenario.initial_position, scenario.initial_yaw)
+        self.step_index = 0
+        self.command: tuple[float, ...] = hover_trim(nominal)
+        wind = scenario.wind
+        self._wind = lambda t: wind_acceleration(t, wind)
+
+    @property
+    def t(self) -> float:
+        return self.step_index / self.rates.physics_hz
+
+    @property
+    def stamp_ns(self) -> int:
+        return self.step_index * (1_000_000_000 // self.rates.physics_hz)
+
+    def wind(self, t: float | None = None) -> tuple[float, float, float]:
+        return self._wind(self.t if t is None else t)
+
+    def set_command(self, ua: Sequence[float]) -> None:
+        """Hold ``ua`` (4,) from now on. Non-finite commands are refused."""
+        ua = tuple(float(v) for v in ua)
+        if len(ua) != 4 or not all(np.isfinite(ua)):
+            raise ValueError(f"actuator command must be 4 finite values, got {ua!r}")
+        self.command = ua
+
+    def advance(self, steps: int, out: np.ndarray | None = None) -> None:
+        """Integrate ``steps`` physics steps; if ``out`` (steps, 12) is given, store each new state."""
+        s = self.state
+        ua = self.command
+        rate = self.rates.physics_hz
+        for i in range(steps):
+            s = self.plant.step(s, ua, self._wind, (self.step_index + i) / rate)
+            if out is not None:
+                out[i] = s
+        self.step_index += steps
+        self.state = s
+
+    def diverged(self) -> bool:
+        """Non-finite state (the flight cannot go on)."""
+        return not all(np.isfinite(self.state))
+
+    @staticmethod
+    def state_size() -> int:
+        return STATE_SIZE

@@ -1,0 +1,16 @@
+"""ament_python entry point: metadata lives in pyproject.toml; this adds the ROS layout."""
+
+from glob import glob
+
+from setuptools import setup
+
+PACKAGE = "heli_afsmc"
+
+setup(
+    name="heli-afsmc",
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+    ],
+)

@@ -1,0 +1,29 @@
+"""``heli-afsmc fly --engine offline`` end to end."""
+
+import json
+
+from heli_afsmc.cli import main
+
+KEYS = {"mse_m2", "mae_m", "iae_m_s", "iae_paper", "mae_after_15s_m", "max_error_after_15s_m", "rise_time_s",
+        "overshoot_pct", "diverged", "controller", "engine", "sim_time_s", "wall_time_s", "chattering"}
+
+
+def test_fly_offline_writes_metrics(tmp_path):
+    sc = tmp_path / "s.yaml"
+    sc.write_text("duration_s: 60\nwind: none\n")
+    assert main(["fly", "--engine", "offline", "--controller", "smc", "--scenario", str(sc), "--duration", "16", "--out", str(tmp_path / "o")]) == 0
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert KEYS <= set(m)
+    assert m["controller"] == "smc" and m["engine"] == "offline"
+    assert abs(m["sim_time_s"] - 16.0) < 1e-9  # --duration overrides the scenario
+    assert set(m["chattering"]["tv_per_s"]) == {"theta_m", "theta_t", "a_s", "b_s"}
+    assert m["chattering"]["hf_rms"]["theta_m"] > 0
+
+
+def test_bad_scenario_is_one_clear_error(tmp_path, capsys):
+    sc = tmp_path / "s.yaml"
+    sc.write_text("wind: tornado\n")
+    assert main(["fly", "--scenario", str(sc), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "wind" in err and "Traceback" not in err
+    assert not (tmp_path / "o" / "metrics.json").exists()

@@ -1,0 +1,70 @@
+"""Dynamic Inverter (Lemma 2.1): round trip, cubic precision, errors."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from heli_common.params import NOMINAL
+from heli_common.rotor import rotor_pitch, rotor_thrust
+from heli_inverter_node.inverter import InverterError, forward, hover_trim, invert, qa_determinant
+
+# Operating envelope: collective pitches covering 0 .. 3x hover thrust, tail pitch both ways,
+# flapping up to +-0.5 rad (the paper's flights stay well inside it).
+envelope = st.tuples(
+    st.floats(-0.2, 1.4), st.floats(-4.0, 5.0), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)
+)
+
+
+@settings(max_examples=2000, deadline=None)
+@given(envelope)
+def test_round_trip_ua_u_ua(ua):
+    back = invert(forward(ua))
+    # 1e-12 rad: a few hundred ulps of the O(1) angles after two cubic solves and a 3x3 solve.
+    np.testing.assert_allclose(back, ua, rtol=0, atol=1e-12)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.tuples(st.floats(0.0, 300.0), st.floats(-20, 20), st.floats(-20, 20), st.floats(-20, 20)))
+def test_round_trip_u_ua_u(u):
+    np.testing.assert_allclose(forward(invert(u)), u, rtol=1e-12, atol=1e-11)
+
+
+@pytest.mark.parametrize("thrust", [0.0, 1e-300, 1e-12, -1e-9, 1e-6, 0.1, 85.8, 1e4, -50.0])
+def test_cubic_root_full_relative_precision(thrust):
+    th = rotor_pitch(NOMINAL.Cm1, NOMINAL.Cm3, thrust)
+    # Residual relative to the thrust: the Newton polish keeps it at rounding level even where
+    # Cardano alone cancels (thrust -> 0). 4 ulps of the largest term.
+    terms = abs(NOMINAL.Cm1 * th) + abs(NOMINAL.Cm3 * th**3)
+    assert abs(rotor_thrust(NOMINAL.Cm1, NOMINAL.Cm3, th) - thrust) <= 4 * np.finfo(float).eps * max(terms, 1e-300)
+    # Against the sinh form of the same root (exact for p > 0, no cancellation).
+    p = NOMINAL.Cm1 / NOMINAL.Cm3
+    a = math.sqrt(p / 3)
+    ref = 2 * a * math.sinh(math.asinh(thrust / NOMINAL.Cm3 / (2 * a**3)) / 3)
+    assert th == pytest.approx(ref, rel=1e-14, abs=1e-300)
+
+
+def test_hover_trim_matches_the_papers_model():
+    th_m, th_t, a_s, b_s = hover_trim()
+    # ERRATA: Table 2 implies theta_m ~ 0.93 rad and theta_t ~ 2.95 rad at hover.
+    assert th_m == pytest.approx(0.93, abs=0.005)
+    assert th_t == pytest.approx(2.95, abs=0.01)
+    assert forward((th_m, th_t, a_s, b_s))[0] == pytest.approx(NOMINAL.m * NOMINAL.g, rel=1e-12)
+
+
+def test_qa_determinant_positive_over_thrust_range():
+    dets = [qa_determinant(NOMINAL, tm) for tm in np.linspace(-1000, 5000, 6001)]
+    assert min(dets) > 0
+
+
+@pytest.mark.parametrize("bad", [(math.nan, 0, 0, 0), (80.0, math.inf, 0, 0), (80.0, 0, -math.inf, 0), (80.0, 0, 0, math.nan)])
+def test_non_finite_input_raises(bad):
+    with pytest.raises(InverterError, match="non-finite"):
+        invert(bad)
+
+
+def test_wrong_length_raises():
+    with pytest.raises(InverterError, match="4 entries"):
+        invert((1.0, 2.0, 3.0))

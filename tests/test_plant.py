@@ -1,0 +1,89 @@
+"""Full model (2.1-2.9): kinematics, trim mismatch, integrator order."""
+
+import math
+
+import numpy as np
+import pytest
+
+from heli_common.params import NOMINAL
+from heli_common.rotations import (
+    euler_from_quaternion,
+    euler_rate_matrix,
+    euler_rate_matrix_dot,
+    euler_rate_matrix_inverse,
+    quaternion_from_euler,
+    rotation_matrix,
+)
+from heli_inverter_node.inverter import hover_trim
+from heli_sim_node.plant import HelicopterPlant, initial_state, rotor_forces
+from heli_sim_node.wind import wind_acceleration
+
+ANGLES = [(0.0, 0.0, 0.0), (0.3, -0.2, 1.0), (-1.0, 1.2, -2.5), (0.7, 0.4, 3.0)]
+
+
+@pytest.mark.parametrize("phi,theta,psi", ANGLES)
+def test_rotation_is_orthonormal_and_quaternion_round_trips(phi, theta, psi):
+    r = rotation_matrix(phi, theta, psi)
+    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-15)
+    assert np.linalg.det(r) == pytest.approx(1.0, abs=1e-14)
+    np.testing.assert_allclose(euler_from_quaternion(*quaternion_from_euler(phi, theta, psi)), (phi, theta, psi), atol=1e-12)
+
+
+@pytest.mark.parametrize("phi,theta,psi", ANGLES)
+def test_euler_rate_matrix_matches_rotation_derivative(phi, theta, psi):
+    # R_dot = R S(omega) (2.3): finite-difference R along gamma_dot = H omega.
+    w = np.array([0.3, -0.5, 0.8])
+    h = euler_rate_matrix(phi, theta)
+    np.testing.assert_allclose(euler_rate_matrix_inverse(phi, theta) @ h, np.eye(3), atol=1e-12)
+    gd = h @ w
+    eps = 1e-6
+    rp = rotation_matrix(*(np.array([phi, theta, psi]) + eps * gd))
+    rm = rotation_matrix(*(np.array([phi, theta, psi]) - eps * gd))
+    r_dot = (rp - rm) / (2 * eps)
+    s = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    # Central difference: error O(eps^2) ~ 1e-12, relative to O(1) entries.
+    np.testing.assert_allclose(r_dot, rotation_matrix(phi, theta, psi) @ s, atol=1e-8)
+    hd = euler_rate_matrix_dot(phi, theta, gd[0], gd[1])
+    fd = (euler_rate_matrix(phi + eps * gd[0], theta + eps * gd[1]) - euler_rate_matrix(phi - eps * gd[0], theta - eps * gd[1])) / (2 * eps)
+    np.testing.assert_allclose(hd, fd, atol=1e-7)
+
+
+def test_hover_trim_leaves_the_unmodelled_lateral_force():
+    # ERRATA: at the simplified model's hover trim the full plant sees ~5 N sideways (Tt).
+    f = rotor_forces(NOMINAL, hover_trim())
+    assert f.Tm == pytest.approx(NOMINAL.m * NOMINAL.g, rel=1e-9)
+    assert 3.0 < abs(f.force[1]) < 6.0
+    assert f.force[2] == pytest.approx(f.Tm, rel=1e-3)
+
+
+def test_free_fall_without_thrust():
+    plant = HelicopterPlant(NOMINAL)
+    d = plant.derivative(initial_state((0, 0, 10)), (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert d[5] == pytest.approx(-NOMINAL.g)
+    assert d[3] == 0.0 and d[4] == 0.0
+
+
+def test_rk4_is_fourth_order():
+    # Integrate 0.5 s of a tumbling, thrusting vehicle with dt and dt/2 against dt/8.
+    ua = (0.95, 2.0, 0.05, -0.03)
+    s0 = [0, 0, 0, 1.0, -0.5, 0.2, 0.1, -0.1, 0.3, 1.0, -0.7, 0.5]
+    def run(dt):
+        p = HelicopterPlant(NOMINAL, dt)
+        s = list(s0)
+        for i in range(int(round(0.5 / dt))):
+            s = p.step(s, ua, lambda t: wind_acceleration(t + 40.5), i * dt)
+        return np.array(s)
+    ref = run(0.5 / 400)
+    e1 = np.abs(run(0.5 / 25) - ref).max()
+    e2 = np.abs(run(0.5 / 50) - ref).max()
+    # Halving the step divides the error by ~2^4; 10 leaves room for the reference's own error.
+    assert e1 / e2 > 10
+
+
+def test_wind_follows_eq_5_50():
+    assert wind_acceleration(30.0) == (0.0, 0.0, 0.0)
+    assert wind_acceleration(40.5) == pytest.approx((1.0, 1.0, 0.0))
+    assert wind_acceleration(80.5) == pytest.approx((0.0, 0.0, 1.0))
+    assert wind_acceleration(60.5, "none") == (0.0, 0.0, 0.0)
+    assert wind_acceleration(121.0) == (0.0, 0.0, 0.0)
+    assert math.isclose(wind_acceleration(100.25)[2], math.sin(math.pi * 100.25))

@@ -1,0 +1,43 @@
+"""Figure-8 reference (5.49): analytic derivatives, the 10 s kink, hover."""
+
+import math
+
+import numpy as np
+import pytest
+
+from trajectory_node.reference import Figure8, Hover, make_trajectory
+
+
+@pytest.mark.parametrize("t", [0.0, 3.0, 9.9, 10.1, 17.3, 45.0, 119.0])
+def test_derivatives_match_finite_differences(t):
+    f = Figure8()
+    h = 1e-5
+    r = f(t)
+    # Central differences: O(h^2) error ~1e-9 for these O(1) signals.
+    np.testing.assert_allclose(r.velocity, (f(t + h).position - f(t - h).position) / (2 * h), atol=1e-6)
+    np.testing.assert_allclose(r.acceleration, (f(t + h).velocity - f(t - h).velocity) / (2 * h), atol=1e-6)
+
+
+def test_path_is_continuous_but_velocity_steps_at_10s():
+    f = Figure8()
+    a, b = f(10.0 - 1e-9), f(10.0 + 1e-9)
+    np.testing.assert_allclose(a.position, b.position, atol=1e-7)
+    assert b.velocity[1] - a.velocity[1] == pytest.approx(40 * math.pi / 23, rel=1e-6)
+    assert f(0.0).velocity[2] == pytest.approx(3.0)
+    np.testing.assert_allclose(f(0.0).position, [0, 0, 0])
+
+
+def test_vectorised_equals_scalar():
+    f = Figure8()
+    t = np.linspace(0, 120, 57)
+    r = f(t)
+    for i in (0, 20, 56):
+        np.testing.assert_allclose(r.position[:, i], f(t[i]).position)
+
+
+def test_hover_and_factory():
+    r = Hover((1, 2, 3))(np.array([0.0, 5.0]))
+    np.testing.assert_allclose(r.position[:, 1], [1, 2, 3])
+    assert not r.velocity.any()
+    with pytest.raises(ValueError, match="unknown"):
+        make_trajectory("circle")

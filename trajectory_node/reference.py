@@ -1,0 +1,91 @@
+"""Reference trajectories with analytic first and second derivatives.
+
+Every function takes a time ``t`` (s; a float or an array of shape (n,)) and returns a
+:class:`Reference` whose arrays have shape (3,) or (3, n): position (m), velocity (m/s) and
+acceleration (m/s^2) in the world frame (z up), and the desired yaw (rad, always 0 here).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+TRAJECTORIES: tuple[str, ...] = ("figure8", "hover")
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Desired position, velocity, acceleration (world frame) and yaw at one time or many."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    yaw: float = 0.0
+
+
+class Trajectory(Protocol):
+    """Anything that gives a :class:`Reference` at time ``t``."""
+
+    def __call__(self, t: float | np.ndarray) -> Reference: ...
+
+
+class Figure8:
+    """The 8-shaped path of eq (5.49).
+
+    For ``t <= t_switch`` (10 s) the vehicle climbs, ``z_d = 10 (1 - exp(-0.3 t))``, with
+    ``x_d = y_d = 0``; after it ``x_d = 20 (1 - cos(2 pi tau / 23))`` and
+    ``y_d = 10 sin(4 pi tau / 23)`` with ``tau = t - 10`` while ``z_d`` keeps its formula.
+    The path is continuous but not smooth: at 10 s ``y_dot_d`` steps by ``40 pi / 23``
+    (about 5.46 m/s), and ``z_dot_d(0) = 3`` m/s (ERRATA, the scenario's oddities).
+    """
+
+    def __init__(self, height: float = 10.0, rate: float = 0.3, t_switch: float = 10.0,
+                 x_amplitude: float = 20.0, y_amplitude: float = 10.0, period: float = 23.0) -> None:
+        self.height, self.rate, self.t_switch = height, rate, t_switch
+        self.ax, self.ay = x_amplitude, y_amplitude
+        self.wx = 2.0 * math.pi / period
+        self.wy = 4.0 * math.pi / period
+
+    def __call__(self, t: float | np.ndarray) -> Reference:
+        t = np.asarray(t, dtype=float)
+        ez = np.exp(-self.rate * t)
+        z = self.height * (1.0 - ez)
+        dz = self.height * self.rate * ez
+        ddz = -self.height * self.rate**2 * ez
+        tau = np.maximum(t - self.t_switch, 0.0)
+        on = (t > self.t_switch).astype(float)
+        cx, sx = np.cos(self.wx * tau), np.sin(self.wx * tau)
+        cy, sy = np.cos(self.wy * tau), np.sin(self.wy * tau)
+        pos = np.array([on * self.ax * (1.0 - cx), on * self.ay * sy, z])
+        vel = np.array([on * self.ax * self.wx * sx, on * self.ay * self.wy * cy, dz])
+        acc = np.array([on * self.ax * self.wx**2 * cx, -on * self.ay * self.wy**2 * sy, ddz])
+        return Reference(pos, vel, acc, 0.0)
+
+
+class Hover:
+    """Hold a fixed world-frame point (m) with zero velocity, acceleration and yaw."""
+
+    def __init__(self, position: Sequence[float] = (0.0, 0.0, 10.0)) -> None:
+        self.point = np.asarray(position, dtype=float).reshape(3)
+        if not np.all(np.isfinite(self.point)):
+            raise ValueError(f"hover position must be finite, got {position!r}")
+
+    def __call__(self, t: float | np.ndarray) -> Reference:
+        t = np.asarray(t, dtype=float)
+        ones = np.ones_like(t)
+        pos = self.point.reshape((3,) + (1,) * t.ndim) * ones
+        zero = np.zeros_like(pos)
+        return Reference(pos, zero, zero.copy(), 0.0)
+
+
+def make_trajectory(name: str) -> Trajectory:
+    """The trajectory called ``name`` (one of :data:`TRAJECTORIES`)."""
+    if name == "figure8":
+        return Figure8()
+    if name == "hover":
+        return Hover()
+    raise ValueError(f"trajectory: unknown {name!r}; choose one of {', '.join(TRAJECTORIES)}")

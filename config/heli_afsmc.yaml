@@ -19,6 +19,7 @@
 
 /**:
   ros__parameters:
+    use_sim_time: true           # every node runs on the plant's /clock (the plant owns time)
     # Simulation rates, Hz. physics_hz must be a multiple of control_hz, and control_hz a
     # multiple of approximation_hz and adaptation_hz (all loops tick on the control grid).
     rates:
@@ -61,3 +62,16 @@ heli_controller_node:
       attitude_e_sigma: 0.05
       attitude_edot_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]     # rad/s
       attitude_edot_sigma: 0.25
+
+heli_sim_node:
+  ros__parameters:
+    pace: 0.0                    # 0: lockstep (as fast as the graph allows); > 0: wall-clock paced, 1.0 = real time
+    lockstep_timeout_s: 10.0     # wall seconds without an actuator command before a lockstep flight stops with an error
+    start_timeout_s: 30.0        # wall seconds to wait for the graph's subscribers before the first step
+    min_state_subscribers: 1     # subscribers of /heli/pose required before the first step (controller [+ recorder])
+    retry_s: 1.0                 # wall seconds before re-publishing an unanswered step (lost-message recovery)
+
+heli_bag_recorder:
+  ros__parameters:
+    output: "flight.mcap"        # bag file to write
+    flush_interval_s: 1.0        # sim seconds between chunk flushes (crash safety)

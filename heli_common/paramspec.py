@@ -18,6 +18,10 @@ import yaml
 DEFAULT_PARAMS_FILE = Path(__file__).resolve().parent.parent / "config" / "heli_afsmc.yaml"
 
 
+ROS_BUILTIN = frozenset({"use_sim_time", "start_type_description_service"})
+"""Parameters every rclpy node has; a params file may set them for any node."""
+
+
 @dataclass(frozen=True)
 class ParamSpec:
     """One parameter: ``kind`` is ``float``, ``int``, ``str``, ``float[]`` or ``bool``."""
@@ -95,7 +99,7 @@ def load_node_parameters(node_name: str, path: Path | str | None = None) -> dict
     except (OSError, yaml.YAMLError) as exc:
         raise ValueError(f"cannot read parameter file {path}: {exc}") from exc
     out: dict[str, Any] = {}
-    for key in ("/**", node_name, f"/{node_name}"):
+    for key in ("/**", node_name, f"/{node_name}"):  # later sections override earlier ones
         section = doc.get(key)
         if section is not None:
             out.update(flatten(section.get("ros__parameters", {})))
@@ -107,7 +111,7 @@ def validate(specs: Iterable[ParamSpec], values: Mapping[str, Any], strict: bool
     specs = list(specs)
     known = {s.name: s for s in specs}
     if strict:
-        unknown = sorted(set(values) - set(known))
+        unknown = sorted(set(values) - set(known) - ROS_BUILTIN)
         if unknown:
             raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
     return {s.name: s.check(values.get(s.name, s.default)) for s in specs}

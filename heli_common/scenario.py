@@ -140,3 +140,47 @@ def load_scenario(path: Path | str | None, base: Rates | None = None) -> Scenari
     except yaml.YAMLError as exc:
         raise ScenarioError(f"scenario file {path} is not valid YAML: {exc}") from exc
     return scenario_from_dict(data or {}, base)
+
+
+# -- the scenario as flat ROS parameters (for the sim and trajectory nodes) ------------------
+
+def scenario_specs():
+    """ParamSpecs of a scenario as node parameters (``scenario.*``, ``plant_scale.*``)."""
+    from heli_common.paramspec import ParamSpec
+    from heli_common.rates import RATE_SPECS
+
+    specs = [
+        ParamSpec("scenario.initial_position", "float[]", [3.0, -2.0, 0.0], "Initial position, m (world, z up)", -1e6, 1e6, length=3, read_only=True),
+        ParamSpec("scenario.initial_yaw", "float", 0.0, "Initial yaw, rad", -10.0, 10.0, read_only=True),
+        ParamSpec("scenario.duration_s", "float", 120.0, "Flight length, s of sim time", 1e-3, 1e7, read_only=True),
+        ParamSpec("scenario.wind", "str", "paper", "Wind model: paper (eq 5.50) or none", choices=WINDS, read_only=True),
+        ParamSpec("scenario.trajectory", "str", "figure8", "Reference: figure8 (eq 5.49) or hover", choices=TRAJECTORIES, read_only=True),
+    ]
+    specs += [ParamSpec(f"plant_scale.{n}", "float", 1.0, f"Plant factor on Table 2 parameter {n}", 1e-3, 1e3, read_only=True) for n in SCALABLE]
+    return list(RATE_SPECS) + specs
+
+
+def scenario_to_parameters(s: Scenario) -> dict[str, Any]:
+    r = s.rates
+    out: dict[str, Any] = {
+        "scenario.initial_position": [float(v) for v in s.initial_position],
+        "scenario.initial_yaw": float(s.initial_yaw),
+        "scenario.duration_s": float(s.duration_s),
+        "scenario.wind": s.wind,
+        "scenario.trajectory": s.trajectory,
+        "rates.physics_hz": r.physics_hz, "rates.control_hz": r.control_hz,
+        "rates.approximation_hz": r.approximation_hz, "rates.adaptation_hz": r.adaptation_hz,
+    }
+    out.update({f"plant_scale.{n}": float(s.plant_scale.get(n, 1.0)) for n in SCALABLE})
+    return out
+
+
+def scenario_from_parameters(v: Mapping[str, Any]) -> Scenario:
+    scale = {n: float(v[f"plant_scale.{n}"]) for n in SCALABLE if float(v[f"plant_scale.{n}"]) != 1.0}
+    return Scenario(
+        initial_position=tuple(float(x) for x in v["scenario.initial_position"]),
+        initial_yaw=float(v["scenario.initial_yaw"]),
+        duration_s=float(v["scenario.duration_s"]),
+        wind=v["scenario.wind"], plant_scale=scale, trajectory=v["scenario.trajectory"],
+        rates=Rates(**{k: int(v[f"rates.{k}"]) for k in ("physics_hz", "control_hz", "approximation_hz", "adaptation_hz")}),
+    )

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from heli_common.params import NOMINAL, HeliParams
-from heli_common.rotations import euler_rate_matrix
+from heli_common.rotations import euler_from_quaternion, euler_rate_matrix, quaternion_from_euler
 from heli_controller_node.command_filter import CommandFilter
 from heli_controller_node.config import ControllerConfig, SwitchingGains
 from heli_controller_node.fuzzy import FuzzyBasis

@@ -64,10 +64,11 @@ def fly_offline(scenario: Scenario, config: ControllerConfig, controller_name: s
     fhat_log = np.empty((n_ctrl, 6))
     start = time.perf_counter()
     dt_c = 1.0 / rates.control_hz
+    period_ns = rates.control_period_ns
     diverged = False
     k_done = 0
     for k in range(n_ctrl):
-        t = k * dt_c
+        t = (k * period_ns) / 1e9  # the stamp's time, as the trajectory node computes it
         x = VehicleState.from_vector(states[k * sub])
         ref = traj(t)
         out = ctrl.step(x, ref, loops_at(k, rates))

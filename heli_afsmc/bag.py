@@ -1,0 +1,56 @@
+"""Read a flight back from a bag: the record the metrics and figures are computed from."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from mcap_ros2.reader import read_ros2_messages
+
+from heli_common import topics
+from heli_common.metrics import FlightRecord
+from heli_common.rotations import euler_from_quaternion
+from heli_inverter_node.inverter import ACTUATOR_NAMES
+
+
+def _ns(h) -> int:
+    return int(h.stamp.sec) * 1_000_000_000 + int(h.stamp.nanosec)
+
+
+def read_record(path: Path | str, duration_s: float | None = None) -> FlightRecord:
+    """Pose, reference and commands of a bag, matched on stamps (control-rate samples)."""
+    pose: dict[int, tuple] = {}
+    ref: dict[int, tuple] = {}
+    ua: dict[int, list] = {}
+    u: dict[int, list] = {}
+    want = [topics.POSE, topics.REF_POSE, topics.ACTUATORS, topics.VIRTUAL_CONTROL]
+    for m in read_ros2_messages(str(path), topics=want):
+        msg = m.ros_msg
+        t = m.channel.topic
+        ns = _ns(msg.header)
+        if t == topics.POSE:
+            p, q = msg.pose.position, msg.pose.orientation
+            pose[ns] = ((p.x, p.y, p.z), euler_from_quaternion(q.x, q.y, q.z, q.w))
+        elif t == topics.REF_POSE:
+            p = msg.pose.position
+            ref[ns] = (p.x, p.y, p.z)
+        elif t == topics.ACTUATORS:
+            by = dict(zip(msg.name, msg.position))
+            ua[ns] = [by[n] for n in ACTUATOR_NAMES]
+        else:
+            w = msg.wrench
+            u[ns] = [w.force.z, w.torque.x, w.torque.y, w.torque.z]
+    stamps = sorted(set(pose) & set(ref))
+    if not stamps:
+        raise ValueError(f"{path}: no matching {topics.POSE} and {topics.REF_POSE} messages")
+    cmd = sorted(ua)
+    return FlightRecord(
+        t=np.array(stamps) / 1e9,
+        position=np.array([pose[s][0] for s in stamps]),
+        attitude=np.array([pose[s][1] for s in stamps]),
+        reference=np.array([ref[s] for s in stamps]),
+        t_command=np.array(cmd) / 1e9,
+        actuators=np.array([ua[s] for s in cmd]).reshape(-1, 4),
+        virtual_control=np.array([u[s] for s in sorted(u)]).reshape(-1, 4),
+        duration_s=duration_s,
+    )

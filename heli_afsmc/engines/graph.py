@@ -1,0 +1,167 @@
+"""Graph engines: the four nodes and the recorder, in one process or as OS processes.
+
+In-process, every node is added to one ``SingleThreadedExecutor`` (measured correct for
+sim-time timers here; the EventsExecutor and MultiThreadedExecutor are not: see README) in
+its own ``Context``, and spun until the plant reports the end of the flight and the recorder
+has the last state. The processes engine starts every node through its console script with
+``--ros-args --params-file``, waits for the plant to exit, then stops the rest with SIGINT.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from heli_common.metrics import FlightRecord
+from heli_common.paramspec import DEFAULT_PARAMS_FILE
+from heli_common.rosenv import apply_network_defaults
+from heli_common.scenario import Scenario, scenario_to_parameters
+
+NODES = ("heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_bag_recorder")
+
+
+@dataclass
+class GraphResult:
+    record: FlightRecord
+    wall_time_s: float
+    bag_path: Path
+
+
+def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: float, bag: Path, recorder: bool = True) -> Path:
+    """The flight's own params file (scenario, controller, pacing, bag), layered over the main one."""
+    common = scenario_to_parameters(scenario)
+    doc = {
+        "/**": {"ros__parameters": {k: v for k, v in common.items() if k.startswith("rates.")} | {"use_sim_time": True}},
+        "heli_sim_node": {"ros__parameters": common | {"pace": float(pace), "min_state_subscribers": 2 if recorder else 1}},
+        "trajectory_node": {"ros__parameters": {"scenario.trajectory": scenario.trajectory}},
+        "heli_controller_node": {"ros__parameters": {"controller": controller}},
+        "heli_bag_recorder": {"ros__parameters": {"output": str(bag)}},
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "flight_params.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def _node_classes():
+    from heli_afsmc.recorder import HeliBagRecorder
+    from heli_controller_node.node import HeliControllerNode
+    from heli_inverter_node.node import HeliInverterNode
+    from heli_sim_node.node import HeliSimNode
+    from trajectory_node.node import TrajectoryNode
+
+    return {"heli_sim_node": HeliSimNode, "trajectory_node": TrajectoryNode, "heli_controller_node": HeliControllerNode,
+            "heli_inverter_node": HeliInverterNode, "heli_bag_recorder": HeliBagRecorder}
+
+
+def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path | None = None, pace: float = 0.0,
+              processes: bool = False, progress=None, domain_id: int | None = None) -> GraphResult:
+    """Fly through the ROS 2 graph; the record is read back from the bag."""
+    from heli_afsmc.bag import read_record
+
+    apply_network_defaults()
+    out = Path(out)
+    bag = out / "flight.mcap"
+    if bag.exists():
+        bag.unlink()
+    base = Path(params_file) if params_file else DEFAULT_PARAMS_FILE
+    flight = write_flight_params(out, scenario, controller, pace, bag)
+    start = time.perf_counter()
+    if processes:
+        _run_processes(base, flight, scenario, progress)
+    else:
+        _run_in_process(base, flight, scenario, progress, domain_id)
+    wall = time.perf_counter() - start
+    return GraphResult(read_record(bag, scenario.duration_s), wall, bag)
+
+
+def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None) -> None:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = Context()
+    dom = int(os.environ.get("ROS_DOMAIN_ID", "0")) if domain_id is None else domain_id
+    rclpy.init(context=ctx, domain_id=dom)
+    nodes = []
+    try:
+        cli = ["--ros-args", "--params-file", str(base), "--params-file", str(flight)]
+        classes = _node_classes()
+        for name in NODES:
+            nodes.append(classes[name](context=ctx, cli_args=cli))
+        sim, recorder = nodes[0], nodes[-1]
+        ex = SingleThreadedExecutor(context=ctx)
+        for n in nodes:
+            ex.add_node(n)
+        final_ns = sim.n_ticks * sim.period_ns
+        wall0 = time.perf_counter()
+        last_report = 0
+        while ctx.ok():
+            ex.spin_once(timeout_sec=0.1)
+            if sim.finished and (sim.error or recorder.last_stamp.get("/heli/pose") == final_ns):
+                break
+            if progress is not None and sim.tick - last_report >= scenario.rates.control_hz:
+                last_report = sim.tick
+                progress(sim.tick / scenario.rates.control_hz, time.perf_counter() - wall0)
+        if sim.error:
+            raise RuntimeError(f"flight stopped: {sim.error}")
+        if recorder.error:
+            raise RuntimeError(recorder.error)
+    finally:
+        for n in reversed(nodes):
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def _script(name: str) -> list[str]:
+    exe = Path(sys.executable).parent / name
+    if exe.exists():
+        return [str(exe)]
+    found = shutil.which(name)
+    if found:
+        return [found]
+    raise RuntimeError(f"console script {name} not found; install the package (make venv)")
+
+
+def _run_processes(base: Path, flight: Path, scenario: Scenario, progress) -> None:
+    env = apply_network_defaults(dict(os.environ))
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)  # let each child set up its own library path
+    args = ["--ros-args", "--params-file", str(base), "--params-file", str(flight)]
+    procs: dict[str, subprocess.Popen] = {}
+    logs = {}
+    try:
+        for name in NODES:
+            logs[name] = open(flight.parent / f"{name}.log", "wb")
+            procs[name] = subprocess.Popen(_script(name) + args, env=env, stdout=logs[name], stderr=subprocess.STDOUT)
+        sim = procs["heli_sim_node"]
+        deadline = time.monotonic() + 3600.0
+        while sim.poll() is None:
+            for name, p in procs.items():
+                if name != "heli_sim_node" and p.poll() is not None:
+                    raise RuntimeError(f"{name} exited with status {p.returncode}; see {flight.parent / (name + '.log')}")
+            if time.monotonic() > deadline:
+                raise RuntimeError("flight did not finish within an hour")
+            time.sleep(0.05)  # supervising OS processes (not in the control path)
+        if sim.returncode != 0:
+            raise RuntimeError(f"heli_sim_node failed (status {sim.returncode}); see {flight.parent / 'heli_sim_node.log'}")
+        time.sleep(0.5)  # let the recorder take the last messages before it is stopped
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for name, p in procs.items():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        for f in logs.values():
+            f.close()

@@ -1,0 +1,125 @@
+"""heli_controller_node: SMC or AFSMC (parameter ``controller``) with three sim-time timers.
+
+The control, approximation and adaptation loops each have a timer at their own rate on sim
+time (the paper's Fig. 5). A timer and the state it needs can arrive in either order, so
+every callback matches on stamps: the step for tick k runs once the state and reference
+stamped t_k are in and every loop due at t_k has had its timer fire; it runs the due loops in
+the fixed order adaptation, approximation, control (the offline engine's order) and publishes
+``U`` stamped t_k on ``/heli/virtual_control``. Tick 0 runs all loops (the timers' first fires
+are one period after start). A repeated state for a finished tick re-publishes the same U.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import defaultdict
+
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
+from rclpy.node import Node
+
+from heli_common import qos, topics
+from heli_common.messages import from_time, reference, vehicle_state, wrench_msg
+from heli_common.node_main import spin_node
+from heli_common.ros_params import declare
+from heli_controller_node.config import CONTROLLER_SPECS, ControllerConfig
+from heli_controller_node.sliding import Loops, make_controller
+
+NODE_NAME = "heli_controller_node"
+LOOPS = ("control", "approximation", "adaptation")
+
+
+class HeliControllerNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.params = declare(self, CONTROLLER_SPECS, on_change=self._reconfigure, check=self._check)
+        self.config = ControllerConfig.from_parameters(self.params)
+        self.controller = make_controller(self.config)
+        rates = self.config.rates
+        self.period_ns = rates.control_period_ns
+        self.every = {"control": 1, "approximation": rates.approximation_every, "adaptation": rates.adaptation_every}
+        self.inputs: dict[int, dict[str, object]] = defaultdict(dict)
+        self.fired: dict[int, set[str]] = defaultdict(set)
+        self.last_tick = -1
+        self.last_msg: WrenchStamped | None = None
+        self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA)
+        for topic, typ, key in ((topics.POSE, PoseStamped, "pose"), (topics.TWIST, TwistStamped, "twist"),
+                                (topics.REF_POSE, PoseStamped, "ref_pose"), (topics.REF_TWIST, TwistStamped, "ref_twist"),
+                                (topics.REF_ACCEL, AccelStamped, "ref_accel")):
+            self.create_subscription(typ, topic, lambda m, k=key: self._on_input(k, m), qos.FLIGHT_DATA)
+        hz = {"control": rates.control_hz, "approximation": rates.approximation_hz, "adaptation": rates.adaptation_hz}
+        self.timers_ = {name: self.create_timer(1.0 / hz[name], lambda n=name: self._on_timer(n)) for name in LOOPS}
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    @staticmethod
+    def _check(values: dict) -> None:
+        ControllerConfig.from_parameters(values)  # cross-parameter rules (rates, fuzzy sets)
+
+    def _reconfigure(self, values: dict) -> None:
+        """Accepted run-time changes: new gains take effect at the next tick; the weights are kept
+        unless the controller type changed."""
+        config = ControllerConfig.from_parameters(values)
+        if config.controller != self.config.controller:
+            self.controller = make_controller(config)
+        else:
+            self.controller.config = config
+            new = make_controller(config)
+            self.controller.c, self.controller.k, self.controller.eta = new.c, new.k, new.eta
+            self.controller.gains = new.gains
+            if hasattr(new, "gain"):
+                self.controller.gain, self.controller.theta_max = new.gain, new.theta_max
+        self.config = config
+
+    # -- stamps -------------------------------------------------------------------------------
+
+    def _tick_of(self, ns: int) -> int | None:
+        k, rem = divmod(ns, self.period_ns)
+        return None if rem else k
+
+    def _on_timer(self, name: str) -> None:
+        k = self._tick_of(self.get_clock().now().nanoseconds)
+        if k is None or k <= self.last_tick:
+            return
+        self.fired[k].add(name)
+        self._try(k)
+
+    def _on_input(self, key: str, msg) -> None:
+        k = self._tick_of(from_time(msg.header.stamp))
+        if k is None:
+            return
+        if k <= self.last_tick:
+            if k == self.last_tick and key == "pose" and self.last_msg is not None:
+                self.pub.publish(self.last_msg)  # the plant repeated a step: answer it again
+            return
+        self.inputs[k][key] = msg
+        self._try(k)
+
+    def _try(self, k: int) -> None:
+        got = self.inputs.get(k, {})
+        if len(got) < 5:
+            return
+        due = {n for n in LOOPS if k % self.every[n] == 0}
+        if k > 0 and not due <= self.fired.get(k, set()):
+            return
+        x = vehicle_state(got["pose"], got["twist"])
+        ref = reference(got["ref_pose"], got["ref_twist"], got["ref_accel"])
+        if x is None or ref is None:
+            self.get_logger().warning(f"tick {k}: dropped an input with a non-finite field", throttle_duration_sec=1.0)
+            del self.inputs[k]
+            return
+        loops = Loops(control=True, approximation="approximation" in due, adaptation="adaptation" in due)
+        out = self.controller.step(x, ref, loops)
+        msg = wrench_msg(k * self.period_ns, out.u)
+        self.pub.publish(msg)
+        self.last_tick, self.last_msg = k, msg
+        for d in (self.inputs, self.fired):
+            for old in [j for j in d if j <= k]:
+                del d[old]
+
+
+def main(args=None) -> int:
+    return spin_node(HeliControllerNode, NODE_NAME, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

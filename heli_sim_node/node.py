@@ -1,0 +1,180 @@
+"""heli_sim_node: the plant, and the owner of simulated time.
+
+Publishes ``/clock``, the true state (``/heli/pose``, ``/heli/twist``) and the wind
+(``/heli/wind``) at every control tick; subscribes to ``/heli/actuators`` (Ua, held between
+ticks). Lockstep (``pace`` = 0): the plant integrates from ``t_k`` to ``t_k+1`` only once the
+actuator command stamped ``t_k`` has arrived, so a flight runs as fast as the graph allows and
+is deterministic. Paced (``pace`` > 0): a wall-clock timer advances the plant with the latest
+command, ``pace`` sim seconds per wall second.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from heli_common import qos, topics
+from heli_common.messages import from_time, joint_values, pose_msg, to_time, twist_msg, vector_msg
+from heli_common.paramspec import ParamSpec
+from heli_common.ros_params import declare
+from heli_common.rosenv import apply_network_defaults
+from heli_common.scenario import scenario_from_parameters, scenario_specs
+from heli_sim_node.simulator import Simulator
+
+NODE_NAME = "heli_sim_node"
+
+SIM_SPECS = scenario_specs() + [
+    ParamSpec("pace", "float", 0.0, "0 = lockstep; > 0 = sim seconds per wall second (1.0 = real time)", 0.0, 1000.0, read_only=True),
+    ParamSpec("lockstep_timeout_s", "float", 10.0, "Wall seconds without an actuator command before a lockstep flight stops", 0.1, 3600.0),
+    ParamSpec("start_timeout_s", "float", 30.0, "Wall seconds to wait for subscribers before the first step", 0.1, 3600.0),
+    ParamSpec("min_state_subscribers", "int", 1, "Subscribers of /heli/pose required before the first step", 0, 100),
+    ParamSpec("retry_s", "float", 1.0, "Wall seconds before re-publishing an unanswered step", 0.01, 3600.0),
+]
+
+
+class HeliSimNode(Node):
+    """The full nonlinear plant of :mod:`heli_sim_node.plant` behind ROS topics."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.params = declare(self, SIM_SPECS)
+        self.scenario = scenario_from_parameters(self.params)
+        self.sim = Simulator(self.scenario)
+        rates = self.scenario.rates
+        self.period_ns = rates.control_period_ns
+        self.n_ticks = int(round(self.scenario.duration_s * rates.control_hz))
+        self.tick = 0
+        self.started = False
+        self.finished = False
+        self.error: str | None = None
+        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
+        self.pub_pose = self.create_publisher(PoseStamped, topics.POSE, qos.FLIGHT_DATA)
+        self.pub_twist = self.create_publisher(TwistStamped, topics.TWIST, qos.FLIGHT_DATA)
+        self.pub_wind = self.create_publisher(Vector3Stamped, topics.WIND, qos.FLIGHT_DATA)
+        self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._last_progress = self.steady.now()
+        self._start_wait = self.steady.now()
+        self._last_publish = self.steady.now()
+        self.pace = self.params["pace"]
+        if self.pace > 0.0:
+            self.create_timer(1.0 / (rates.control_hz * self.pace), self._paced_step, clock=self.steady)
+        else:
+            self.create_timer(min(0.05, self.params["retry_s"]), self._watchdog, clock=self.steady)
+
+    # -- publishing -------------------------------------------------------------------------
+
+    def stamp_ns(self) -> int:
+        return self.tick * self.period_ns
+
+    def _publish_state(self) -> None:
+        ns = self.stamp_ns()
+        s = self.sim.state
+        self.pub_clock.publish(ClockMsg(clock=to_time(ns)))
+        self.pub_pose.publish(pose_msg(ns, s[0:3], s[6:9]))
+        self.pub_twist.publish(twist_msg(ns, s[3:6], s[9:12]))
+        self.pub_wind.publish(vector_msg(ns, self.sim.wind(ns / 1e9)))
+        self._last_publish = self.steady.now()
+
+    def _ready(self) -> bool:
+        return (self.pub_pose.get_subscription_count() >= self.params["min_state_subscribers"]
+                and self.count_publishers(topics.ACTUATORS) >= 1)
+
+    def _advance(self) -> None:
+        self.sim.advance(self.scenario.rates.substeps)
+        self.tick += 1
+        if self.sim.diverged():
+            self._fail("the plant state became non-finite")
+            return
+        self._publish_state()
+        if self.tick >= self.n_ticks:
+            self.finished = True
+
+    def _fail(self, reason: str) -> None:
+        self.error = reason
+        self.finished = True
+        self.get_logger().error(reason)
+
+    # -- lockstep ---------------------------------------------------------------------------
+
+    def _watchdog(self) -> None:
+        if self.finished:
+            return
+        now = self.steady.now()
+        if not self.started:
+            if self._ready():
+                self.started = True
+                self._last_progress = now
+                self._publish_state()
+            elif (now - self._start_wait).nanoseconds > self.params["start_timeout_s"] * 1e9:
+                self._fail(f"no controller/inverter appeared within {self.params['start_timeout_s']} s; is the graph running?")
+            return
+        idle = (now - self._last_progress).nanoseconds / 1e9
+        if idle > self.params["lockstep_timeout_s"]:
+            self._fail(f"lockstep: no actuator command for t = {self.stamp_ns() / 1e9:.3f} s within "
+                       f"{self.params['lockstep_timeout_s']} s; a node of the graph is missing or dead")
+        elif (now - self._last_publish).nanoseconds > self.params["retry_s"] * 1e9:
+            # Unanswered for retry_s: publish the same step again (duplicates are idempotent downstream).
+            self._publish_state()
+
+    def _on_actuators(self, msg: JointState) -> None:
+        ns = from_time(msg.header.stamp)
+        ua = joint_values(msg)
+        if ua is None:
+            self.get_logger().warning("dropped /heli/actuators message with a missing or non-finite field", throttle_duration_sec=1.0)
+            return
+        if self.pace > 0.0:
+            self.sim.set_command(ua)
+            return
+        if self.finished or not self.started or ns != self.stamp_ns():
+            return  # a duplicate or a stale command: lockstep already moved on
+        self.sim.set_command(ua)
+        self._last_progress = self.steady.now()
+        self._advance()
+
+    # -- paced ------------------------------------------------------------------------------
+
+    def _paced_step(self) -> None:
+        if self.finished:
+            return
+        if not self.started:
+            self.started = True
+            self._publish_state()
+            return
+        self._advance()
+
+
+def main(args=None) -> int:
+    apply_network_defaults()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = HeliSimNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.finished:
+            executor.spin_once(timeout_sec=0.1)
+        if node.error:
+            code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f"{NODE_NAME}: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""trajectory_node: publishes the reference at every control tick of ``/clock``.
+
+``/trajectory/pose`` (desired position and yaw), ``/trajectory/twist`` (desired velocity) and
+``/trajectory/accel`` (desired acceleration), all stamped with the tick's sim time.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from heli_common import qos, topics
+from heli_common.messages import accel_msg, from_time, pose_msg, twist_msg
+from heli_common.paramspec import ParamSpec
+from heli_common.rates import RATE_SPECS, Rates
+from heli_common.ros_params import declare
+from heli_common.node_main import spin_node
+from heli_common.scenario import TRAJECTORIES
+from trajectory_node.reference import make_trajectory
+
+NODE_NAME = "trajectory_node"
+TRAJECTORY_SPECS = list(RATE_SPECS) + [
+    ParamSpec("scenario.trajectory", "str", "figure8", "Reference: figure8 (eq 5.49) or hover", choices=TRAJECTORIES, read_only=True),
+]
+
+
+class TrajectoryNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.params = declare(self, TRAJECTORY_SPECS)
+        self.rates = Rates.from_parameters(self.params)
+        self.trajectory = make_trajectory(self.params["scenario.trajectory"])
+        self.pub_pose = self.create_publisher(PoseStamped, topics.REF_POSE, qos.FLIGHT_DATA)
+        self.pub_twist = self.create_publisher(TwistStamped, topics.REF_TWIST, qos.FLIGHT_DATA)
+        self.pub_accel = self.create_publisher(AccelStamped, topics.REF_ACCEL, qos.FLIGHT_DATA)
+        self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, qos.CLOCK)
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        ns = from_time(msg.clock)
+        if ns % self.rates.control_period_ns:
+            return  # not a control tick
+        ref = self.trajectory(ns / 1e9)
+        self.pub_pose.publish(pose_msg(ns, ref.position, (0.0, 0.0, ref.yaw)))
+        self.pub_twist.publish(twist_msg(ns, ref.velocity, (0.0, 0.0, 0.0)))
+        self.pub_accel.publish(accel_msg(ns, ref.acceleration))
+
+
+def main(args=None) -> int:
+    return spin_node(TrajectoryNode, NODE_NAME, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

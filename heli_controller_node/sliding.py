@@ -47,8 +47,11 @@ class VehicleState:
 
     @classmethod
     def from_vector(cls, s) -> VehicleState:
+        """From a plant state (12,). The attitude passes through the unit quaternion, exactly as it
+        does on ``/heli/pose``, so that the offline engine and the graph see identical inputs."""
         s = np.asarray(s, dtype=float)
-        return cls(s[0:3], s[3:6], s[6:9], s[9:12])
+        att = np.array(euler_from_quaternion(*quaternion_from_euler(s[6], s[7], s[8])))
+        return cls(s[0:3], s[3:6], att, s[9:12])
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import yaml
 
+from heli_common import topics
 from heli_common.metrics import FlightRecord
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.rosenv import apply_network_defaults
@@ -106,7 +107,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
         last_report = 0
         while ctx.ok():
             ex.spin_once(timeout_sec=0.1)
-            if sim.finished and (sim.error or recorder.last_stamp.get("/heli/pose") == final_ns):
+            if sim.finished and (sim.error or all(recorder.last_stamp.get(t) == final_ns for t in (topics.POSE, topics.REF_POSE))):
                 break
             if progress is not None and sim.tick - last_report >= scenario.rates.control_hz:
                 last_report = sim.tick

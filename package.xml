@@ -4,7 +4,7 @@
   <name>heli_afsmc</name>
   <version>0.1.0</version>
   <description>Adaptive fuzzy sliding mode control of a model-scale unmanned helicopter with a dynamic inverter, and an SMC baseline, as a ROS 2 node graph.</description>
-  <maintainer email="heli-afsmc@localhost">heli-afsmc developers</maintainer>
+  <maintainer email="heli-afsmc@example.com">heli-afsmc developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>

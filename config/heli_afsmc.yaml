@@ -20,6 +20,7 @@
 /**:
   ros__parameters:
     use_sim_time: true           # every node runs on the plant's /clock (the plant owns time)
+    start_type_description_service: false  # not needed by the graph; one wait-set entity less per node
     # Simulation rates, Hz. physics_hz must be a multiple of control_hz, and control_hz a
     # multiple of approximation_hz and adaptation_hz (all loops tick on the control grid).
     rates:
@@ -65,6 +66,7 @@ heli_controller_node:
 
 heli_sim_node:
   ros__parameters:
+    use_sim_time: false          # the plant publishes /clock from its own integer step count
     pace: 0.0                    # 0: lockstep (as fast as the graph allows); > 0: wall-clock paced, 1.0 = real time
     lockstep_timeout_s: 10.0     # wall seconds without an actuator command before a lockstep flight stops with an error
     start_timeout_s: 30.0        # wall seconds to wait for the graph's subscribers before the first step

@@ -43,7 +43,8 @@ def read_record(path: Path | str, duration_s: float | None = None) -> FlightReco
     stamps = sorted(set(pose) & set(ref))
     if not stamps:
         raise ValueError(f"{path}: no matching {topics.POSE} and {topics.REF_POSE} messages")
-    cmd = sorted(ua)
+    # A command stamped at (or after) the last state was never applied: the flight ended there.
+    cmd = [s for s in sorted(ua) if s < stamps[-1]]
     return FlightRecord(
         t=np.array(stamps) / 1e9,
         position=np.array([pose[s][0] for s in stamps]),
@@ -51,6 +52,6 @@ def read_record(path: Path | str, duration_s: float | None = None) -> FlightReco
         reference=np.array([ref[s] for s in stamps]),
         t_command=np.array(cmd) / 1e9,
         actuators=np.array([ua[s] for s in cmd]).reshape(-1, 4),
-        virtual_control=np.array([u[s] for s in sorted(u)]).reshape(-1, 4),
+        virtual_control=np.array([u[s] for s in sorted(u) if s < stamps[-1]]).reshape(-1, 4),
         duration_s=duration_s,
     )

@@ -113,6 +113,8 @@ def header_stamp_ns(cdr: bytes) -> int:
 
 class HeliBagRecorder(Node):
     def __init__(self, **kwargs) -> None:
+        # Read-only parameters only: no parameter services (fewer wait-set entities per spin).
+        kwargs.setdefault("start_parameter_services", False)
         super().__init__(NODE_NAME, **kwargs)
         self.params = declare(self, RECORDER_SPECS)
         self.bag = McapBagWriter(Path(self.params["output"]))
@@ -124,7 +126,8 @@ class HeliBagRecorder(Node):
             typ = topics.TYPES[topic]
             self.bag.add_topic(topic, typ)
             profile = qos.CLOCK if topic == topics.CLOCK else qos.FLIGHT_DATA
-            self.create_subscription(message_class(typ), topic, lambda data, t=topic: self._on_raw(t, data), profile, raw=True)
+            self.create_subscription(message_class(typ), topic, lambda data, t=topic: self._on_raw(t, data), profile,
+                                     raw=True, event_callbacks=qos.subscription_events())
 
     def _on_raw(self, topic: str, data: bytes) -> None:
         if self.error:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import re
 import sys
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
@@ -53,7 +53,7 @@ def _dependencies(pkg: str, text: str) -> list[str]:
     return deps
 
 
-@lru_cache(maxsize=None)
+@cache
 def message_definition(type_name: str) -> str:
     """rosbag2's schema text: the root .msg, then each dependency once, depth first."""
     root = _msg_file(type_name).read_text()

@@ -10,3 +10,22 @@ CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=Reliab
                    durability=DurabilityPolicy.VOLATILE)
 # Diagnostics: latest state is enough.
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def publisher_events():
+    """No default QoS-event handlers on the hot path.
+
+    rclpy gives every publisher and subscription default event handlers (incompatible QoS),
+    each a waitable the executor re-adds to its wait set on every spin: measured here as the
+    largest single cost of the in-process graph. The graph's own QoS is fixed above, so these
+    warnings are given up on its topics.
+    """
+    from rclpy.event_handler import PublisherEventCallbacks
+
+    return PublisherEventCallbacks(use_default_callbacks=False)
+
+
+def subscription_events():
+    from rclpy.event_handler import SubscriptionEventCallbacks
+
+    return SubscriptionEventCallbacks(use_default_callbacks=False)

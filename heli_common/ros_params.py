@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
 from heli_common.paramspec import ParamSpec
@@ -49,11 +50,11 @@ def declare(node: Node, specs: Iterable[ParamSpec], on_change: Callable[[dict], 
     values = {}
     for s in specs:
         default = [float(v) for v in s.default] if s.kind == "float[]" else s.default
-        p = node.declare_parameter(s.name, default, descriptor(s))
         try:
+            p = node.declare_parameter(s.name, default, descriptor(s))
             values[s.name] = s.check(p.value)
-        except ValueError as exc:
-            raise ValueError(f"{node.get_name()}: invalid parameter {exc}") from exc
+        except (ValueError, InvalidParameterValueException, InvalidParameterTypeException) as exc:
+            raise ValueError(f"{node.get_name()}: invalid parameter {s.name}: {exc}") from exc
     if check:
         check(dict(values))
 

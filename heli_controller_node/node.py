@@ -41,11 +41,11 @@ class HeliControllerNode(Node):
         self.fired: dict[int, set[str]] = defaultdict(set)
         self.last_tick = -1
         self.last_msg: WrenchStamped | None = None
-        self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA)
+        self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         for topic, typ, key in ((topics.POSE, PoseStamped, "pose"), (topics.TWIST, TwistStamped, "twist"),
                                 (topics.REF_POSE, PoseStamped, "ref_pose"), (topics.REF_TWIST, TwistStamped, "ref_twist"),
                                 (topics.REF_ACCEL, AccelStamped, "ref_accel")):
-            self.create_subscription(typ, topic, lambda m, k=key: self._on_input(k, m), qos.FLIGHT_DATA)
+            self.create_subscription(typ, topic, lambda m, k=key: self._on_input(k, m), qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
         hz = {"control": rates.control_hz, "approximation": rates.approximation_hz, "adaptation": rates.adaptation_hz}
         self.timers_ = {name: self.create_timer(1.0 / hz[name], lambda n=name: self._on_timer(n)) for name in LOOPS}
 

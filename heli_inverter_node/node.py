@@ -18,9 +18,11 @@ NODE_NAME = "heli_inverter_node"
 
 class HeliInverterNode(Node):
     def __init__(self, **kwargs) -> None:
+        # Read-only parameters only: no parameter services (fewer wait-set entities per spin).
+        kwargs.setdefault("start_parameter_services", False)
         super().__init__(NODE_NAME, **kwargs)
-        self.pub = self.create_publisher(JointState, topics.ACTUATORS, qos.FLIGHT_DATA)
-        self.create_subscription(WrenchStamped, topics.VIRTUAL_CONTROL, self._on_u, qos.FLIGHT_DATA)
+        self.pub = self.create_publisher(JointState, topics.ACTUATORS, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.create_subscription(WrenchStamped, topics.VIRTUAL_CONTROL, self._on_u, qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
         self.dropped = 0
 
     def _on_u(self, msg: WrenchStamped) -> None:

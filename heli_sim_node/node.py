@@ -35,6 +35,8 @@ SIM_SPECS = scenario_specs() + [
     ParamSpec("lockstep_timeout_s", "float", 10.0, "Wall seconds without an actuator command before a lockstep flight stops", 0.1, 3600.0),
     ParamSpec("start_timeout_s", "float", 30.0, "Wall seconds to wait for subscribers before the first step", 0.1, 3600.0),
     ParamSpec("min_state_subscribers", "int", 1, "Subscribers of /heli/pose required before the first step", 0, 100),
+    ParamSpec("require_subscribers", "str", "", "Further start condition: comma-separated topic=count (e.g. a recorder's topics)", read_only=True),
+    ParamSpec("start_settle_s", "float", 0.3, "Wall seconds to wait after the start condition holds (endpoint matching)", 0.0, 60.0),
     ParamSpec("retry_s", "float", 1.0, "Wall seconds before re-publishing an unanswered step", 0.01, 3600.0),
 ]
 
@@ -54,15 +56,16 @@ class HeliSimNode(Node):
         self.started = False
         self.finished = False
         self.error: str | None = None
-        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
-        self.pub_pose = self.create_publisher(PoseStamped, topics.POSE, qos.FLIGHT_DATA)
-        self.pub_twist = self.create_publisher(TwistStamped, topics.TWIST, qos.FLIGHT_DATA)
-        self.pub_wind = self.create_publisher(Vector3Stamped, topics.WIND, qos.FLIGHT_DATA)
-        self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA)
+        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK, event_callbacks=qos.publisher_events())
+        self.pub_pose = self.create_publisher(PoseStamped, topics.POSE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.pub_twist = self.create_publisher(TwistStamped, topics.TWIST, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.pub_wind = self.create_publisher(Vector3Stamped, topics.WIND, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_progress = self.steady.now()
         self._start_wait = self.steady.now()
         self._last_publish = self.steady.now()
+        self._ready_since = None
         self.pace = self.params["pace"]
         if self.pace > 0.0:
             self.create_timer(1.0 / (rates.control_hz * self.pace), self._paced_step, clock=self.steady)
@@ -84,8 +87,13 @@ class HeliSimNode(Node):
         self._last_publish = self.steady.now()
 
     def _ready(self) -> bool:
-        return (self.pub_pose.get_subscription_count() >= self.params["min_state_subscribers"]
-                and self.count_publishers(topics.ACTUATORS) >= 1)
+        if self.pub_pose.get_subscription_count() < self.params["min_state_subscribers"] or self.count_publishers(topics.ACTUATORS) < 1:
+            return False
+        for item in filter(None, (x.strip() for x in self.params["require_subscribers"].split(","))):
+            topic, _, n = item.partition("=")
+            if self.count_subscribers(topic) < int(n or 1):
+                return False
+        return True
 
     def _advance(self) -> None:
         self.sim.advance(self.scenario.rates.substeps)
@@ -104,17 +112,23 @@ class HeliSimNode(Node):
 
     # -- lockstep ---------------------------------------------------------------------------
 
+    def _try_start(self, now) -> None:
+        """First step once every consumer is there (plus a settle time for endpoint matching)."""
+        if self._ready_since is None and self._ready():
+            self._ready_since = now
+        if self._ready_since is not None and (now - self._ready_since).nanoseconds >= self.params["start_settle_s"] * 1e9:
+            self.started = True
+            self._last_progress = now
+            self._publish_state()
+        elif (now - self._start_wait).nanoseconds > self.params["start_timeout_s"] * 1e9:
+            self._fail(f"no controller/inverter appeared within {self.params['start_timeout_s']} s; is the graph running?")
+
     def _watchdog(self) -> None:
         if self.finished:
             return
         now = self.steady.now()
         if not self.started:
-            if self._ready():
-                self.started = True
-                self._last_progress = now
-                self._publish_state()
-            elif (now - self._start_wait).nanoseconds > self.params["start_timeout_s"] * 1e9:
-                self._fail(f"no controller/inverter appeared within {self.params['start_timeout_s']} s; is the graph running?")
+            self._try_start(now)
             return
         idle = (now - self._last_progress).nanoseconds / 1e9
         if idle > self.params["lockstep_timeout_s"]:
@@ -145,8 +159,7 @@ class HeliSimNode(Node):
         if self.finished:
             return
         if not self.started:
-            self.started = True
-            self._publish_state()
+            self._try_start(self.steady.now())
             return
         self._advance()
 

@@ -14,10 +14,10 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from heli_common import qos, topics
 from heli_common.messages import accel_msg, from_time, pose_msg, twist_msg
+from heli_common.node_main import spin_node
 from heli_common.paramspec import ParamSpec
 from heli_common.rates import RATE_SPECS, Rates
 from heli_common.ros_params import declare
-from heli_common.node_main import spin_node
 from heli_common.scenario import TRAJECTORIES
 from trajectory_node.reference import make_trajectory
 
@@ -29,14 +29,16 @@ TRAJECTORY_SPECS = list(RATE_SPECS) + [
 
 class TrajectoryNode(Node):
     def __init__(self, **kwargs) -> None:
+        # Read-only parameters only: no parameter services (fewer wait-set entities per spin).
+        kwargs.setdefault("start_parameter_services", False)
         super().__init__(NODE_NAME, **kwargs)
         self.params = declare(self, TRAJECTORY_SPECS)
         self.rates = Rates.from_parameters(self.params)
         self.trajectory = make_trajectory(self.params["scenario.trajectory"])
-        self.pub_pose = self.create_publisher(PoseStamped, topics.REF_POSE, qos.FLIGHT_DATA)
-        self.pub_twist = self.create_publisher(TwistStamped, topics.REF_TWIST, qos.FLIGHT_DATA)
-        self.pub_accel = self.create_publisher(AccelStamped, topics.REF_ACCEL, qos.FLIGHT_DATA)
-        self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, qos.CLOCK)
+        self.pub_pose = self.create_publisher(PoseStamped, topics.REF_POSE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.pub_twist = self.create_publisher(TwistStamped, topics.REF_TWIST, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.pub_accel = self.create_publisher(AccelStamped, topics.REF_ACCEL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, qos.CLOCK, event_callbacks=qos.subscription_events())
 
     def _on_clock(self, msg: ClockMsg) -> None:
         ns = from_time(msg.clock)

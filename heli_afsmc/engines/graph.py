@@ -26,6 +26,10 @@ from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.rosenv import apply_network_defaults
 from heli_common.scenario import Scenario, scenario_to_parameters
 
+# Every consumer of every topic (recorder included) must be there before the first step.
+REQUIRED = ",".join(f"{t}={n}" for t, n in (
+    (topics.CLOCK, 3), (topics.POSE, 2), (topics.TWIST, 2), (topics.WIND, 1), (topics.REF_POSE, 2), (topics.REF_TWIST, 2),
+    (topics.REF_ACCEL, 2), (topics.VIRTUAL_CONTROL, 2), (topics.ACTUATORS, 2)))
 NODES = ("heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_bag_recorder")
 
 
@@ -41,7 +45,8 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
     common = scenario_to_parameters(scenario)
     doc = {
         "/**": {"ros__parameters": {k: v for k, v in common.items() if k.startswith("rates.")} | {"use_sim_time": True}},
-        "heli_sim_node": {"ros__parameters": common | {"pace": float(pace), "min_state_subscribers": 2 if recorder else 1}},
+        "heli_sim_node": {"ros__parameters": common | {"pace": float(pace), "min_state_subscribers": 2 if recorder else 1,
+                                                       "require_subscribers": REQUIRED if recorder else "", "use_sim_time": False}},
         "trajectory_node": {"ros__parameters": {"scenario.trajectory": scenario.trajectory}},
         "heli_controller_node": {"ros__parameters": {"controller": controller}},
         "heli_bag_recorder": {"ros__parameters": {"output": str(bag)}},
@@ -77,7 +82,7 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     flight = write_flight_params(out, scenario, controller, pace, bag)
     start = time.perf_counter()
     if processes:
-        _run_processes(base, flight, scenario, progress)
+        _run_processes(base, flight, scenario, progress, domain_id)
     else:
         _run_in_process(base, flight, scenario, progress, domain_id)
     wall = time.perf_counter() - start
@@ -132,8 +137,10 @@ def _script(name: str) -> list[str]:
     raise RuntimeError(f"console script {name} not found; install the package (make venv)")
 
 
-def _run_processes(base: Path, flight: Path, scenario: Scenario, progress) -> None:
+def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None) -> None:
     env = apply_network_defaults(dict(os.environ))
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)  # let each child set up its own library path
     args = ["--ros-args", "--params-file", str(base), "--params-file", str(flight)]
     procs: dict[str, subprocess.Popen] = {}
@@ -158,7 +165,7 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress) -> No
         for p in procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
-        for name, p in procs.items():
+        for p in procs.values():
             try:
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:

@@ -1,0 +1,93 @@
+"""The node graph: same flight as the offline engine, reproducible bags in rosbag2's layout."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from heli_afsmc.engines.graph import fly_graph
+from heli_afsmc.engines.offline import fly_offline
+from heli_common import topics
+from heli_common.metrics import compute_metrics
+from heli_common.scenario import Scenario
+from heli_controller_node.config import ControllerConfig
+
+SHORT = Scenario(duration_s=3.0)
+
+
+def _raw(bag: Path) -> dict[str, list[bytes]]:
+    out: dict[str, list[bytes]] = {}
+    with open(bag, "rb") as f:
+        for _, channel, msg in make_reader(f).iter_messages():
+            out.setdefault(channel.topic, []).append(msg.data)
+    return out
+
+
+@pytest.fixture(scope="module")
+def graph_flights(tmp_path_factory):
+    import os
+    base = int(os.environ["ROS_DOMAIN_ID"])
+    a = fly_graph(SHORT, "afsmc", tmp_path_factory.mktemp("g1"), domain_id=(base + 50) % 100 + 1)
+    b = fly_graph(SHORT, "afsmc", tmp_path_factory.mktemp("g2"), domain_id=(base + 51) % 100 + 1)
+    return a, b
+
+
+def test_graph_equals_offline(graph_flights):
+    g = graph_flights[0]
+    off = fly_offline(SHORT, ControllerConfig.from_file(), "afsmc")
+    sub = SHORT.rates.substeps
+    # Same core objects, same order, same rates: the same floating-point operations.
+    np.testing.assert_array_equal(g.record.position, off.record.position[::sub])
+    np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+    mg, mo = compute_metrics(g.record), compute_metrics(off.record)
+    # Metrics differ only by the sampling (control rate in the bag, physics rate offline).
+    for key in ("mse_m2", "mae_m", "iae_m_s", "iae_paper", "rise_time_s"):
+        assert mg[key] == pytest.approx(mo[key], rel=0.01), key
+    assert not mg["diverged"]
+
+
+def test_two_graph_runs_give_identical_payloads(graph_flights):
+    a, b = (_raw(g.bag_path) for g in graph_flights)
+    assert set(a) == set(topics.RECORDED)
+    for topic in topics.RECORDED:
+        assert a[topic] == b[topic], topic
+    n = int(SHORT.duration_s * SHORT.rates.control_hz)
+    assert len(a[topics.POSE]) == n + 1 and len(a[topics.ACTUATORS]) == n
+
+
+def test_bag_is_in_rosbag2_layout_and_reads_with_both_readers(graph_flights):
+    bag = graph_flights[0].bag_path
+    with open(bag, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert reader.get_header().profile == "ros2"
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert schemas["geometry_msgs/msg/PoseStamped"].encoding == "ros2msg"
+        assert b"MSG: std_msgs/Header" in schemas["geometry_msgs/msg/PoseStamped"].data
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr" and "offered_qos_profiles" in ch.metadata
+        meta = list(reader.iter_metadata())
+        assert any(m.name == "rosbag2" and "serialized_metadata" in m.metadata for m in meta)
+    from mcap_ros2.reader import read_ros2_messages
+
+    seen = {m.channel.topic for m in read_ros2_messages(str(bag))}
+    assert seen == set(topics.RECORDED)
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as r:
+        assert {c.topic for c in r.connections} == set(topics.RECORDED)
+        conn = next(c for c in r.connections if c.topic == topics.ACTUATORS)
+        _, t, raw = next(r.messages(connections=[conn]))
+        msg = r.deserialize(raw, conn.msgtype)
+        assert list(msg.name) == ["theta_m", "theta_t", "a_s", "b_s"]
+        assert t == 0  # log_time is the sim-time stamp
+
+
+def test_processes_engine_flight_completes(tmp_path, domain_id):
+    g = fly_graph(Scenario(duration_s=1.0), "smc", tmp_path, processes=True, domain_id=domain_id)
+    raw = _raw(g.bag_path)
+    assert set(raw) == set(topics.RECORDED)
+    assert len(raw[topics.POSE]) == 501
+    off = fly_offline(Scenario(duration_s=1.0), ControllerConfig.from_file(), "smc")
+    np.testing.assert_array_equal(g.record.actuators, off.record.actuators)

@@ -1,0 +1,111 @@
+"""Node-level behaviour, each test with its own Context and domain, one executor, no sleeps."""
+
+import time
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from heli_common.paramspec import DEFAULT_PARAMS_FILE
+
+CLI = ["--ros-args", "--params-file", str(DEFAULT_PARAMS_FILE)]
+
+
+@pytest.fixture
+def ctx(domain_id):
+    c = Context()
+    rclpy.init(context=c, domain_id=domain_id)
+    yield c
+    rclpy.try_shutdown(context=c)
+
+
+def test_controller_rejects_invalid_parameters_and_keeps_the_old_ones(ctx):
+    from heli_controller_node.node import HeliControllerNode
+
+    node = HeliControllerNode(context=ctx, cli_args=CLI)
+    try:
+        before = node.get_parameter("smc.eta_position").value
+        for name, value, why in [
+            ("smc.eta_position", [-1.0, 1.0, 1.0], "outside"),
+            ("controller", "pid", "not one of"),
+            ("shared.c_position", [1.0, 1.0], "3 values"),
+            ("afsmc.gain_position", -5.0, ""),
+        ]:
+            res = node.set_parameters([Parameter(name, value=value)])[0]
+            assert not res.successful, name
+            assert why in res.reason
+        assert list(node.get_parameter("smc.eta_position").value) == list(before)
+        # Rates are read-only: a rate that would break the control grid cannot be set at run time.
+        res = node.set_parameters([Parameter("rates.adaptation_hz", value=300)])[0]
+        assert not res.successful
+        ok = node.set_parameters([Parameter("afsmc.eta_attitude", value=[0.2, 0.2, 0.2])])[0]
+        assert ok.successful and list(node.controller.eta[3:]) == [0.2, 0.2, 0.2]
+        ok = node.set_parameters([Parameter("controller", value="smc")])[0]
+        assert ok.successful and node.controller.name == "smc"
+    finally:
+        node.destroy_node()
+
+
+def test_invalid_start_up_parameter_is_refused(ctx):
+    from heli_controller_node.node import HeliControllerNode
+
+    with pytest.raises(Exception, match="tilt_max_deg"):
+        # The params file names the node, which beats a plain -p: address the node in the override too.
+        HeliControllerNode(context=ctx, cli_args=CLI + ["-p", "heli_controller_node:shared.tilt_max_deg:=95.0"])
+
+
+def test_every_parameter_has_a_description_and_range(ctx):
+    from heli_controller_node.node import HeliControllerNode
+
+    node = HeliControllerNode(context=ctx, cli_args=CLI)
+    try:
+        for name in ("shared.tilt_max_deg", "rates.control_hz", "afsmc.gain_position"):
+            d = node.describe_parameter(name)
+            assert d.description
+            assert d.floating_point_range or d.integer_range
+    finally:
+        node.destroy_node()
+
+
+def test_controller_timers_fire_at_their_rates_on_sim_time(ctx):
+    """Drive /clock by hand over 0.1 s of sim time: 50 control, 25 approximation, 10 adaptation fires."""
+    from rosgraph_msgs.msg import Clock as ClockMsg
+
+    from heli_common.messages import to_time
+    from heli_controller_node.node import HeliControllerNode
+
+    node = HeliControllerNode(context=ctx, cli_args=CLI)
+    clock_node = rclpy.create_node("test_clock", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(clock_node)
+    counts = {"control": 0, "approximation": 0, "adaptation": 0}
+    orig = node._on_timer
+
+    def counting(name):
+        counts[name] += 1
+        orig(name)
+
+    node._on_timer = counting
+    for name, tmr in node.timers_.items():
+        tmr.callback = lambda n=name: node._on_timer(n)
+    pub = clock_node.create_publisher(ClockMsg, "/clock", 10)
+    try:
+        deadline = time.monotonic() + 10
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        for k in range(1, 51):
+            target = k * 2_000_000
+            pub.publish(ClockMsg(clock=to_time(target)))
+            # Spin until the controller's clock has this tick and its due timers have run.
+            due = sum(1 for n, e in (("control", 1), ("approximation", 2), ("adaptation", 5)) if k % e == 0)
+            fired_before = sum(counts.values())
+            deadline = time.monotonic() + 5
+            while (node.get_clock().now().nanoseconds < target or sum(counts.values()) - fired_before < due) and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.05)
+        assert counts == {"control": 50, "approximation": 25, "adaptation": 10}
+    finally:
+        node.destroy_node()
+        clock_node.destroy_node()

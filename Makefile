@@ -23,9 +23,8 @@ $(STAMP): requirements.txt pyproject.toml setup.py
 	@touch $@
 
 demo: venv
-	$(VENV)/bin/heli-afsmc fly --engine offline --controller smc --out out/paper/smc
-	$(VENV)/bin/heli-afsmc fly --engine offline --controller afsmc --out out/paper/afsmc
-	$(PY) -c 'import json; [print(c, {k: json.load(open(f"out/paper/{c}/metrics.json"))[k] for k in ("mae_m", "mae_after_15s_m", "iae_paper", "overshoot_pct")}) for c in ("smc", "afsmc")]'
+	$(VENV)/bin/heli-afsmc compare --engine graph --out out/paper
+	@cat out/paper/comparison.md
 
 test: venv
 	$(PY) -m ruff check .

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import yaml
 from mcap_ros2.reader import read_ros2_messages
 
 from heli_common import topics
@@ -15,6 +16,17 @@ from heli_inverter_node.inverter import ACTUATOR_NAMES
 
 def _ns(h) -> int:
     return int(h.stamp.sec) * 1_000_000_000 + int(h.stamp.nanosec)
+
+
+def flight_info(path: Path | str) -> dict:
+    """The ``heli_afsmc`` metadata of a bag (controller, engine, scenario), or {} for a foreign bag."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        for m in make_reader(f).iter_metadata():
+            if m.name == "heli_afsmc":
+                return yaml.safe_load(m.metadata.get("flight", "")) or {}
+    return {}
 
 
 def read_record(path: Path | str, duration_s: float | None = None) -> FlightRecord:
@@ -55,3 +67,14 @@ def read_record(path: Path | str, duration_s: float | None = None) -> FlightReco
         virtual_control=np.array([u[s] for s in sorted(u) if s < stamps[-1]]).reshape(-1, 4),
         duration_s=duration_s,
     )
+
+
+def metrics_from_bag(path: Path | str) -> dict:
+    """metrics.json content recomputed from a bag alone (what ``heli-afsmc metrics`` prints)."""
+    from heli_common.metrics import compute_metrics
+
+    info = flight_info(path)
+    duration = (info.get("scenario") or {}).get("duration_s")
+    m = compute_metrics(read_record(path, duration))
+    m.update(controller=info.get("controller"), engine=info.get("engine"), scenario=info.get("scenario"), bag=str(path))
+    return m

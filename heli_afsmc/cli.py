@@ -1,7 +1,9 @@
 """``heli-afsmc``: fly, compare, inspect and plot flights.
 
-Sub-commands: ``fly`` (one flight, any engine), ``bounds`` (the model-mismatch bounds behind the
-switching gains). Run ``heli-afsmc COMMAND --help`` for each one's options.
+Sub-commands: ``fly`` (one flight, any engine), ``compare`` (SMC and AFSMC side by side, with
+comparison.md and the figures), ``metrics BAG`` (metrics.json from a bag alone), ``plot BAG...``
+(Figs 6-9 from bags), ``bounds`` (the model-mismatch bounds behind the switching gains).
+Run ``heli-afsmc COMMAND --help`` for each one's options.
 """
 
 from __future__ import annotations
@@ -42,10 +44,10 @@ def _load(args):
     return config, scenario
 
 
-def _progress(label: str, duration: float):
+def _progress(label: str, duration: float, file: Path | None = None):
     from heli_afsmc.progress import Progress
 
-    return Progress(label, duration)
+    return Progress(label, duration, file=file)
 
 
 def fly(args) -> dict:
@@ -54,7 +56,7 @@ def fly(args) -> dict:
 
     config, scenario = _load(args)
     out = Path(args.out)
-    progress = _progress(f"{args.controller}/{args.engine}", scenario.duration_s)
+    progress = _progress(f"{args.controller}/{args.engine}", scenario.duration_s, args.progress_file)
     if args.engine == "offline":
         from heli_afsmc.engines.offline import fly_offline
 
@@ -62,7 +64,6 @@ def fly(args) -> dict:
             raise CliError("--pace applies to the graph engines only")
         res = fly_offline(scenario, config, args.controller, progress=progress.update)
         record, wall = res.record, res.wall_time_s
-        extra: dict = {}
     else:
         from heli_afsmc.engines.graph import fly_graph
 
@@ -71,14 +72,114 @@ def fly(args) -> dict:
                             processes=args.engine == "processes", progress=progress.update)
         except (RuntimeError, OSError) as exc:
             raise CliError(str(exc)) from exc
-        record, wall = res.record, res.wall_time_s
-        extra = {"bag": str(res.bag_path)}
+        progress.done()
+        from heli_afsmc.bag import metrics_from_bag
+
+        metrics = metrics_from_bag(res.bag_path)  # exactly what `heli-afsmc metrics BAG` computes
+        metrics["wall_time_s"] = res.wall_time_s
+        _write_json(out / "metrics.json", metrics)
+        return metrics
     progress.done()
     metrics = compute_metrics(record)
-    metrics.update(controller=args.controller, engine=args.engine, wall_time_s=wall,
-                   scenario=scenario.to_dict(), **extra)
+    metrics.update(controller=args.controller, engine=args.engine, wall_time_s=wall, scenario=scenario.to_dict())
     _write_json(out / "metrics.json", metrics)
     return metrics
+
+
+def compare(args) -> dict:
+    """Fly SMC and AFSMC in parallel (one process each, own ROS domain), then report from the bags."""
+    import os
+    import subprocess
+
+    from heli_afsmc.progress import watch
+
+    _load(args)  # refuse bad input before starting anything
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    base = int(os.environ.get("ROS_DOMAIN_ID") or os.getpid() % 90 + 5)
+    procs, files = [], {}
+    for i, name in enumerate(("smc", "afsmc")):
+        cmd = [sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", args.engine, "--controller", name,
+               "--out", str(out / name), "--progress-file", str(out / f".{name}.progress")]
+        for flag, val in (("--scenario", args.scenario), ("--duration", args.duration), ("--params", args.params), ("--pace", args.pace)):
+            if val:
+                cmd += [flag, str(val)]
+        env = apply_network_defaults(dict(os.environ))
+        env["ROS_DOMAIN_ID"] = str((base + 1 + i) % 100 + 1)
+        files[name] = out / f".{name}.progress"
+        procs.append(subprocess.Popen(cmd, env=env))
+    try:
+        watch(files, procs)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+            p.wait()
+    for f in files.values():
+        f.unlink(missing_ok=True)
+    failed = [n for n, p in zip(("smc", "afsmc"), procs) if p.returncode != 0]
+    if failed:
+        raise CliError(f"flight(s) failed: {', '.join(failed)}")
+    return report(out, args.engine)
+
+
+def report(out: Path, engine: str) -> dict:
+    """comparison.md (and the figures, from the bags) for out/smc and out/afsmc."""
+    from heli_afsmc.report import write_comparison
+
+    metrics = {}
+    records = {}
+    for name in ("smc", "afsmc"):
+        bag = out / name / "flight.mcap"
+        if engine != "offline":
+            from heli_afsmc.bag import flight_info, metrics_from_bag, read_record
+
+            m = metrics_from_bag(bag)
+            m["wall_time_s"] = json.loads((out / name / "metrics.json").read_text()).get("wall_time_s")
+            records[name] = read_record(bag, (flight_info(bag).get("scenario") or {}).get("duration_s"))
+        else:
+            m = json.loads((out / name / "metrics.json").read_text())
+        metrics[name] = m
+    write_comparison(metrics, out)
+    if records:
+        from heli_afsmc.figures import plot_all
+
+        plot_all(records, out)
+    print(f"wrote {out / 'comparison.md'}" + (" and figures" if records else " (offline engine: no bags, no figures)"))
+    return metrics
+
+
+def metrics_cmd(args) -> dict:
+    """Recompute metrics.json from a bag alone."""
+    from heli_afsmc.bag import metrics_from_bag
+
+    try:
+        m = metrics_from_bag(args.bag)
+    except (OSError, ValueError) as exc:
+        raise CliError(f"cannot read {args.bag}: {exc}") from exc
+    if args.out:
+        _write_json(Path(args.out), m)
+    else:
+        print(json.dumps(m, indent=2, sort_keys=True))
+    return m
+
+
+def plot_cmd(args) -> list:
+    """Draw Figs 6-9 from one or more bags (labelled by the controller each bag records)."""
+    from heli_afsmc.bag import flight_info, read_record
+    from heli_afsmc.figures import plot_all
+
+    records = {}
+    for bag in args.bags:
+        try:
+            info = flight_info(bag)
+            records[info.get("controller") or Path(bag).stem] = read_record(bag)
+        except (OSError, ValueError) as exc:
+            raise CliError(f"cannot read {bag}: {exc}") from exc
+    paths = plot_all(records, Path(args.out))
+    for p in paths:
+        print(p)
+    return paths
 
 
 def bounds(args) -> dict:
@@ -122,8 +223,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=("afsmc", "smc"), default="afsmc")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--progress-file", type=Path, default=None, help=argparse.SUPPRESS)
     common(p)
     p.set_defaults(func=fly)
+
+    p = sub.add_parser("compare", help="fly SMC and AFSMC, write OUT/comparison.md, figures, bags and metrics")
+    p.add_argument("--engine", choices=ENGINES, default="graph")
+    p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (graph engines; 0 = lockstep)")
+    p.add_argument("--out", type=Path, required=True)
+    common(p)
+    p.set_defaults(func=compare)
+
+    p = sub.add_parser("metrics", help="recompute metrics.json from a recorded bag")
+    p.add_argument("bag", type=Path)
+    p.add_argument("--out", type=Path, default=None, help="write here instead of printing")
+    p.set_defaults(func=metrics_cmd)
+
+    p = sub.add_parser("plot", help="draw the paper-style figures from bags")
+    p.add_argument("bags", type=Path, nargs="+")
+    p.add_argument("--out", type=Path, required=True)
+    p.set_defaults(func=plot_cmd)
 
     p = sub.add_parser("bounds", help="print the model-mismatch bounds behind the switching gains")
     common(p)

@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import time
+from pathlib import Path
 
 
 class Progress:
-    def __init__(self, label: str, duration_s: float, stream=None) -> None:
+    """``update(t_sim, wall)`` about once a sim second; ``file`` also gets the figures as JSON
+    (for a parent process that shows several flights at once)."""
+
+    def __init__(self, label: str, duration_s: float, stream=None, file: Path | None = None) -> None:
         self.label, self.duration = label, duration_s
         self.stream = stream or sys.stderr
+        self.file = file
         self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.start = time.monotonic()
         self._shown = False
@@ -20,9 +26,14 @@ class Progress:
         return f"{self.label}: t = {t_sim:6.1f} / {self.duration:.1f} s  {rtf:5.1f}x real time  ETA {eta:5.1f} s"
 
     def update(self, t_sim: float, wall: float | None = None) -> None:
+        wall = time.monotonic() - self.start if wall is None else wall
+        if self.file is not None:
+            try:
+                self.file.write_text(json.dumps({"t_sim": t_sim, "wall": wall, "duration": self.duration}))
+            except OSError:
+                self.file = None  # progress is a convenience: never fail a flight for it
         if not self.enabled:
             return
-        wall = time.monotonic() - self.start if wall is None else wall
         self.stream.write("\r" + self.line(t_sim, wall))
         self.stream.flush()
         self._shown = True
@@ -31,3 +42,25 @@ class Progress:
         if self.enabled and self._shown:
             self.stream.write("\n")
             self.stream.flush()
+
+
+def watch(files: dict[str, Path], procs, stream=None, period_s: float = 0.5) -> None:
+    """Show the progress of several child flights on one terminal line until all have exited."""
+    stream = stream or sys.stderr
+    tty = hasattr(stream, "isatty") and stream.isatty()
+    while any(p.poll() is None for p in procs):
+        if tty:
+            parts = []
+            for name, f in files.items():
+                try:
+                    d = json.loads(f.read_text())
+                    rtf = d["t_sim"] / d["wall"] if d["wall"] > 0 else 0.0
+                    eta = (d["duration"] - d["t_sim"]) / rtf if rtf > 0 else float("inf")
+                    parts.append(f"{name} {d['t_sim']:5.1f}/{d['duration']:.0f} s {rtf:4.1f}x ETA {eta:4.0f} s")
+                except (OSError, ValueError, KeyError):
+                    parts.append(f"{name} starting")
+            stream.write("\r" + " | ".join(parts))
+            stream.flush()
+        time.sleep(period_s)  # a terminal display, not the control path
+    if tty:
+        stream.write("\n")

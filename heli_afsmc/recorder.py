@@ -27,6 +27,8 @@ NODE_NAME = "heli_bag_recorder"
 RECORDER_SPECS = [
     ParamSpec("output", "str", "flight.mcap", "Bag file to write (.mcap)", read_only=True),
     ParamSpec("flush_interval_s", "float", 1.0, "Sim seconds between chunk flushes (crash safety)", 0.001, 3600.0, read_only=True),
+    ParamSpec("flight_info", "str", "", "YAML describing the flight (controller, scenario), stored in the bag's heli_afsmc metadata",
+              read_only=True),
 ]
 QOS_YAML = ("- history: 1\n  depth: {depth}\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n"
             "  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n"
@@ -82,6 +84,11 @@ class McapBagWriter:
         except OSError as exc:
             raise BagWriteError(f"flushing bag {self.path} failed: {exc.strerror or exc}") from exc
 
+    def add_flight_info(self, text: str) -> None:
+        """What was flown (controller, scenario) as a ``heli_afsmc`` metadata record."""
+        if text:
+            self._w.add_metadata("heli_afsmc", {"flight": text})
+
     def close(self) -> None:
         if self._closed:
             return
@@ -118,6 +125,7 @@ class HeliBagRecorder(Node):
         super().__init__(NODE_NAME, **kwargs)
         self.params = declare(self, RECORDER_SPECS)
         self.bag = McapBagWriter(Path(self.params["output"]))
+        self.bag.add_flight_info(self.params["flight_info"])
         self.flush_ns = int(self.params["flush_interval_s"] * 1e9)
         self._next_flush = self.flush_ns
         self.last_stamp: dict[str, int] = {}

@@ -40,7 +40,8 @@ class GraphResult:
     bag_path: Path
 
 
-def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: float, bag: Path, recorder: bool = True) -> Path:
+def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: float, bag: Path, recorder: bool = True,
+                        processes: bool = False) -> Path:
     """The flight's own params file (scenario, controller, pacing, bag), layered over the main one."""
     common = scenario_to_parameters(scenario)
     doc = {
@@ -49,7 +50,9 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
                                                        "require_subscribers": REQUIRED if recorder else "", "use_sim_time": False}},
         "trajectory_node": {"ros__parameters": {"scenario.trajectory": scenario.trajectory}},
         "heli_controller_node": {"ros__parameters": {"controller": controller}},
-        "heli_bag_recorder": {"ros__parameters": {"output": str(bag)}},
+        "heli_bag_recorder": {"ros__parameters": {"output": str(bag), "flight_info": yaml.safe_dump(
+            {"controller": controller, "engine": "processes" if processes else "graph", "pace": float(pace),
+             "scenario": scenario.to_dict()}, sort_keys=False)}},
     }
     out.mkdir(parents=True, exist_ok=True)
     path = out / "flight_params.yaml"
@@ -79,7 +82,7 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     if bag.exists():
         bag.unlink()
     base = Path(params_file) if params_file else DEFAULT_PARAMS_FILE
-    flight = write_flight_params(out, scenario, controller, pace, bag)
+    flight = write_flight_params(out, scenario, controller, pace, bag, processes=processes)
     start = time.perf_counter()
     if processes:
         _run_processes(base, flight, scenario, progress, domain_id)

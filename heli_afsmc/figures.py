@@ -1,0 +1,109 @@
+"""Figures in the spirit of the paper's Figs 6-9, drawn from bags."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from heli_common.metrics import ACTUATORS, FlightRecord, error_norm  # noqa: E402
+
+COLORS = {"smc": "tab:red", "afsmc": "tab:blue"}
+UNITS = {"theta_m": "rad", "theta_t": "rad", "a_s": "rad", "b_s": "rad"}
+
+
+def _label(name: str) -> str:
+    return {"smc": "SMC", "afsmc": "AFSMC"}.get(name, name)
+
+
+def plot_all(flights: dict[str, FlightRecord], out: Path, zoom: tuple[float, float] | None = None) -> list[Path]:
+    """Write fig6_position.png, fig7_path3d.png, fig8_error.png, fig9_control.png; return the paths.
+
+    ``zoom`` is the window of Fig. 9's right-hand panels, s: by default 60-61 s (inside the
+    lateral wind), or the last whole second before the end of a shorter flight."""
+    out.mkdir(parents=True, exist_ok=True)
+    if zoom is None:
+        end = min(r.t_command[-1] for r in flights.values() if len(r.t_command))
+        zoom = (60.0, 61.0) if end >= 61.0 else (max(0.0, end - 1.5), max(0.5, end - 0.5))
+    paths = [_fig6(flights, out), _fig7(flights, out), _fig8(flights, out), _fig9(flights, out, zoom)]
+    plt.close("all")
+    return paths
+
+
+def _fig6(flights, out):
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    first = next(iter(flights.values()))
+    for i, (ax, axis) in enumerate(zip(axes, "xyz")):
+        ax.plot(first.t, first.reference[:, i], "k--", lw=1.2, label="reference")
+        for name, rec in flights.items():
+            ax.plot(rec.t, rec.position[:, i], color=COLORS.get(name), lw=0.9, label=_label(name))
+        ax.set_ylabel(f"{axis} (m)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle("Fig. 6 - position tracking")
+    return _save(fig, out / "fig6_position.png")
+
+
+def _fig7(flights, out):
+    fig = plt.figure(figsize=(8, 7))
+    ax = fig.add_subplot(projection="3d")
+    first = next(iter(flights.values()))
+    ax.plot(*first.reference.T, "k--", lw=1.0, label="reference")
+    for name, rec in flights.items():
+        ax.plot(*rec.position.T, color=COLORS.get(name), lw=0.8, label=_label(name))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.legend()
+    ax.set_title("Fig. 7 - 3D path")
+    return _save(fig, out / "fig7_path3d.png")
+
+
+def _fig8(flights, out):
+    fig, (a, b) = plt.subplots(2, 1, figsize=(10, 7))
+    for name, rec in flights.items():
+        e = error_norm(rec)
+        a.plot(rec.t, e, color=COLORS.get(name), lw=0.9, label=_label(name))
+        late = rec.t >= 15.0
+        b.plot(rec.t[late], 1000 * e[late], color=COLORS.get(name), lw=0.7, label=_label(name))
+    a.set_ylabel("||P_d - P|| (m)")
+    a.set_yscale("log")
+    b.set_ylabel("||P_d - P|| (mm), t >= 15 s")
+    b.set_xlabel("time (s)")
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right")
+    fig.suptitle("Fig. 8 - tracking error, SMC vs AFSMC")
+    return _save(fig, out / "fig8_error.png")
+
+
+def _fig9(flights, out, zoom):
+    fig, axes = plt.subplots(4, 2, figsize=(13, 10), gridspec_kw={"width_ratios": [3, 1]})
+    for i, act in enumerate(ACTUATORS):
+        full, z = axes[i]
+        for name, rec in flights.items():
+            full.plot(rec.t_command, rec.actuators[:, i], color=COLORS.get(name), lw=0.5, label=_label(name), alpha=0.8)
+            m = (rec.t_command >= zoom[0]) & (rec.t_command <= zoom[1])
+            z.step(rec.t_command[m], rec.actuators[m, i], where="post", color=COLORS.get(name), lw=0.8, label=_label(name))
+        full.set_ylabel(f"{act} ({UNITS[act]})")
+        full.axvspan(*zoom, color="0.85")
+        z.set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s" if i == 0 else "", fontsize=9)
+        for ax in (full, z):
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(loc="upper right")
+    axes[-1][0].set_xlabel("time (s)")
+    axes[-1][1].set_xlabel("time (s)")
+    fig.suptitle("Fig. 9 - control efforts Ua = [theta_m, theta_t, a_s, b_s], SMC vs AFSMC")
+    fig.tight_layout()
+    return _save(fig, out / "fig9_control.png")
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+

@@ -1,0 +1,69 @@
+"""compare / metrics / plot: the report agrees with the bags, figures are drawn, progress behaves."""
+
+import io
+import json
+import re
+
+import pytest
+
+from heli_afsmc.cli import main
+from heli_afsmc.progress import Progress
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    assert main(["compare", "--engine", "graph", "--duration", "2", "--out", str(out)]) == 0
+    return out
+
+
+def test_comparison_agrees_with_metrics_recomputed_from_the_bags(compared, capsys):
+    md = (compared / "comparison.md").read_text()
+    for name in ("smc", "afsmc"):
+        capsys.readouterr()
+        assert main(["metrics", str(compared / name / "flight.mcap")]) == 0
+        again = json.loads(capsys.readouterr().out)
+        saved = json.loads((compared / name / "metrics.json").read_text())
+        saved.pop("wall_time_s")
+        assert again == saved
+        assert again["controller"] == name and again["engine"] == "graph"
+        row = next(line for line in md.splitlines() if line.startswith(f"| {name.upper()} | measured"))
+        cells = [c.strip() for c in row.split("|")[1:-1]]
+        assert float(cells[2]) == pytest.approx(again["mse_m2"], rel=1e-3)  # 4 significant digits in the table
+        assert float(cells[3]) == pytest.approx(again["mae_m"], rel=1e-3)
+        assert int(cells[4]) == round(again["iae_paper"])
+    assert "| SMC | paper | 0.0378 | 0.0927 | 2256 |" in md and "| AFSMC | paper | 0.0209 | 0.0072 | 859 |" in md
+    assert "## Definitions" in md and "differ from the paper" in md
+
+
+def test_figures_are_drawn_from_the_bags(compared, tmp_path):
+    for fig in ("fig6_position", "fig7_path3d", "fig8_error", "fig9_control"):
+        data = (compared / f"{fig}.png").read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, fig
+    assert main(["plot", str(compared / "smc" / "flight.mcap"), "--out", str(tmp_path)]) == 0
+    assert len(list(tmp_path.glob("fig*.png"))) == 4
+
+
+def test_metrics_of_a_missing_bag_is_one_clear_error(tmp_path, capsys):
+    assert main(["metrics", str(tmp_path / "nope.mcap")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+class _Tty(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_on_a_terminal_and_quiet_elsewhere(tmp_path):
+    tty = _Tty()
+    p = Progress("afsmc/graph", 120.0, stream=tty)
+    p.update(30.0, 15.0)
+    p.done()
+    line = tty.getvalue()
+    assert re.search(r"t = +30\.0 / 120\.0 s +2\.0x real time +ETA +45\.0 s", line)
+    quiet = io.StringIO()
+    q = Progress("x", 10.0, stream=quiet, file=tmp_path / "p.json")
+    q.update(5.0, 1.0)
+    q.done()
+    assert quiet.getvalue() == ""
+    assert json.loads((tmp_path / "p.json").read_text())["t_sim"] == 5.0

@@ -77,3 +77,13 @@ heli_bag_recorder:
   ros__parameters:
     output: "flight.mcap"        # bag file to write
     flush_interval_s: 1.0        # sim seconds between chunk flushes (crash safety)
+
+heli_inverter_node:
+  ros__parameters:
+    # Actuator limits [min, max], rad: commands beyond are clamped, flagged and counted.
+    # Wide on purpose: the paper's flights (SMC and AFSMC, nominal and +-20 %) never reach them.
+    limits:
+      theta_m: [-1.0, 2.0]
+      theta_t: [-10.0, 10.0]
+      a_s: [-1.5, 1.5]
+      b_s: [-1.5, 1.5]

@@ -62,7 +62,13 @@ def fly(args) -> dict:
 
         if args.pace:
             raise CliError("--pace applies to the graph engines only")
-        res = fly_offline(scenario, config, args.controller, progress=progress.update)
+        from heli_inverter_node.node import load_limits
+
+        try:
+            limits = load_limits(args.params)
+        except ValueError as exc:
+            raise CliError(str(exc)) from exc
+        res = fly_offline(scenario, config, args.controller, progress=progress.update, limits=limits)
         record, wall = res.record, res.wall_time_s
     else:
         from heli_afsmc.engines.graph import fly_graph

@@ -15,7 +15,9 @@ import sys
 from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from std_msgs.msg import Bool
 
 from heli_common import qos, topics
 from heli_common.msgdefs import message_class, message_definition
@@ -130,12 +132,24 @@ class HeliBagRecorder(Node):
         self._next_flush = self.flush_ns
         self.last_stamp: dict[str, int] = {}
         self.error: str | None = None
+        self.subs = []
         for topic in topics.RECORDED:
             typ = topics.TYPES[topic]
             self.bag.add_topic(topic, typ)
             profile = qos.CLOCK if topic == topics.CLOCK else qos.FLIGHT_DATA
-            self.create_subscription(message_class(typ), topic, lambda data, t=topic: self._on_raw(t, data), profile,
-                                     raw=True, event_callbacks=qos.subscription_events())
+            self.subs.append(self.create_subscription(message_class(typ), topic, lambda data, t=topic: self._on_raw(t, data), profile,
+                                                      raw=True, event_callbacks=qos.subscription_events()))
+        self.ready = False
+        self.pub_ready = self.create_publisher(Bool, topics.RECORDER_READY, qos.LATCHED)
+        self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _check_ready(self) -> None:
+        """Announce (latched) once every recorded topic has a matched publisher, so that a plant
+        waiting for the recorder starts only when nothing of the flight can be missed."""
+        if all(s.get_publisher_count() >= 1 for s in self.subs):
+            self.ready = True
+            self.pub_ready.publish(Bool(data=True))
+            self._ready_timer.cancel()
 
     def _on_raw(self, topic: str, data: bytes) -> None:
         if self.error:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
@@ -11,6 +9,18 @@ from sensor_msgs.msg import JointState
 
 from heli_common.rotations import euler_from_quaternion, quaternion_from_euler
 from heli_common.topics import BODY_FRAME, WORLD_FRAME
+from heli_common.validation import (
+    ACCEL_MAX_M_S2,
+    ACTUATOR_MAX_RAD,
+    POSITION_MAX_M,
+    RATE_MAX_RAD_S,
+    THRUST_MAX_N,
+    TORQUE_MAX_NM,
+    VELOCITY_MAX_M_S,
+    BadMessageError,
+    check,
+    check_quaternion,
+)
 from heli_controller_node.sliding import VehicleState
 from heli_inverter_node.inverter import ACTUATOR_NAMES
 from trajectory_node.reference import Reference
@@ -22,10 +32,6 @@ def to_time(ns: int) -> Time:
 
 def from_time(t: Time) -> int:
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
-
-
-def _finite(*vals: float) -> bool:
-    return all(math.isfinite(v) for v in vals)
 
 
 def pose_msg(ns: int, position, euler) -> PoseStamped:
@@ -80,50 +86,59 @@ def joint_msg(ns: int, ua) -> JointState:
     return m
 
 
-# -- messages -> core (each returns None for a message with a non-finite field) --------------
+# -- messages -> core: each raises validation.BadMessageError naming the first bad field ------------
 
 
-def pose_values(m: PoseStamped) -> tuple[np.ndarray, np.ndarray] | None:
+def pose_values(m: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
     p, q = m.pose.position, m.pose.orientation
-    if not _finite(p.x, p.y, p.z, q.x, q.y, q.z, q.w):
-        return None
-    return np.array([p.x, p.y, p.z]), np.array(euler_from_quaternion(q.x, q.y, q.z, q.w))
+    pos = [check(f"pose.position.{n}", v, POSITION_MAX_M) for n, v in zip("xyz", (p.x, p.y, p.z))]
+    quat = check_quaternion("pose.orientation", q.x, q.y, q.z, q.w)
+    return np.array(pos), np.array(euler_from_quaternion(*quat))
 
 
-def twist_values(m: TwistStamped) -> tuple[np.ndarray, np.ndarray] | None:
+def twist_values(m: TwistStamped) -> tuple[np.ndarray, np.ndarray]:
     a, b = m.twist.linear, m.twist.angular
-    if not _finite(a.x, a.y, a.z, b.x, b.y, b.z):
-        return None
-    return np.array([a.x, a.y, a.z]), np.array([b.x, b.y, b.z])
+    lin = [check(f"twist.linear.{n}", v, VELOCITY_MAX_M_S) for n, v in zip("xyz", (a.x, a.y, a.z))]
+    ang = [check(f"twist.angular.{n}", v, RATE_MAX_RAD_S) for n, v in zip("xyz", (b.x, b.y, b.z))]
+    return np.array(lin), np.array(ang)
 
 
-def vehicle_state(pose: PoseStamped, twist: TwistStamped) -> VehicleState | None:
+def accel_values(m: AccelStamped) -> np.ndarray:
+    a = m.accel.linear
+    return np.array([check(f"accel.linear.{n}", v, ACCEL_MAX_M_S2) for n, v in zip("xyz", (a.x, a.y, a.z))])
+
+
+def vehicle_state(pose: PoseStamped, twist: TwistStamped) -> VehicleState:
     pv, tv = pose_values(pose), twist_values(twist)
-    if pv is None or tv is None:
-        return None
     return VehicleState(pv[0], tv[0], pv[1], tv[1])
 
 
-def reference(pose: PoseStamped, twist: TwistStamped, accel: AccelStamped) -> Reference | None:
+def reference(pose: PoseStamped, twist: TwistStamped, accel: AccelStamped) -> Reference:
     pv, tv = pose_values(pose), twist_values(twist)
-    a = accel.accel.linear
-    if pv is None or tv is None or not _finite(a.x, a.y, a.z):
-        return None
-    return Reference(pv[0], tv[0], np.array([a.x, a.y, a.z]), float(pv[1][2]))
+    return Reference(pv[0], tv[0], accel_values(accel), float(pv[1][2]))
 
 
-def wrench_values(m: WrenchStamped) -> tuple[float, float, float, float] | None:
-    u = (m.wrench.force.z, m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z)
-    return u if _finite(*u) else None
+def wrench_values(m: WrenchStamped) -> tuple[float, float, float, float]:
+    f, t = m.wrench.force, m.wrench.torque
+    return (check("wrench.force.z", f.z, THRUST_MAX_N), check("wrench.torque.x", t.x, TORQUE_MAX_NM),
+            check("wrench.torque.y", t.y, TORQUE_MAX_NM), check("wrench.torque.z", t.z, TORQUE_MAX_NM))
 
 
-def joint_values(m: JointState) -> tuple[float, ...] | None:
-    """Ua in ACTUATOR_NAMES order, matched by name; None if a name is missing or a value is bad."""
+def joint_values(m: JointState) -> tuple[float, float, float, float]:
+    """Ua in ACTUATOR_NAMES order, matched by name."""
     if len(m.name) != len(m.position):
-        return None
+        raise BadMessageError("position", len(m.position), f"{len(m.name)} names but {len(m.position)} positions")
     by_name = dict(zip(m.name, m.position))
-    try:
-        ua = tuple(float(by_name[n]) for n in ACTUATOR_NAMES)
-    except KeyError:
-        return None
-    return ua if _finite(*ua) else None
+    for n in ACTUATOR_NAMES:
+        if n not in by_name:
+            raise BadMessageError(f"name[{n}]", None, "actuator missing")
+    return tuple(check(f"position[{n}]", by_name[n], ACTUATOR_MAX_RAD) for n in ACTUATOR_NAMES)  # type: ignore[return-value]
+
+
+VALIDATORS = {
+    "pose": pose_values,
+    "twist": twist_values,
+    "accel": accel_values,
+    "wrench": wrench_values,
+    "joint": joint_values,
+}

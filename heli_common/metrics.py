@@ -46,6 +46,7 @@ class FlightRecord:
     states: np.ndarray | None = None  # (n, 12) full plant states, when the engine has them
     duration_s: float | None = None
     aborted: bool = False
+    actuator_clamps: int = 0  # commands the inverter clamped (offline engine)
 
 
 def error_norm(rec: FlightRecord) -> np.ndarray:

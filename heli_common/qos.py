@@ -8,6 +8,9 @@ FLIGHT_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=
 # /clock as rclpy's TimeSource subscribes to it (reliable/volatile, depth 1 is the ROS default).
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE)
+# Readiness flags: late joiners must still see the last one.
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Diagnostics: latest state is enough.
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 

@@ -22,5 +22,6 @@ TYPES = {
     ACTUATORS: "sensor_msgs/msg/JointState",
 }
 RECORDED = tuple(TYPES)
+RECORDER_READY = "/heli/recorder/ready"  # std_msgs/msg/Bool, latched: every recorded topic is matched
 WORLD_FRAME = "world"
 BODY_FRAME = "base_link"

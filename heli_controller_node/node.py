@@ -18,13 +18,18 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchSta
 from rclpy.node import Node
 
 from heli_common import qos, topics
-from heli_common.messages import from_time, reference, vehicle_state, wrench_msg
+from heli_common.diagnostics import InputGuard
+from heli_common.messages import VALIDATORS, from_time, reference, vehicle_state, wrench_msg
 from heli_common.node_main import spin_node
 from heli_common.ros_params import declare
+from heli_common.validation import BadMessageError
 from heli_controller_node.config import CONTROLLER_SPECS, ControllerConfig
 from heli_controller_node.sliding import Loops, make_controller
 
 NODE_NAME = "heli_controller_node"
+INPUTS = ((topics.POSE, PoseStamped, "pose", "pose"), (topics.TWIST, TwistStamped, "twist", "twist"),
+          (topics.REF_POSE, PoseStamped, "ref_pose", "pose"), (topics.REF_TWIST, TwistStamped, "ref_twist", "twist"),
+          (topics.REF_ACCEL, AccelStamped, "ref_accel", "accel"))
 LOOPS = ("control", "approximation", "adaptation")
 
 
@@ -42,10 +47,10 @@ class HeliControllerNode(Node):
         self.last_tick = -1
         self.last_msg: WrenchStamped | None = None
         self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
-        for topic, typ, key in ((topics.POSE, PoseStamped, "pose"), (topics.TWIST, TwistStamped, "twist"),
-                                (topics.REF_POSE, PoseStamped, "ref_pose"), (topics.REF_TWIST, TwistStamped, "ref_twist"),
-                                (topics.REF_ACCEL, AccelStamped, "ref_accel")):
-            self.create_subscription(typ, topic, lambda m, k=key: self._on_input(k, m), qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
+        self.guard = InputGuard(self)
+        for topic, typ, key, kind in INPUTS:
+            self.create_subscription(typ, topic, lambda m, k=key, t=topic, v=VALIDATORS[kind]: self._on_input(k, t, v, m),
+                                     qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
         hz = {"control": rates.control_hz, "approximation": rates.approximation_hz, "adaptation": rates.adaptation_hz}
         self.timers_ = {name: self.create_timer(1.0 / hz[name], lambda n=name: self._on_timer(n)) for name in LOOPS}
 
@@ -83,7 +88,12 @@ class HeliControllerNode(Node):
         self.fired[k].add(name)
         self._try(k)
 
-    def _on_input(self, key: str, msg) -> None:
+    def _on_input(self, key: str, topic: str, validator, msg) -> None:
+        try:
+            validator(msg)
+        except BadMessageError as exc:
+            self.guard.refused(topic, exc)  # dropped: the last good input of this tick stays
+            return
         k = self._tick_of(from_time(msg.header.stamp))
         if k is None:
             return
@@ -101,12 +111,8 @@ class HeliControllerNode(Node):
         due = {n for n in LOOPS if k % self.every[n] == 0}
         if k > 0 and not due <= self.fired.get(k, set()):
             return
-        x = vehicle_state(got["pose"], got["twist"])
+        x = vehicle_state(got["pose"], got["twist"])  # validated on arrival
         ref = reference(got["ref_pose"], got["ref_twist"], got["ref_accel"])
-        if x is None or ref is None:
-            self.get_logger().warning(f"tick {k}: dropped an input with a non-finite field", throttle_duration_sec=1.0)
-            del self.inputs[k]
-            return
         loops = Loops(control=True, approximation="approximation" in due, adaptation="adaptation" in due)
         out = self.controller.step(x, ref, loops)
         msg = wrench_msg(k * self.period_ns, out.u)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -113,3 +114,32 @@ def invert(u: Sequence[float], params: HeliParams = NOMINAL) -> tuple[float, flo
 def hover_trim(params: HeliParams = NOMINAL) -> tuple[float, float, float, float]:
     """Ua that holds the simplified model in level hover: ``Tm = m g``, ``Q = 0``."""
     return invert((params.m * params.g, 0.0, 0.0, 0.0), params)
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Bounds on Ua (rad). The defaults are wide enough that the paper's flights, SMC and AFSMC,
+    nominal and with +-20 % parameters, never reach them (tested); they exist to stop garbage."""
+
+    theta_m: tuple[float, float] = (-1.0, 2.0)
+    theta_t: tuple[float, float] = (-10.0, 10.0)
+    a_s: tuple[float, float] = (-1.5, 1.5)
+    b_s: tuple[float, float] = (-1.5, 1.5)
+
+    def __post_init__(self) -> None:
+        for name in ACTUATOR_NAMES:
+            lo, hi = getattr(self, name)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"limits.{name}: need finite [min, max] with min < max, got {[lo, hi]!r}")
+
+    def clamp(self, ua: Sequence[float]) -> tuple[tuple[float, float, float, float], tuple[str, ...]]:
+        """``ua`` clamped into the limits, and the names of the actuators that were clamped."""
+        out = []
+        hit = []
+        for name, v in zip(ACTUATOR_NAMES, ua):
+            lo, hi = getattr(self, name)
+            c = min(max(v, lo), hi)
+            if c != v:
+                hit.append(name)
+            out.append(c)
+        return tuple(out), tuple(hit)  # type: ignore[return-value]

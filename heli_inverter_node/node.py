@@ -1,4 +1,9 @@
-"""heli_inverter_node: the Dynamic Inverter, ``/heli/virtual_control`` (U) -> ``/heli/actuators`` (Ua)."""
+"""heli_inverter_node: the Dynamic Inverter, ``/heli/virtual_control`` (U) -> ``/heli/actuators`` (Ua).
+
+Bad input (non-finite or absurd U, or a U the inverter cannot map) is dropped, counted on
+``/diagnostics`` and warned about; no Ua is sent for it. Commands beyond the actuator limits
+(``limits.*``) are clamped, flagged in the log and counted on ``/diagnostics``.
+"""
 
 from __future__ import annotations
 
@@ -9,34 +14,58 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from heli_common import qos, topics
+from heli_common.diagnostics import InputGuard
 from heli_common.messages import from_time, joint_msg, wrench_values
 from heli_common.node_main import spin_node
-from heli_inverter_node.inverter import InverterError, invert
+from heli_common.paramspec import ParamSpec, load_node_parameters, validate
+from heli_common.ros_params import declare
+from heli_common.validation import BadMessageError
+from heli_inverter_node.inverter import ACTUATOR_NAMES, ActuatorLimits, InverterError, invert
 
 NODE_NAME = "heli_inverter_node"
+_DEFAULT = ActuatorLimits()
+INVERTER_SPECS = [
+    ParamSpec(f"limits.{n}", "float[]", list(getattr(_DEFAULT, n)), f"[min, max] of {n}, rad; commands beyond are clamped",
+              -100.0, 100.0, length=2)
+    for n in ACTUATOR_NAMES
+]
+
+
+def limits_from_parameters(values: dict) -> ActuatorLimits:
+    return ActuatorLimits(**{n: tuple(values[f"limits.{n}"]) for n in ACTUATOR_NAMES})
+
+
+def load_limits(path=None) -> ActuatorLimits:
+    """The inverter's limits from a params file (what the offline engine applies too)."""
+    values = {k: v for k, v in load_node_parameters(NODE_NAME, path).items() if k.startswith("limits.")}
+    return limits_from_parameters(validate(INVERTER_SPECS, values))
 
 
 class HeliInverterNode(Node):
     def __init__(self, **kwargs) -> None:
-        # Read-only parameters only: no parameter services (fewer wait-set entities per spin).
-        kwargs.setdefault("start_parameter_services", False)
         super().__init__(NODE_NAME, **kwargs)
+        self.params = declare(self, INVERTER_SPECS, on_change=self._set_limits, check=limits_from_parameters)
+        self.limits = limits_from_parameters(self.params)
+        self.guard = InputGuard(self)
         self.pub = self.create_publisher(JointState, topics.ACTUATORS, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
-        self.create_subscription(WrenchStamped, topics.VIRTUAL_CONTROL, self._on_u, qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
-        self.dropped = 0
+        self.create_subscription(WrenchStamped, topics.VIRTUAL_CONTROL, self._on_u, qos.FLIGHT_DATA,
+                                 event_callbacks=qos.subscription_events())
+
+    def _set_limits(self, values: dict) -> None:
+        self.limits = limits_from_parameters(values)
 
     def _on_u(self, msg: WrenchStamped) -> None:
-        u = wrench_values(msg)
-        if u is None:
-            self.dropped += 1
-            self.get_logger().warning("dropped /heli/virtual_control message with a non-finite field", throttle_duration_sec=1.0)
-            return
         try:
-            ua = invert(u)
-        except InverterError as exc:
-            self.dropped += 1
-            self.get_logger().warning(f"dropped /heli/virtual_control: {exc}", throttle_duration_sec=1.0)
+            ua = invert(wrench_values(msg))
+        except BadMessageError as exc:
+            self.guard.refused(topics.VIRTUAL_CONTROL, exc)
             return
+        except InverterError as exc:
+            self.guard.refused(topics.VIRTUAL_CONTROL, BadMessageError("wrench", None, str(exc)))
+            return
+        ua, hit = self.limits.clamp(ua)
+        for name in hit:
+            self.guard.event(f"clamped {name}", f"actuator {name} clamped to its limits {getattr(self.limits, name)} rad")
         self.pub.publish(joint_msg(from_time(msg.header.stamp), ua))
 
 

@@ -15,17 +15,22 @@ import sys
 import rclpy
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
 
 from heli_common import qos, topics
+from heli_common.diagnostics import InputGuard
 from heli_common.messages import from_time, joint_values, pose_msg, to_time, twist_msg, vector_msg
 from heli_common.paramspec import ParamSpec
 from heli_common.ros_params import declare
 from heli_common.rosenv import apply_network_defaults
 from heli_common.scenario import scenario_from_parameters, scenario_specs
+from heli_common.validation import BadMessageError
+from heli_inverter_node.inverter import hover_trim
 from heli_sim_node.simulator import Simulator
 
 NODE_NAME = "heli_sim_node"
@@ -36,8 +41,12 @@ SIM_SPECS = scenario_specs() + [
     ParamSpec("start_timeout_s", "float", 30.0, "Wall seconds to wait for subscribers before the first step", 0.1, 3600.0),
     ParamSpec("min_state_subscribers", "int", 1, "Subscribers of /heli/pose required before the first step", 0, 100),
     ParamSpec("require_subscribers", "str", "", "Further start condition: comma-separated topic=count (e.g. a recorder's topics)", read_only=True),
+    ParamSpec("wait_for_recorder", "bool", False, "Start only after heli_bag_recorder announces that it has every topic", read_only=True),
     ParamSpec("start_settle_s", "float", 0.3, "Wall seconds to wait after the start condition holds (endpoint matching)", 0.0, 60.0),
     ParamSpec("retry_s", "float", 1.0, "Wall seconds before re-publishing an unanswered step", 0.01, 3600.0),
+    ParamSpec("stale_hold_s", "float", 0.1, "Paced: sim seconds without a command before the failsafe holds the last one (logged)",
+              0.0, 3600.0),
+    ParamSpec("stale_trim_s", "float", 0.5, "Paced: sim seconds without a command before the failsafe applies hover trim", 0.0, 3600.0),
 ]
 
 
@@ -60,7 +69,13 @@ class HeliSimNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, topics.POSE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.pub_twist = self.create_publisher(TwistStamped, topics.TWIST, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.pub_wind = self.create_publisher(Vector3Stamped, topics.WIND, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.recorder_ready = False
+        if self.params["wait_for_recorder"]:
+            self.create_subscription(Bool, topics.RECORDER_READY, self._on_recorder_ready, qos.LATCHED)
         self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
+        self.guard = InputGuard(self)
+        self.failsafe = "none"  # paced mode: none | hold | trim
+        self._last_command_tick = 0
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_progress = self.steady.now()
         self._start_wait = self.steady.now()
@@ -86,7 +101,12 @@ class HeliSimNode(Node):
         self.pub_wind.publish(vector_msg(ns, self.sim.wind(ns / 1e9)))
         self._last_publish = self.steady.now()
 
+    def _on_recorder_ready(self, msg: Bool) -> None:
+        self.recorder_ready = bool(msg.data)
+
     def _ready(self) -> bool:
+        if self.params["wait_for_recorder"] and not self.recorder_ready:
+            return False
         if self.pub_pose.get_subscription_count() < self.params["min_state_subscribers"] or self.count_publishers(topics.ACTUATORS) < 1:
             return False
         for item in filter(None, (x.strip() for x in self.params["require_subscribers"].split(","))):
@@ -104,6 +124,11 @@ class HeliSimNode(Node):
         self._publish_state()
         if self.tick >= self.n_ticks:
             self.finished = True
+
+    def flush_outputs(self, timeout_s: float = 2.0) -> None:
+        """Before exiting: wait until subscribers acknowledged the last step (reliable QoS)."""
+        for pub in (self.pub_clock, self.pub_pose, self.pub_twist, self.pub_wind):
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
     def _fail(self, reason: str) -> None:
         self.error = reason
@@ -140,12 +165,17 @@ class HeliSimNode(Node):
 
     def _on_actuators(self, msg: JointState) -> None:
         ns = from_time(msg.header.stamp)
-        ua = joint_values(msg)
-        if ua is None:
-            self.get_logger().warning("dropped /heli/actuators message with a missing or non-finite field", throttle_duration_sec=1.0)
+        try:
+            ua = joint_values(msg)
+        except BadMessageError as exc:
+            self.guard.refused(topics.ACTUATORS, exc)
             return
         if self.pace > 0.0:
+            if self.failsafe != "none":
+                self.get_logger().info(f"actuator commands are back at t = {self.stamp_ns() / 1e9:.3f} s: failsafe {self.failsafe} ends")
+                self.failsafe = "none"
             self.sim.set_command(ua)
+            self._last_command_tick = self.tick
             return
         if self.finished or not self.started or ns != self.stamp_ns():
             return  # a duplicate or a stale command: lockstep already moved on
@@ -160,8 +190,22 @@ class HeliSimNode(Node):
             return
         if not self.started:
             self._try_start(self.steady.now())
+            self._last_command_tick = self.tick
             return
+        self._check_stale()
         self._advance()
+
+    def _check_stale(self) -> None:
+        """Paced failsafe: no command for stale_hold_s -> hold the last one (logged); for
+        stale_trim_s -> hover trim of the nominal model. Commands that return end it."""
+        age = (self.tick - self._last_command_tick) / self.scenario.rates.control_hz
+        if age >= self.params["stale_trim_s"] and self.failsafe != "trim":
+            self.failsafe = "trim"
+            self.sim.set_command(hover_trim())
+            self.guard.event("failsafe trim", f"no actuator command for {age:.2f} s of sim time: applying hover trim", "error")
+        elif self.params["stale_hold_s"] <= age < self.params["stale_trim_s"] and self.failsafe == "none":
+            self.failsafe = "hold"
+            self.guard.event("failsafe hold", f"no actuator command for {age:.2f} s of sim time: holding the last one")
 
 
 def main(args=None) -> int:
@@ -175,6 +219,7 @@ def main(args=None) -> int:
         executor.add_node(node)
         while rclpy.ok() and not node.finished:
             executor.spin_once(timeout_sec=0.1)
+        node.flush_outputs()
         if node.error:
             code = 1
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -29,7 +29,7 @@ def _hf(m):
 
 @pytest.mark.slow
 def test_paper_flight_afsmc_tracks_within_5mm_without_overshoot():
-    _, m = _fly("afsmc", False)
+    res, m = _fly("afsmc", False)
     assert not m["diverged"]
     assert m["mae_after_15s_m"] <= 0.005
     assert m["overshoot_pct"] <= 1.0
@@ -96,3 +96,20 @@ def test_short_flight_is_deterministic():
     b = fly_offline(sc, cfg, "afsmc").record
     np.testing.assert_array_equal(a.states, b.states)
     np.testing.assert_array_equal(a.actuators, b.actuators)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["smc", "afsmc"])
+@pytest.mark.parametrize("perturbed", [False, True])
+def test_default_actuator_limits_are_never_reached_by_the_papers_flights(controller, perturbed):
+    res, _ = _fly(controller, perturbed)
+    assert res.record.actuator_clamps == 0
+
+
+def test_tight_actuator_limits_clamp_and_count():
+    from heli_inverter_node.inverter import ActuatorLimits
+
+    tight = ActuatorLimits(a_s=(-0.05, 0.05), b_s=(-0.05, 0.05))
+    res = fly_offline(Scenario(duration_s=3.0), ControllerConfig.from_file(), "smc", limits=tight)
+    assert res.record.actuator_clamps > 0
+    assert np.abs(res.record.actuators[:, 2:]).max() <= 0.05

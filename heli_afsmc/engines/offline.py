@@ -13,7 +13,7 @@ from heli_common.rates import Rates
 from heli_common.scenario import Scenario
 from heli_controller_node.config import ControllerConfig
 from heli_controller_node.sliding import Loops, SlidingController, VehicleState, make_controller
-from heli_inverter_node.inverter import invert
+from heli_inverter_node.inverter import ActuatorLimits, invert
 from heli_sim_node.simulator import Simulator
 from trajectory_node.reference import make_trajectory
 
@@ -37,7 +37,7 @@ class OfflineResult:
 
 
 def fly_offline(scenario: Scenario, config: ControllerConfig, controller_name: str | None = None,
-                progress=None, controller: SlidingController | None = None) -> OfflineResult:
+                progress=None, controller: SlidingController | None = None, limits: ActuatorLimits | None = None) -> OfflineResult:
     """Fly ``scenario`` and return the physics-rate record.
 
     Parameters
@@ -46,7 +46,11 @@ def fly_offline(scenario: Scenario, config: ControllerConfig, controller_name: s
         Called about once per simulated second.
     controller : SlidingController, optional
         A ready controller (tests use this to inject variants); else one is made from ``config``.
+    limits : ActuatorLimits, optional
+        The inverter's clamp (default: the defaults, as in the parameter file).
     """
+    limits = limits or ActuatorLimits()
+    clamps = 0
     rates = scenario.rates
     if config.rates != rates:
         from dataclasses import replace
@@ -73,10 +77,11 @@ def fly_offline(scenario: Scenario, config: ControllerConfig, controller_name: s
         ref = traj(t)
         out = ctrl.step(x, ref, loops_at(k, rates))
         try:
-            ua = invert(out.u)
+            ua, hit = limits.clamp(invert(out.u))
         except ValueError:
             diverged = True
             break
+        clamps += len(hit)
         sim.set_command(ua)
         u_log[k] = out.u
         ua_log[k] = ua
@@ -97,6 +102,6 @@ def fly_offline(scenario: Scenario, config: ControllerConfig, controller_name: s
         states=states[:n_phys],
         reference=ref_pos, t_command=np.arange(k_done) * dt_c, actuators=ua_log[:k_done].copy(),
         virtual_control=u_log[:k_done].copy(), f_hat=fhat_log[:k_done].copy(),
-        duration_s=scenario.duration_s, aborted=diverged,
+        duration_s=scenario.duration_s, aborted=diverged, actuator_clamps=clamps,
     )
     return OfflineResult(rec, wall, ctrl)

@@ -188,6 +188,21 @@ def plot_cmd(args) -> list:
     return paths
 
 
+def recover_cmd(args) -> dict:
+    """Rebuild a readable bag from one whose recorder was killed."""
+    from heli_afsmc.recover import recover
+
+    bag = Path(args.bag)
+    out = Path(args.out) if args.out else bag.with_name(bag.stem + ".recovered.mcap")
+    try:
+        rep = recover(bag, out)
+    except (OSError, ValueError) as exc:
+        raise CliError(f"cannot recover {bag}: {exc}") from exc
+    t = "none" if rep.last_log_time_ns is None else f"{rep.last_log_time_ns / 1e9:.3f} s"
+    print(f"recovered {rep.messages} messages up to t = {t} into {rep.out}" + (" (the damaged end was dropped)" if rep.truncated else ""))
+    return {"messages": rep.messages, "out": str(rep.out)}
+
+
 def bounds(args) -> dict:
     """Fly the paper's scenario with both controllers and print the mismatch bounds."""
     import numpy as np
@@ -249,6 +264,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("bags", type=Path, nargs="+")
     p.add_argument("--out", type=Path, required=True)
     p.set_defaults(func=plot_cmd)
+
+    p = sub.add_parser("recover", help="rebuild a readable bag from one whose recorder was killed")
+    p.add_argument("bag", type=Path)
+    p.add_argument("--out", type=Path, default=None, help="default: BAG.recovered.mcap beside it")
+    p.set_defaults(func=recover_cmd)
 
     p = sub.add_parser("bounds", help="print the model-mismatch bounds behind the switching gains")
     common(p)

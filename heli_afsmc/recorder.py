@@ -21,7 +21,7 @@ from std_msgs.msg import Bool
 
 from heli_common import qos, topics
 from heli_common.msgdefs import message_class, message_definition
-from heli_common.node_main import spin_node
+from heli_common.node_main import FatalNodeError, spin_node
 from heli_common.paramspec import ParamSpec
 from heli_common.ros_params import declare
 
@@ -37,8 +37,8 @@ QOS_YAML = ("- history: 1\n  depth: {depth}\n  reliability: 1\n  durability: 2\n
             "    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n")
 
 
-class BagWriteError(RuntimeError):
-    pass
+class BagWriteError(FatalNodeError):
+    """The bag cannot be opened or written (unwritable path, full disk)."""
 
 
 class McapBagWriter:
@@ -49,10 +49,11 @@ class McapBagWriter:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._f = open(self.path, "wb")
+            self._w = Writer(self._f, chunk_size=chunk_size, compression=CompressionType.NONE)
+            self._w.start(profile="ros2", library="heli-afsmc")
+            self._f.flush()  # fail here, at start, if the medium takes nothing
         except OSError as exc:
-            raise BagWriteError(f"cannot open bag {self.path} for writing: {exc.strerror or exc}") from exc
-        self._w = Writer(self._f, chunk_size=chunk_size, compression=CompressionType.NONE)
-        self._w.start(profile="ros2", library="heli-afsmc")
+            raise ValueError(f"cannot open bag {self.path} for writing: {exc.strerror or exc}") from exc
         self._schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
@@ -92,12 +93,16 @@ class McapBagWriter:
             self._w.add_metadata("heli_afsmc", {"flight": text})
 
     def close(self) -> None:
+        """Finish the file (summary, footer). Safe to call twice; a write error is raised once."""
         if self._closed:
             return
         self._closed = True
-        self._w.add_metadata("rosbag2", {"serialized_metadata": self._metadata_yaml()})
-        self._w.finish()
-        self._f.close()
+        try:
+            self._w.add_metadata("rosbag2", {"serialized_metadata": self._metadata_yaml()})
+            self._w.finish()
+            self._f.close()
+        except OSError as exc:
+            raise BagWriteError(f"finishing bag {self.path} failed: {exc.strerror or exc}") from exc
 
     def _metadata_yaml(self) -> str:
         first = self.first_ns or 0
@@ -166,9 +171,15 @@ class HeliBagRecorder(Node):
         except BagWriteError as exc:
             self.error = str(exc)
             self.get_logger().error(self.error)
+            raise
 
     def destroy_node(self) -> None:
-        self.bag.close()
+        try:
+            self.bag.close()
+        except BagWriteError as exc:
+            if not self.error:  # the failing write was already reported once
+                self.error = str(exc)
+                self.get_logger().error(self.error)
         super().destroy_node()
 
 

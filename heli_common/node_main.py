@@ -10,6 +10,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from heli_common.rosenv import apply_network_defaults
 
 
+class FatalNodeError(RuntimeError):
+    """Raised from a callback when the node cannot go on (e.g. the disk is full): main() prints
+    the one-line reason and exits with status 1."""
+
+
 def spin_node(node_factory, name: str, args=None) -> int:
     """The standard main(): init, spin one node on a SingleThreadedExecutor, clean shutdown."""
     apply_network_defaults()
@@ -26,6 +31,9 @@ def spin_node(node_factory, name: str, args=None) -> int:
     except ValueError as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         code = 2
+    except FatalNodeError as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        code = 1
     finally:
         if node is not None:
             node.destroy_node()

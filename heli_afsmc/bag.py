@@ -11,7 +11,38 @@ from mcap_ros2.reader import read_ros2_messages
 from heli_common import topics
 from heli_common.metrics import FlightRecord
 from heli_common.rotations import euler_from_quaternion
+from heli_common.validation import (
+    ACTUATOR_MAX_RAD,
+    POSITION_MAX_M,
+    THRUST_MAX_N,
+    TORQUE_MAX_NM,
+    BadMessageError,
+    check,
+    check_quaternion,
+)
 from heli_inverter_node.inverter import ACTUATOR_NAMES
+
+
+def _valid(topic: str, msg) -> bool:
+    """The nodes' own acceptance test (heli_common.validation) applied to a recorded message."""
+    try:
+        if topic in (topics.POSE, topics.REF_POSE):
+            p, q = msg.pose.position, msg.pose.orientation
+            for v in (p.x, p.y, p.z):
+                check("position", v, POSITION_MAX_M)
+            check_quaternion("orientation", q.x, q.y, q.z, q.w)
+        elif topic == topics.ACTUATORS:
+            by = dict(zip(msg.name, msg.position))
+            for n in ACTUATOR_NAMES:
+                check(n, by[n], ACTUATOR_MAX_RAD)
+        else:
+            w = msg.wrench
+            check("force.z", w.force.z, THRUST_MAX_N)
+            for v in (w.torque.x, w.torque.y, w.torque.z):
+                check("torque", v, TORQUE_MAX_NM)
+    except (BadMessageError, KeyError):
+        return False
+    return True
 
 
 def _ns(h) -> int:
@@ -36,10 +67,14 @@ def read_record(path: Path | str, duration_s: float | None = None) -> FlightReco
     ua: dict[int, list] = {}
     u: dict[int, list] = {}
     want = [topics.POSE, topics.REF_POSE, topics.ACTUATORS, topics.VIRTUAL_CONTROL]
+    skipped = 0
     for m in read_ros2_messages(str(path), topics=want):
         msg = m.ros_msg
         t = m.channel.topic
         ns = _ns(msg.header)
+        if not _valid(t, msg):
+            skipped += 1  # a bad message on the wire (e.g. a foreign publisher): the nodes dropped it too
+            continue
         if t == topics.POSE:
             p, q = msg.pose.position, msg.pose.orientation
             pose[ns] = ((p.x, p.y, p.z), euler_from_quaternion(q.x, q.y, q.z, q.w))
@@ -66,6 +101,7 @@ def read_record(path: Path | str, duration_s: float | None = None) -> FlightReco
         actuators=np.array([ua[s] for s in cmd]).reshape(-1, 4),
         virtual_control=np.array([u[s] for s in sorted(u) if s < stamps[-1]]).reshape(-1, 4),
         duration_s=duration_s,
+        skipped_messages=skipped,
     )
 
 

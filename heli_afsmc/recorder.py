@@ -61,7 +61,7 @@ class McapBagWriter:
         self.last_ns = 0
         self._closed = False
 
-    def add_topic(self, topic: str, type_name: str, depth: int = 50) -> None:
+    def add_topic(self, topic: str, type_name: str, depth: int = 500) -> None:
         if type_name not in self._schemas:
             self._schemas[type_name] = self._w.register_schema(type_name, "ros2msg", message_definition(type_name).encode())
         self.channels[topic] = self._w.register_channel(

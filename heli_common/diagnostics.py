@@ -33,8 +33,14 @@ class InputGuard:
     def event(self, name: str, message: str | None = None, level: str = "warning") -> None:
         """Count a named event (clamp, failsafe, ...), logging ``message`` throttled."""
         self.events[name] += 1
-        if message:
-            getattr(self.node.get_logger(), level)(message, throttle_duration_sec=1.0)
+        if not message:
+            return
+        log = self.node.get_logger()
+        # rclpy ties a throttled call site to one severity: one call site per level.
+        if level == "error":
+            log.error(message, throttle_duration_sec=1.0)
+        else:
+            log.warning(message, throttle_duration_sec=1.0)
 
     def publish(self) -> None:
         status = DiagnosticStatus(name=f"{self.node.get_name()}: inputs", hardware_id="heli-afsmc")

@@ -47,6 +47,7 @@ class FlightRecord:
     duration_s: float | None = None
     aborted: bool = False
     actuator_clamps: int = 0  # commands the inverter clamped (offline engine)
+    skipped_messages: int = 0  # bad messages found in a bag and left out (graph engines)
 
 
 def error_norm(rec: FlightRecord) -> np.ndarray:

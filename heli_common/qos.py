@@ -2,11 +2,14 @@
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-# Lockstep data flow: every message matters, so reliable with room for a burst.
-FLIGHT_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
+# Flight data: every message matters (the recorder keeps all of them), so reliable, with a
+# history of 1 s at the default control rate: a consumer stalled for less than that (a process
+# starting up next to it on 2 cores, say) loses nothing. Consumers that want only the newest
+# sample skip the backlog themselves (see heli_controller_node.node.MAX_LAG_TICKS).
+FLIGHT_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=500, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-# /clock as rclpy's TimeSource subscribes to it (reliable/volatile, depth 1 is the ROS default).
-CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+# /clock: reliable and volatile like rclpy's TimeSource subscription, same history as the data.
+CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=500, reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE)
 # Readiness flags: late joiners must still see the last one.
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,

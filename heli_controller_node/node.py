@@ -31,6 +31,7 @@ INPUTS = ((topics.POSE, PoseStamped, "pose", "pose"), (topics.TWIST, TwistStampe
           (topics.REF_POSE, PoseStamped, "ref_pose", "pose"), (topics.REF_TWIST, TwistStamped, "ref_twist", "twist"),
           (topics.REF_ACCEL, AccelStamped, "ref_accel", "accel"))
 LOOPS = ("control", "approximation", "adaptation")
+MAX_LAG_TICKS = 5  # paced mode: ticks older than this behind the newest state are skipped
 
 
 class HeliControllerNode(Node):
@@ -45,6 +46,7 @@ class HeliControllerNode(Node):
         self.inputs: dict[int, dict[str, object]] = defaultdict(dict)
         self.fired: dict[int, set[str]] = defaultdict(set)
         self.last_tick = -1
+        self.newest = -1  # newest tick with a state: older ticks are never computed (paced backlog)
         self.last_msg: WrenchStamped | None = None
         self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.guard = InputGuard(self)
@@ -102,9 +104,13 @@ class HeliControllerNode(Node):
                 self.pub.publish(self.last_msg)  # the plant repeated a step: answer it again
             return
         self.inputs[k][key] = msg
+        if key == "pose":
+            self.newest = max(self.newest, k)
         self._try(k)
 
     def _try(self, k: int) -> None:
+        if k < self.newest - MAX_LAG_TICKS:
+            return  # far behind the newest state (a paced backlog): catch up instead of computing stale commands
         got = self.inputs.get(k, {})
         if len(got) < 5:
             return

@@ -30,8 +30,8 @@ from heli_common.ros_params import declare
 from heli_common.rosenv import apply_network_defaults
 from heli_common.scenario import scenario_from_parameters, scenario_specs
 from heli_common.validation import BadMessageError
-from heli_inverter_node.inverter import hover_trim
 from heli_sim_node.simulator import Simulator
+from heli_sim_node.trim import full_hover_trim
 
 NODE_NAME = "heli_sim_node"
 
@@ -75,7 +75,9 @@ class HeliSimNode(Node):
         self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
         self.guard = InputGuard(self)
         self.failsafe = "none"  # paced mode: none | hold | trim
+        self.trim = full_hover_trim(self.sim.params)[0]  # the plant's own equilibrium (heli_sim_node.trim)
         self._last_command_tick = 0
+        self._last_command_ns = -1
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_progress = self.steady.now()
         self._start_wait = self.steady.now()
@@ -171,6 +173,11 @@ class HeliSimNode(Node):
             self.guard.refused(topics.ACTUATORS, exc)
             return
         if self.pace > 0.0:
+            too_old = self.stamp_ns() - ns > self.params["stale_hold_s"] * 1e9
+            if ns < self._last_command_ns or too_old:
+                self.guard.event("stale command dropped")  # out of order, or older than stale_hold_s
+                return
+            self._last_command_ns = ns
             if self.failsafe != "none":
                 self.get_logger().info(f"actuator commands are back at t = {self.stamp_ns() / 1e9:.3f} s: failsafe {self.failsafe} ends")
                 self.failsafe = "none"
@@ -197,11 +204,12 @@ class HeliSimNode(Node):
 
     def _check_stale(self) -> None:
         """Paced failsafe: no command for stale_hold_s -> hold the last one (logged); for
-        stale_trim_s -> hover trim of the nominal model. Commands that return end it."""
+        stale_trim_s -> the full plant's hover trim (open loop: it holds a vehicle near hover,
+        not one in a manoeuvre). Commands that return end it."""
         age = (self.tick - self._last_command_tick) / self.scenario.rates.control_hz
         if age >= self.params["stale_trim_s"] and self.failsafe != "trim":
             self.failsafe = "trim"
-            self.sim.set_command(hover_trim())
+            self.sim.set_command(self.trim)
             self.guard.event("failsafe trim", f"no actuator command for {age:.2f} s of sim time: applying hover trim", "error")
         elif self.params["stale_hold_s"] <= age < self.params["stale_trim_s"] and self.failsafe == "none":
             self.failsafe = "hold"

@@ -87,3 +87,14 @@ def test_wind_follows_eq_5_50():
     assert wind_acceleration(60.5, "none") == (0.0, 0.0, 0.0)
     assert wind_acceleration(121.0) == (0.0, 0.0, 0.0)
     assert math.isclose(wind_acceleration(100.25)[2], math.sin(math.pi * 100.25))
+
+
+def test_full_model_hover_trim_is_an_equilibrium():
+    from heli_sim_node.trim import full_hover_trim
+
+    ua, (phi, theta) = full_hover_trim(NOMINAL)
+    plant = HelicopterPlant(NOMINAL)
+    d = plant.derivative([0, 0, 10, 0, 0, 0, phi, theta, 0, 0, 0, 0], ua, (0.0, 0.0, 0.0))
+    np.testing.assert_allclose(d[3:6] + d[9:12], 0.0, atol=1e-9)
+    # The equilibrium leans into the tail-rotor thrust: a few degrees of roll.
+    assert 0.02 < abs(phi) < 0.1

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from rclpy.context import Context
 from rclpy.duration import Duration
@@ -92,7 +93,7 @@ def test_sigkill_then_recover_keeps_all_but_the_last_second(tmp_path, domain_id,
     _publish_poses(domain_id, proc, 5.0)
     proc.kill()
     proc.wait(timeout=10)
-    with pytest.raises(Exception):
+    with pytest.raises(McapError):
         _count(bag)  # no footer: ordinary readers refuse it
     out = tmp_path / "fixed.mcap"
     assert main(["recover", str(bag), "--out", str(out)]) == 0

@@ -41,8 +41,10 @@ class GraphResult:
 
 
 def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: float, bag: Path, recorder: bool = True,
-                        processes: bool = False) -> Path:
-    """The flight's own params file (scenario, controller, pacing, bag), layered over the main one."""
+                        processes: bool = False, overrides: dict | None = None) -> Path:
+    """The flight's own params file (scenario, controller, pacing, bag), layered over the main one.
+
+    ``overrides`` maps node names to extra parameters (tests use it for short timeouts)."""
     common = scenario_to_parameters(scenario)
     doc = {
         "/**": {"ros__parameters": {k: v for k, v in common.items() if k.startswith("rates.")} | {"use_sim_time": True}},
@@ -55,6 +57,8 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
             {"controller": controller, "engine": "processes" if processes else "graph", "pace": float(pace),
              "scenario": scenario.to_dict()}, sort_keys=False)}},
     }
+    for node, params in (overrides or {}).items():
+        doc.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "flight_params.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -73,8 +77,13 @@ def _node_classes():
 
 
 def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path | None = None, pace: float = 0.0,
-              processes: bool = False, progress=None, domain_id: int | None = None) -> GraphResult:
-    """Fly through the ROS 2 graph; the record is read back from the bag."""
+              processes: bool = False, progress=None, domain_id: int | None = None, overrides: dict | None = None,
+              fault=None) -> GraphResult:
+    """Fly through the ROS 2 graph; the record is read back from the bag.
+
+    ``fault`` (tests): called on every supervision step, in-process with ``(nodes, executor)``,
+    for processes with ``(procs, respawn)`` where ``respawn(name)`` starts that node again.
+    """
     from heli_afsmc.bag import read_record
 
     apply_network_defaults()
@@ -83,17 +92,17 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     if bag.exists():
         bag.unlink()
     base = Path(params_file) if params_file else DEFAULT_PARAMS_FILE
-    flight = write_flight_params(out, scenario, controller, pace, bag, processes=processes)
+    flight = write_flight_params(out, scenario, controller, pace, bag, processes=processes, overrides=overrides)
     start = time.perf_counter()
     if processes:
-        _run_processes(base, flight, scenario, progress, domain_id)
+        _run_processes(base, flight, scenario, progress, domain_id, fault)
     else:
-        _run_in_process(base, flight, scenario, progress, domain_id)
+        _run_in_process(base, flight, scenario, progress, domain_id, fault)
     wall = time.perf_counter() - start
     return GraphResult(read_record(bag, scenario.duration_s), wall, bag)
 
 
-def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None) -> None:
+def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None) -> None:
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -114,8 +123,11 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
         final_ns = sim.n_ticks * sim.period_ns
         wall0 = time.perf_counter()
         last_report = 0
+        by_name = dict(zip(NODES, nodes))
         while ctx.ok():
             ex.spin_once(timeout_sec=0.1)
+            if fault is not None:
+                fault(by_name, ex)
             if sim.finished and (sim.error or all(recorder.last_stamp.get(t) == final_ns for t in (topics.POSE, topics.REF_POSE))):
                 break
             if progress is not None and sim.tick - last_report >= scenario.rates.control_hz:
@@ -141,7 +153,7 @@ def _script(name: str) -> list[str]:
     raise RuntimeError(f"console script {name} not found; install the package (make venv)")
 
 
-def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None) -> None:
+def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None) -> None:
     env = apply_network_defaults(dict(os.environ))
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
@@ -149,13 +161,19 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
     args = ["--ros-args", "--params-file", str(base), "--params-file", str(flight)]
     procs: dict[str, subprocess.Popen] = {}
     logs = {}
+    def spawn(name: str) -> None:
+        if name not in logs:
+            logs[name] = open(flight.parent / f"{name}.log", "ab")
+        procs[name] = subprocess.Popen(_script(name) + args, env=env, stdout=logs[name], stderr=subprocess.STDOUT)
+
     try:
         for name in NODES:
-            logs[name] = open(flight.parent / f"{name}.log", "wb")
-            procs[name] = subprocess.Popen(_script(name) + args, env=env, stdout=logs[name], stderr=subprocess.STDOUT)
+            spawn(name)
         sim = procs["heli_sim_node"]
         deadline = time.monotonic() + 3600.0
         while sim.poll() is None:
+            if fault is not None:
+                fault(procs, spawn)
             for name, p in procs.items():
                 if name != "heli_sim_node" and p.poll() is not None:
                     raise RuntimeError(f"{name} exited with status {p.returncode}; see {flight.parent / (name + '.log')}")

@@ -1,0 +1,121 @@
+"""Faults during flights: dead nodes, stale commands, hostile publishers, a controller restart."""
+
+import math
+import signal
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
+from sensor_msgs.msg import JointState
+
+from heli_afsmc.engines.graph import fly_graph
+from heli_common import topics
+from heli_common.messages import to_time
+from heli_common.metrics import error_norm
+from heli_common.scenario import Scenario
+
+FAST = {"heli_sim_node": {"lockstep_timeout_s": 1.0, "retry_s": 0.3}}
+
+
+def test_lockstep_stops_with_a_clear_error_when_a_node_dies(tmp_path, domain_id):
+    def kill_controller(nodes, ex):
+        if nodes["heli_sim_node"].tick == 200 and nodes["heli_controller_node"] in ex.get_nodes():
+            ex.remove_node(nodes["heli_controller_node"])  # no longer spun: as dead as a crashed process
+
+    with pytest.raises(RuntimeError, match="missing or dead"):
+        fly_graph(Scenario(duration_s=5.0), "afsmc", tmp_path, domain_id=domain_id, overrides=FAST, fault=kill_controller)
+
+
+def test_paced_failsafe_holds_then_trims_and_recovers(tmp_path, domain_id):
+    state = {}
+
+    def outage(nodes, ex):
+        sim, ctrl = nodes["heli_sim_node"], nodes["heli_controller_node"]
+        if 500 <= sim.tick < 1000 and ctrl in ex.get_nodes():
+            ex.remove_node(ctrl)
+        elif sim.tick >= 1000 and ctrl not in ex.get_nodes():
+            ex.add_node(ctrl)
+        state["sim"] = sim
+
+    res = fly_graph(Scenario(duration_s=6.0), "afsmc", tmp_path, pace=0.5, domain_id=domain_id, fault=outage)
+    sim = state["sim"]
+    assert sim.guard.events["failsafe hold"] >= 1 and sim.guard.events["failsafe trim"] >= 1
+    assert sim.failsafe == "none"  # commands came back
+    rec = res.record
+    assert len(rec.t) == 6 * 500 + 1 and np.all(np.isfinite(rec.position))
+    e = error_norm(rec)
+    # A 1 s outage of a vehicle 3.6 m off the path: it must be coming back, not drifting away.
+    assert e[-1] < e[rec.t <= 3.0].max()
+
+
+def test_hostile_publisher_is_dropped_counted_and_the_flight_goes_on(tmp_path, domain_id):
+    seen = {}
+
+    def hostile(nodes, ex):
+        if "node" not in seen:
+            ctx = nodes["heli_sim_node"].context
+            n = rclpy.create_node("intruder", context=ctx)
+            seen["node"] = n
+            seen["pubs"] = (n.create_publisher(PoseStamped, topics.POSE, 10), n.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, 10),
+                            n.create_publisher(JointState, topics.ACTUATORS, 10), n.create_publisher(AccelStamped, topics.REF_ACCEL, 10))
+            ex.add_node(n)
+            seen["nodes"] = nodes
+        sim = nodes["heli_sim_node"]
+        if sim.tick % 50 == 1:
+            stamp = to_time(sim.stamp_ns())
+            pose = PoseStamped()
+            pose.header.stamp = stamp
+            pose.pose.position.x = math.nan
+            u = WrenchStamped()
+            u.header.stamp = stamp
+            u.wrench.force.z = 1e9  # absurd thrust
+            ua = JointState(name=["theta_m", "theta_t", "a_s", "b_s"], position=[math.inf, 0.0, 0.0, 0.0])
+            ua.header.stamp = stamp
+            acc = AccelStamped()
+            acc.header.stamp = stamp
+            acc.accel.linear.z = -math.inf
+            for p, m in zip(seen["pubs"], (pose, u, ua, acc)):
+                p.publish(m)
+
+    res = fly_graph(Scenario(duration_s=4.0), "afsmc", tmp_path, pace=0.5, domain_id=domain_id, fault=hostile)
+    nodes = seen["nodes"]
+    assert nodes["heli_controller_node"].guard.counts["/heli/pose: pose.position.x"] > 0
+    assert nodes["heli_controller_node"].guard.counts["/trajectory/accel: accel.linear.z"] > 0
+    assert nodes["heli_inverter_node"].guard.counts["/heli/virtual_control: wrench.force.z"] > 0
+    assert nodes["heli_sim_node"].guard.counts["/heli/actuators: position[theta_m]"] > 0
+    rec = res.record
+    assert rec.skipped_messages > 0  # the bag holds what was on the wire; metrics leave it out
+    assert np.all(np.isfinite(rec.position)) and np.all(np.isfinite(rec.actuators))
+    assert error_norm(rec)[-1] < 1.0
+    seen["node"].destroy_node()
+
+
+def test_controller_restart_in_a_paced_processes_flight(tmp_path, domain_id):
+    import time
+
+    plan = {}
+
+    def restart(procs, respawn):
+        now = time.monotonic()
+        plan.setdefault("t0", now)
+        ctrl = procs["heli_controller_node"]
+        if "killed" not in plan and now - plan["t0"] > 8.0:  # start-up (~5 s) plus a few s of flight
+            ctrl.send_signal(signal.SIGKILL)
+            ctrl.wait()
+            plan["killed"] = now
+            respawn("heli_controller_node")  # a fresh process: adaptation restarts from theta = 0
+
+    # Pace 0.5: within what five Python processes sustain on 2 cores (see BENCHMARKS.md).
+    # Hovering when the controller dies: the failsafe trim is open loop and holds a vehicle near hover.
+    hover = Scenario(duration_s=12.0, trajectory="hover", initial_position=(0.0, 0.0, 9.0))
+    res = fly_graph(hover, "afsmc", tmp_path, pace=0.5, processes=True, domain_id=domain_id, fault=restart)
+    assert "killed" in plan
+    rec = res.record
+    assert len(rec.t) == 12 * 500 + 1  # the bag is complete across the restart
+    e = error_norm(rec)
+    log = (tmp_path / "heli_sim_node.log").read_text()
+    assert "failsafe" in log or "no actuator command" in log
+    assert np.all(np.isfinite(rec.position))
+    # Recovering: the last second back within 5 cm of the hover point (it starts 1 m below it).
+    assert e[rec.t >= 11.0].max() < 0.05

@@ -10,7 +10,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export MPLBACKEND ?= Agg
 
-.PHONY: venv demo test lint bench clean
+.PHONY: venv demo test lint bench soak clean
 
 venv: $(STAMP)
 
@@ -29,6 +29,10 @@ demo: venv
 test: venv
 	$(PY) -m ruff check .
 	$(PY) -m pytest -q
+
+soak: venv
+	$(VENV)/bin/heli-afsmc fly --engine graph --controller afsmc --scenario config/scenarios/soak.yaml --out out/soak
+	@$(PY) -c 'import json; m = json.load(open("out/soak/metrics.json")); print({k: m[k] for k in ("sim_time_s", "wall_time_s", "max_error_after_15s_m", "mae_after_15s_m", "diverged", "memory")})'
 
 lint: venv
 	$(PY) -m ruff check .

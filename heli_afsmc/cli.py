@@ -83,6 +83,8 @@ def fly(args) -> dict:
 
         metrics = metrics_from_bag(res.bag_path)  # exactly what `heli-afsmc metrics BAG` computes
         metrics["wall_time_s"] = res.wall_time_s
+        if res.memory:
+            metrics["memory"] = res.memory
         _write_json(out / "metrics.json", metrics)
         return metrics
     progress.done()

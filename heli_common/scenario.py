@@ -18,7 +18,7 @@ from heli_common.params import SCALABLE
 from heli_common.rates import Rates
 
 WINDS = ("paper", "none")
-TRAJECTORIES = ("figure8", "hover")
+TRAJECTORIES = ("figure8", "hover", "soak")
 
 
 class ScenarioError(ValueError):

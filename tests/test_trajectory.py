@@ -41,3 +41,19 @@ def test_hover_and_factory():
     assert not r.velocity.any()
     with pytest.raises(ValueError, match="unknown"):
         make_trajectory("circle")
+
+
+def test_soak_cycles_hover_and_two_figure8_loops():
+    from trajectory_node.reference import Soak
+
+    s = Soak()
+    t = np.linspace(0, 400, 400001)
+    r = s(t)
+    # Continuous position (two 0.1 ms-apart samples differ by at most v_max * dt).
+    assert np.abs(np.diff(r.position, axis=1)).max() < 6.0 * 1e-3
+    hover = (t > 10) & (np.mod(t - 10, 76.0) < 30.0)
+    assert np.abs(r.position[:2, hover]).max() == 0.0 and np.abs(r.velocity[:2, hover]).max() == 0.0
+    np.testing.assert_allclose(s(50.0).position[:2], Figure8()(10.0 + 10.0).position[:2])  # 10 s into the loops
+    for tt in (45.0, 87.0, 200.0):
+        h = 1e-5
+        np.testing.assert_allclose(s(tt).velocity, (s(tt + h).position - s(tt - h).position) / (2 * h), atol=1e-6)

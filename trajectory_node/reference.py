@@ -14,7 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
-TRAJECTORIES: tuple[str, ...] = ("figure8", "hover")
+TRAJECTORIES: tuple[str, ...] = ("figure8", "hover", "soak")
 
 
 @dataclass(frozen=True)
@@ -82,10 +82,38 @@ class Hover:
         return Reference(pos, zero, zero.copy(), 0.0)
 
 
+class Soak:
+    """For long runs: the paper's climb, then cycles of 30 s hover and two figure-8 loops (46 s).
+
+    Each cycle starts and ends at the figure-8's start point (x = y = 0), so the path is
+    continuous; like eq 5.49 itself, the velocity steps where a figure-8 starts or stops.
+    """
+
+    def __init__(self, hover_s: float = 30.0, loops: int = 2) -> None:
+        self.f8 = Figure8()
+        self.hover_s = hover_s
+        self.loop_s = loops * 23.0
+        self.cycle = hover_s + self.loop_s
+
+    def __call__(self, t: float | np.ndarray) -> Reference:
+        t = np.asarray(t, dtype=float)
+        z = self.f8(t)  # z keeps eq 5.49's formula throughout
+        phase = np.mod(np.maximum(t - self.f8.t_switch, 0.0), self.cycle)
+        flying = (t > self.f8.t_switch) & (phase >= self.hover_s)
+        f8 = self.f8(self.f8.t_switch + np.where(flying, phase - self.hover_s, 0.0))
+        on = flying.astype(float)
+        pos = np.array([on * f8.position[0], on * f8.position[1], z.position[2]])
+        vel = np.array([on * f8.velocity[0], on * f8.velocity[1], z.velocity[2]])
+        acc = np.array([on * f8.acceleration[0], on * f8.acceleration[1], z.acceleration[2]])
+        return Reference(pos, vel, acc, 0.0)
+
+
 def make_trajectory(name: str) -> Trajectory:
     """The trajectory called ``name`` (one of :data:`TRAJECTORIES`)."""
     if name == "figure8":
         return Figure8()
     if name == "hover":
         return Hover()
+    if name == "soak":
+        return Soak()
     raise ValueError(f"trajectory: unknown {name!r}; choose one of {', '.join(TRAJECTORIES)}")

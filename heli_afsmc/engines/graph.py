@@ -18,6 +18,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import psutil
 import yaml
 
 from heli_common import topics
@@ -38,6 +39,7 @@ class GraphResult:
     record: FlightRecord
     wall_time_s: float
     bag_path: Path
+    memory: dict | None = None  # in-process: RSS in MB after set-up, at the end, and the peak
 
 
 def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: float, bag: Path, recorder: bool = True,
@@ -94,15 +96,16 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     base = Path(params_file) if params_file else DEFAULT_PARAMS_FILE
     flight = write_flight_params(out, scenario, controller, pace, bag, processes=processes, overrides=overrides)
     start = time.perf_counter()
+    memory = None
     if processes:
         _run_processes(base, flight, scenario, progress, domain_id, fault)
     else:
-        _run_in_process(base, flight, scenario, progress, domain_id, fault)
+        memory = _run_in_process(base, flight, scenario, progress, domain_id, fault)
     wall = time.perf_counter() - start
-    return GraphResult(read_record(bag, scenario.duration_s), wall, bag)
+    return GraphResult(read_record(bag, scenario.duration_s), wall, bag, memory)
 
 
-def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None) -> None:
+def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None) -> dict:
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -123,6 +126,8 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
         final_ns = sim.n_ticks * sim.period_ns
         wall0 = time.perf_counter()
         last_report = 0
+        proc = psutil.Process()
+        rss = [proc.memory_info().rss]
         by_name = dict(zip(NODES, nodes))
         while ctx.ok():
             ex.spin_once(timeout_sec=0.1)
@@ -130,13 +135,18 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
                 fault(by_name, ex)
             if sim.finished and (sim.error or all(recorder.last_stamp.get(t) == final_ns for t in (topics.POSE, topics.REF_POSE))):
                 break
-            if progress is not None and sim.tick - last_report >= scenario.rates.control_hz:
+            if sim.tick - last_report >= scenario.rates.control_hz:  # once a sim second
                 last_report = sim.tick
-                progress(sim.tick / scenario.rates.control_hz, time.perf_counter() - wall0)
+                rss.append(proc.memory_info().rss)
+                if progress is not None:
+                    progress(sim.tick / scenario.rates.control_hz, time.perf_counter() - wall0)
         if sim.error:
             raise RuntimeError(f"flight stopped: {sim.error}")
         if recorder.error:
             raise RuntimeError(recorder.error)
+        rss.append(proc.memory_info().rss)
+        mb = [r / 2**20 for r in rss]
+        return {"rss_start_mb": round(mb[0], 1), "rss_end_mb": round(mb[-1], 1), "rss_peak_mb": round(max(mb), 1)}
     finally:
         for n in reversed(nodes):
             n.destroy_node()

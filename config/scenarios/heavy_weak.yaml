@@ -1,0 +1,2 @@
+# The paper's flight with a plant 20 % heavier and rotors 20 % weaker (the controller keeps Table 2).
+plant_scale: {m: 1.2, Cm1: 0.8, Cm3: 0.8, Ct1: 0.8, Ct3: 0.8}

@@ -59,8 +59,6 @@ def _det3(a) -> float:
     )
 
 
-def _replace_column(a, j: int, col):
-    return tuple(tuple(col[i] if k == j else a[i][k] for k in range(3)) for i in range(3))
 
 
 def forward(ua: Sequence[float], params: HeliParams = NOMINAL) -> tuple[float, float, float, float]:
@@ -93,17 +91,19 @@ def invert(u: Sequence[float], params: HeliParams = NOMINAL) -> tuple[float, flo
     p = params
     th_m = rotor_pitch(p.Cm1, p.Cm3, tm)
     qm = rotor_torque(p.Cqm, p.Dqm, tm)
-    # tau = QA^-1 (Q - QB) by Cramer's rule (3x3, well conditioned over the envelope).
-    qa = (
-        (p.ht, qm, tm * p.hm + p.Lb),
-        (0.0, tm * p.hm + p.Ma, -qm),
-        (-p.lt, 0.0, -tm * p.lm),
-    )
-    rhs = (q1, q2 - tm * p.lm, q3 - qm)
-    det = _det3(qa)
+    # tau = QA^-1 (Q - QB) by Cramer's rule (3x3, well conditioned over the envelope). Written
+    # out: each determinant is _det3's expression on QA with column j replaced by the right-hand
+    # side, term for term (same operations in the same order, so the same bits as _det3).
+    a00, a01, a02 = p.ht, qm, tm * p.hm + p.Lb
+    a10, a11, a12 = 0.0, tm * p.hm + p.Ma, -qm
+    a20, a21, a22 = -p.lt, 0.0, -tm * p.lm
+    r0, r1, r2 = q1, q2 - tm * p.lm, q3 - qm
+    det = a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
     if not abs(det) > 1e-9:
         raise InverterError(f"QA is singular at Tm = {tm!r} (det = {det!r})")
-    tt, a_s, b_s = (_det3(_replace_column(qa, j, rhs)) / det for j in range(3))
+    tt = (r0 * (a11 * a22 - a12 * a21) - a01 * (r1 * a22 - a12 * r2) + a02 * (r1 * a21 - a11 * r2)) / det
+    a_s = (a00 * (r1 * a22 - a12 * r2) - r0 * (a10 * a22 - a12 * a20) + a02 * (a10 * r2 - r1 * a20)) / det
+    b_s = (a00 * (a11 * r2 - r1 * a21) - a01 * (a10 * r2 - r1 * a20) + r0 * (a10 * a21 - a11 * a20)) / det
     th_t = rotor_pitch(p.Ct1, p.Ct3, tt)
     out = (th_m, th_t, a_s, b_s)
     if not all(math.isfinite(v) for v in out):  # pragma: no cover - guarded by the checks above

@@ -14,6 +14,7 @@ from heli_common.params import NOMINAL, HeliParams
 from heli_common.rates import Rates
 from heli_common.scenario import Scenario
 from heli_inverter_node.inverter import hover_trim
+from heli_sim_node.kernel import WIND_CODES, pack, rk4_steps
 from heli_sim_node.plant import STATE_SIZE, HelicopterPlant, initial_state
 from heli_sim_node.wind import wind_acceleration
 
@@ -30,11 +31,15 @@ class Simulator:
         self.rates: Rates = scenario.rates
         self.params = nominal.scaled(scenario.plant_scale)
         self.plant = HelicopterPlant(self.params, 1.0 / self.rates.physics_hz)
-        self.state: list[float] = initial_state(scenario.initial_position, scenario.initial_yaw)
+        self.state = np.array(initial_state(scenario.initial_position, scenario.initial_yaw), dtype=float)
         self.step_index = 0
         self.command: tuple[float, ...] = hover_trim(nominal)
         wind = scenario.wind
         self._wind = lambda t: wind_acceleration(t, wind)
+        self._packed = pack(self.params)
+        self._wind_code = WIND_CODES[wind]
+        self._ua = np.array(self.command, dtype=float)
+        self._no_out = np.empty((0, STATE_SIZE))
 
     @property
     def t(self) -> float:
@@ -53,22 +58,20 @@ class Simulator:
         if len(ua) != 4 or not all(np.isfinite(ua)):
             raise ValueError(f"actuator command must be 4 finite values, got {ua!r}")
         self.command = ua
+        self._ua = np.array(ua, dtype=float)
 
     def advance(self, steps: int, out: np.ndarray | None = None) -> None:
-        """Integrate ``steps`` physics steps; if ``out`` (steps, 12) is given, store each new state."""
-        s = self.state
-        ua = self.command
-        rate = self.rates.physics_hz
-        for i in range(steps):
-            s = self.plant.step(s, ua, self._wind, (self.step_index + i) / rate)
-            if out is not None:
-                out[i] = s
+        """Integrate ``steps`` physics steps; if ``out`` (steps, 12) is given, store each new state.
+
+        Runs the compiled kernel (:mod:`heli_sim_node.kernel`), bit-identical to
+        :meth:`HelicopterPlant.step` (tested)."""
+        rk4_steps(self.state, self._ua, steps, self.step_index, self.rates.physics_hz, self._packed, self._wind_code,
+                  self._no_out if out is None else out)
         self.step_index += steps
-        self.state = s
 
     def diverged(self) -> bool:
         """Non-finite state (the flight cannot go on)."""
-        return not all(np.isfinite(self.state))
+        return not bool(np.all(np.isfinite(self.state)))
 
     @staticmethod
     def state_size() -> int:

@@ -68,3 +68,24 @@ def test_non_finite_input_raises(bad):
 def test_wrong_length_raises():
     with pytest.raises(InverterError, match="4 entries"):
         invert((1.0, 2.0, 3.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(st.floats(0.0, 300.0), st.floats(-20, 20), st.floats(-20, 20), st.floats(-20, 20)))
+def test_written_out_cramer_equals_the_generic_determinants(u):
+    from heli_common.rotor import rotor_torque
+    from heli_inverter_node.inverter import _det3, qa_qb
+
+    tm = u[0]
+    qm = rotor_torque(NOMINAL.Cqm, NOMINAL.Dqm, tm)
+    qa, qb = qa_qb(NOMINAL, tm, qm)
+    rhs = (u[1], u[2] - tm * NOMINAL.lm, u[3] - qm)
+    det = _det3(qa.tolist())
+    expect = []
+    for j in range(3):
+        m = qa.tolist()
+        for i in range(3):
+            m[i][j] = rhs[i]
+        expect.append(_det3(m) / det)
+    _, _, a_s, b_s = invert(u)
+    assert (a_s, b_s) == (expect[1], expect[2])  # bit for bit

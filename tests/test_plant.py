@@ -98,3 +98,20 @@ def test_full_model_hover_trim_is_an_equilibrium():
     np.testing.assert_allclose(d[3:6] + d[9:12], 0.0, atol=1e-9)
     # The equilibrium leans into the tail-rotor thrust: a few degrees of roll.
     assert 0.02 < abs(phi) < 0.1
+
+
+@pytest.mark.parametrize("wind", ["paper", "none"])
+def test_compiled_kernel_is_bit_identical_to_the_reference_plant(wind):
+    from heli_sim_node.kernel import WIND_CODES, pack, rk4_steps
+
+    plant = HelicopterPlant(NOMINAL.scaled({"m": 1.1, "Cm3": 0.9}))
+    ua = (0.95, 2.0, 0.05, -0.03)
+    s0 = [3, -2, 0, 1.0, -0.5, 0.2, 0.1, -0.1, 0.3, 1.0, -0.7, 0.5]
+    ref = [list(s0)]
+    for i in range(600):  # 0.6 s across the 40 s wind onset
+        ref.append(plant.step(ref[-1], ua, lambda t: wind_acceleration(t, wind), (39700 + i) / 1000))
+    s = np.array(s0, dtype=float)
+    out = np.empty((600, 12))
+    rk4_steps(s, np.array(ua), 600, 39700, 1000, pack(plant.params), WIND_CODES[wind], out)
+    np.testing.assert_array_equal(out, np.array(ref[1:]))
+    np.testing.assert_array_equal(s, ref[-1])

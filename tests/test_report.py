@@ -25,6 +25,7 @@ def test_comparison_agrees_with_metrics_recomputed_from_the_bags(compared, capsy
         again = json.loads(capsys.readouterr().out)
         saved = json.loads((compared / name / "metrics.json").read_text())
         saved.pop("wall_time_s")
+        saved.pop("memory", None)  # measured by the flight, not derivable from the bag
         assert again == saved
         assert again["controller"] == name and again["engine"] == "graph"
         row = next(line for line in md.splitlines() if line.startswith(f"| {name.upper()} | measured"))

@@ -83,6 +83,8 @@ class HeliSimNode(Node):
         self._start_wait = self.steady.now()
         self._last_publish = self.steady.now()
         self._ready_since = None
+        self._sent_wall: dict[int, int] = {}  # tick -> steady ns when its state went out
+        self.latencies_ns: list[int] = []  # state published -> actuator command for it received
         self.pace = self.params["pace"]
         if self.pace > 0.0:
             self.create_timer(1.0 / (rates.control_hz * self.pace), self._paced_step, clock=self.steady)
@@ -102,6 +104,9 @@ class HeliSimNode(Node):
         self.pub_twist.publish(twist_msg(ns, s[3:6], s[9:12]))
         self.pub_wind.publish(vector_msg(ns, self.sim.wind(ns / 1e9)))
         self._last_publish = self.steady.now()
+        self._sent_wall.setdefault(self.tick, self._last_publish.nanoseconds)
+        if len(self._sent_wall) > 2000:
+            self._sent_wall.pop(next(iter(self._sent_wall)))
 
     def _on_recorder_ready(self, msg: Bool) -> None:
         self.recorder_ready = bool(msg.data)
@@ -126,6 +131,14 @@ class HeliSimNode(Node):
         self._publish_state()
         if self.tick >= self.n_ticks:
             self.finished = True
+
+    def latency_summary(self) -> str:
+        """State -> actuator-command latency over the flight (wall clock), one log line."""
+        lat = sorted(self.latencies_ns)
+        if not lat:
+            return "latency: no commands received"
+        med, p99 = lat[len(lat) // 2] / 1e6, lat[min(len(lat) - 1, int(0.99 * len(lat)))] / 1e6
+        return f"latency state->actuators: median {med:.3f} ms, p99 {p99:.3f} ms over {len(lat)} ticks"
 
     def flush_outputs(self, timeout_s: float = 2.0) -> None:
         """Before exiting: wait until subscribers acknowledged the last step (reliable QoS)."""
@@ -167,6 +180,9 @@ class HeliSimNode(Node):
 
     def _on_actuators(self, msg: JointState) -> None:
         ns = from_time(msg.header.stamp)
+        sent = self._sent_wall.pop(ns // self.period_ns, None) if ns % self.period_ns == 0 else None
+        if sent is not None:
+            self.latencies_ns.append(self.steady.now().nanoseconds - sent)
         try:
             ua = joint_values(msg)
         except BadMessageError as exc:
@@ -228,6 +244,7 @@ def main(args=None) -> int:
         while rclpy.ok() and not node.finished:
             executor.spin_once(timeout_sec=0.1)
         node.flush_outputs()
+        node.get_logger().info(node.latency_summary())
         if node.error:
             code = 1
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -34,10 +34,15 @@ def from_time(t: Time) -> int:
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
 
 
-def pose_msg(ns: int, position, euler) -> PoseStamped:
-    m = PoseStamped()
+def _stamped(cls, ns: int, frame: str):
+    m = cls()
     m.header.stamp = to_time(ns)
-    m.header.frame_id = WORLD_FRAME
+    m.header.frame_id = frame
+    return m
+
+
+def pose_msg(ns: int, position, euler) -> PoseStamped:
+    m = _stamped(PoseStamped, ns, WORLD_FRAME)
     m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in position)
     q = quaternion_from_euler(*(float(v) for v in euler))
     m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = q
@@ -45,42 +50,33 @@ def pose_msg(ns: int, position, euler) -> PoseStamped:
 
 
 def twist_msg(ns: int, linear, angular, frame: str = WORLD_FRAME) -> TwistStamped:
-    m = TwistStamped()
-    m.header.stamp = to_time(ns)
-    m.header.frame_id = frame
+    m = _stamped(TwistStamped, ns, frame)
     m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = (float(v) for v in linear)
     m.twist.angular.x, m.twist.angular.y, m.twist.angular.z = (float(v) for v in angular)
     return m
 
 
 def accel_msg(ns: int, linear) -> AccelStamped:
-    m = AccelStamped()
-    m.header.stamp = to_time(ns)
-    m.header.frame_id = WORLD_FRAME
+    m = _stamped(AccelStamped, ns, WORLD_FRAME)
     m.accel.linear.x, m.accel.linear.y, m.accel.linear.z = (float(v) for v in linear)
     return m
 
 
 def vector_msg(ns: int, v) -> Vector3Stamped:
-    m = Vector3Stamped()
-    m.header.stamp = to_time(ns)
-    m.header.frame_id = WORLD_FRAME
+    m = _stamped(Vector3Stamped, ns, WORLD_FRAME)
     m.vector.x, m.vector.y, m.vector.z = (float(x) for x in v)
     return m
 
 
 def wrench_msg(ns: int, u) -> WrenchStamped:
-    m = WrenchStamped()
-    m.header.stamp = to_time(ns)
-    m.header.frame_id = BODY_FRAME
+    m = _stamped(WrenchStamped, ns, BODY_FRAME)
     m.wrench.force.z = float(u[0])
     m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z = (float(u[1]), float(u[2]), float(u[3]))
     return m
 
 
 def joint_msg(ns: int, ua) -> JointState:
-    m = JointState()
-    m.header.stamp = to_time(ns)
+    m = _stamped(JointState, ns, "")
     m.name = list(ACTUATOR_NAMES)
     m.position = [float(v) for v in ua]
     return m

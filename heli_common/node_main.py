@@ -15,8 +15,13 @@ class FatalNodeError(RuntimeError):
     the one-line reason and exits with status 1."""
 
 
-def spin_node(node_factory, name: str, args=None) -> int:
-    """The standard main(): init, spin one node on a SingleThreadedExecutor, clean shutdown."""
+def spin_node(node_factory, name: str, args=None, run=None) -> int:
+    """The standard main(): init, spin one node on a SingleThreadedExecutor, clean shutdown.
+
+    ``run(node, executor) -> int`` replaces ``executor.spin()`` for a node that ends by itself
+    (the plant); its return value is the exit status. Bad parameters exit 2, a
+    :class:`FatalNodeError` exits 1, each with one line on stderr.
+    """
     apply_network_defaults()
     rclpy.init(args=args)
     node = None
@@ -25,7 +30,10 @@ def spin_node(node_factory, name: str, args=None) -> int:
         node = node_factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        if run is None:
+            executor.spin()
+        else:
+            code = run(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:

@@ -16,7 +16,6 @@ import rclpy
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -25,9 +24,9 @@ from std_msgs.msg import Bool
 from heli_common import qos, topics
 from heli_common.diagnostics import InputGuard
 from heli_common.messages import from_time, joint_values, pose_msg, to_time, twist_msg, vector_msg
+from heli_common.node_main import spin_node
 from heli_common.paramspec import ParamSpec
 from heli_common.ros_params import declare
-from heli_common.rosenv import apply_network_defaults
 from heli_common.scenario import scenario_from_parameters, scenario_specs
 from heli_common.validation import BadMessageError
 from heli_sim_node.simulator import Simulator
@@ -232,31 +231,17 @@ class HeliSimNode(Node):
             self.guard.event("failsafe hold", f"no actuator command for {age:.2f} s of sim time: holding the last one")
 
 
+def _fly(node: HeliSimNode, executor) -> int:
+    """Spin until the flight ends, make sure its last step went out, report the latency."""
+    while rclpy.ok() and not node.finished:
+        executor.spin_once(timeout_sec=0.1)
+    node.flush_outputs()
+    node.get_logger().info(node.latency_summary())
+    return 1 if node.error else 0
+
+
 def main(args=None) -> int:
-    apply_network_defaults()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = HeliSimNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.finished:
-            executor.spin_once(timeout_sec=0.1)
-        node.flush_outputs()
-        node.get_logger().info(node.latency_summary())
-        if node.error:
-            code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        print(f"{NODE_NAME}: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return spin_node(HeliSimNode, NODE_NAME, args, run=_fly)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from __future__ import annotations
 import sys
 from collections import defaultdict
 
+import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
 from rclpy.node import Node
 
@@ -63,18 +64,19 @@ class HeliControllerNode(Node):
         ControllerConfig.from_parameters(values)  # cross-parameter rules (rates, fuzzy sets)
 
     def _reconfigure(self, values: dict) -> None:
-        """Accepted run-time changes: new gains take effect at the next tick; the weights are kept
-        unless the controller type changed."""
+        """Accepted run-time changes take effect at the next tick. New gains keep the learned
+        weights; a new controller type, command filter or fuzzy sets start a fresh controller."""
         config = ControllerConfig.from_parameters(values)
-        if config.controller != self.config.controller:
+        old = self.config
+        fresh = (config.controller != old.controller or config.filter_omega != old.filter_omega
+                 or not np.array_equal(config.fuzzy_e_centers, old.fuzzy_e_centers)
+                 or not np.array_equal(config.fuzzy_edot_centers, old.fuzzy_edot_centers)
+                 or not np.array_equal(config.fuzzy_e_sigma, old.fuzzy_e_sigma)
+                 or not np.array_equal(config.fuzzy_edot_sigma, old.fuzzy_edot_sigma))
+        if fresh:
             self.controller = make_controller(config)
         else:
-            self.controller.config = config
-            new = make_controller(config)
-            self.controller.c, self.controller.k, self.controller.eta = new.c, new.k, new.eta
-            self.controller.gains = new.gains
-            if hasattr(new, "gain"):
-                self.controller.gain, self.controller.theta_max = new.gain, new.theta_max
+            self.controller.retune(config)
         self.config = config
 
     # -- stamps -------------------------------------------------------------------------------

@@ -107,19 +107,28 @@ class SlidingController:
     name = "sliding"
 
     def __init__(self, config: ControllerConfig, gains: SwitchingGains, params: HeliParams = NOMINAL) -> None:
-        self.config = config
         self.params = params
-        self.gains = gains
         self.dt = 1.0 / config.rates.control_hz
-        self.c = np.concatenate([config.c_position, config.c_attitude])
-        self.k = np.concatenate([config.k_position, config.k_attitude])
-        self.eta = np.concatenate([gains.eta_position, gains.eta_attitude])
-        self.tan_tilt = math.tan(math.radians(config.tilt_max_deg))
+        self.retune(config)
         p = params
         self.J = np.array([[p.Ixx, 0.0, -p.Ixz], [0.0, p.Iyy, 0.0], [-p.Ixz, 0.0, p.Izz]])
         self.filter = CommandFilter(config.filter_omega, self.dt, 3)
         self.f_hat = np.zeros(6)
         self._started = False
+
+    def _gains_of(self, config: ControllerConfig) -> SwitchingGains:
+        return config.smc if self.name == "smc" else config.afsmc
+
+    def retune(self, config: ControllerConfig) -> None:
+        """Take new gains (same rates), keeping the filter state and what was learned.
+
+        The command filter's pole is fixed at construction: changing it needs a new controller."""
+        self.config = config
+        self.gains = self._gains_of(config)
+        self.c = np.concatenate([config.c_position, config.c_attitude])
+        self.k = np.concatenate([config.k_position, config.k_attitude])
+        self.eta = np.concatenate([self.gains.eta_position, self.gains.eta_attitude])
+        self.tan_tilt = math.tan(math.radians(config.tilt_max_deg))
 
     def reset(self) -> None:
         """Forget the filter state and the learned residual (restart from the initial weights)."""
@@ -222,6 +231,9 @@ class SMC(SlidingController):
     def __init__(self, config: ControllerConfig, params: HeliParams = NOMINAL) -> None:
         super().__init__(config, config.smc, params)
 
+    def _gains_of(self, config: ControllerConfig) -> SwitchingGains:
+        return config.smc
+
 
 class AFSMC(SlidingController):
     """Adaptive fuzzy sliding-mode control (3.43) with the adaptive law from (3.46)-(3.47).
@@ -238,11 +250,22 @@ class AFSMC(SlidingController):
     name = "afsmc"
 
     def __init__(self, config: ControllerConfig, params: HeliParams = NOMINAL, adaptation_sign: float = 1.0) -> None:
+        self.adaptation_sign = adaptation_sign
         super().__init__(config, config.afsmc, params)
         self.basis = FuzzyBasis(config.fuzzy_e_centers, config.fuzzy_e_sigma, config.fuzzy_edot_centers, config.fuzzy_edot_sigma)
-        self.gain = np.array([config.gain_position] * 3 + [config.gain_attitude] * 3).reshape(6, 1) * adaptation_sign
-        self.theta_max = np.array([config.theta_max_position] * 3 + [config.theta_max_attitude] * 3).reshape(6, 1)
         self.theta = np.zeros((6, self.basis.rules))
+
+    def _gains_of(self, config: ControllerConfig) -> SwitchingGains:
+        return config.afsmc
+
+    def retune(self, config: ControllerConfig) -> None:
+        """New gains and adaptation gains/bounds; the weights are kept (then projected on the new bound).
+        The fuzzy sets are fixed at construction."""
+        super().retune(config)
+        self.gain = np.array([config.gain_position] * 3 + [config.gain_attitude] * 3).reshape(6, 1) * self.adaptation_sign
+        self.theta_max = np.array([config.theta_max_position] * 3 + [config.theta_max_attitude] * 3).reshape(6, 1)
+        if hasattr(self, "theta"):
+            np.clip(self.theta, -self.theta_max, self.theta_max, out=self.theta)
 
     def reset(self) -> None:
         super().reset()

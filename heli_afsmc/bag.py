@@ -105,12 +105,19 @@ def read_record(path: Path | str, duration_s: float | None = None) -> FlightReco
     )
 
 
-def metrics_from_bag(path: Path | str) -> dict:
-    """metrics.json content recomputed from a bag alone (what ``heli-afsmc metrics`` prints)."""
+def load_flight(path: Path | str) -> tuple[FlightRecord, dict]:
+    """The record of a bag and its ``heli_afsmc`` metadata (one read of the bag)."""
+    info = flight_info(path)
+    return read_record(path, (info.get("scenario") or {}).get("duration_s")), info
+
+
+def metrics_from_bag(path: Path | str, loaded: tuple[FlightRecord, dict] | None = None) -> dict:
+    """metrics.json content recomputed from a bag alone (what ``heli-afsmc metrics`` prints).
+
+    ``loaded``: the bag's :func:`load_flight` result, if the caller has it already."""
     from heli_common.metrics import compute_metrics
 
-    info = flight_info(path)
-    duration = (info.get("scenario") or {}).get("duration_s")
-    m = compute_metrics(read_record(path, duration))
+    record, info = loaded or load_flight(path)
+    m = compute_metrics(record)
     m.update(controller=info.get("controller"), engine=info.get("engine"), scenario=info.get("scenario"), bag=str(path))
     return m

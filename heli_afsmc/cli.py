@@ -79,9 +79,10 @@ def fly(args) -> dict:
         except (RuntimeError, OSError) as exc:
             raise CliError(str(exc)) from exc
         progress.done()
-        from heli_afsmc.bag import metrics_from_bag
+        from heli_afsmc.bag import flight_info, metrics_from_bag
 
-        metrics = metrics_from_bag(res.bag_path)  # exactly what `heli-afsmc metrics BAG` computes
+        # Exactly what `heli-afsmc metrics BAG` computes (the record was just read from the bag).
+        metrics = metrics_from_bag(res.bag_path, (res.record, flight_info(res.bag_path)))
         metrics["wall_time_s"] = res.wall_time_s
         if res.memory:
             metrics["memory"] = res.memory
@@ -140,11 +141,12 @@ def report(out: Path, engine: str) -> dict:
     for name in ("smc", "afsmc"):
         bag = out / name / "flight.mcap"
         if engine != "offline":
-            from heli_afsmc.bag import flight_info, metrics_from_bag, read_record
+            from heli_afsmc.bag import load_flight, metrics_from_bag
 
-            m = metrics_from_bag(bag)
+            loaded = load_flight(bag)
+            m = metrics_from_bag(bag, loaded)
             m["wall_time_s"] = json.loads((out / name / "metrics.json").read_text()).get("wall_time_s")
-            records[name] = read_record(bag, (flight_info(bag).get("scenario") or {}).get("duration_s"))
+            records[name] = loaded[0]
         else:
             m = json.loads((out / name / "metrics.json").read_text())
         metrics[name] = m
@@ -174,14 +176,14 @@ def metrics_cmd(args) -> dict:
 
 def plot_cmd(args) -> list:
     """Draw Figs 6-9 from one or more bags (labelled by the controller each bag records)."""
-    from heli_afsmc.bag import flight_info, read_record
+    from heli_afsmc.bag import load_flight
     from heli_afsmc.figures import plot_all
 
     records = {}
     for bag in args.bags:
         try:
-            info = flight_info(bag)
-            records[info.get("controller") or Path(bag).stem] = read_record(bag)
+            record, info = load_flight(bag)
+            records[info.get("controller") or Path(bag).stem] = record
         except (OSError, ValueError) as exc:
             raise CliError(f"cannot read {bag}: {exc}") from exc
     paths = plot_all(records, Path(args.out))

@@ -15,7 +15,7 @@ from heli_controller_node.config import ControllerConfig
 from heli_controller_node.sliding import Loops, SlidingController, VehicleState, make_controller
 from heli_inverter_node.inverter import ActuatorLimits, invert
 from heli_sim_node.simulator import Simulator
-from trajectory_node.reference import make_trajectory
+from trajectory_node.reference import Reference, make_trajectory
 
 DIVERGENCE_LIMIT_M = 50.0
 
@@ -71,10 +71,13 @@ def fly_offline(scenario: Scenario, config: ControllerConfig, controller_name: s
     period_ns = rates.control_period_ns
     diverged = False
     k_done = 0
+    # The reference of every tick at once (the stamp's time, as the trajectory node computes it;
+    # vectorised numpy gives the same bits as one call per tick: the graph-equals-offline test checks it).
+    refs = traj((np.arange(n_ctrl) * period_ns) / 1e9)
+    rp, rv, ra = refs.position.T.copy(), refs.velocity.T.copy(), refs.acceleration.T.copy()
     for k in range(n_ctrl):
-        t = (k * period_ns) / 1e9  # the stamp's time, as the trajectory node computes it
         x = VehicleState.from_vector(states[k * sub])
-        ref = traj(t)
+        ref = Reference(rp[k], rv[k], ra[k], refs.yaw)
         out = ctrl.step(x, ref, loops_at(k, rates))
         try:
             ua, hit = limits.clamp(invert(out.u))

@@ -61,7 +61,7 @@ def _controller_steps(controller: str) -> dict:
     return {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99)), "n": int(a.size)}
 
 
-def _graph(controller: str, duration: float, split: bool) -> dict:
+def _graph(controller: str, duration: float, split: bool, executor: str = "single") -> dict:
     """In-process graph flight; with ``split``, time spent in each part of a step."""
     from heli_afsmc import recorder as rec_mod
     from heli_afsmc.engines.graph import fly_graph
@@ -90,7 +90,7 @@ def _graph(controller: str, duration: float, split: bool) -> dict:
         wrap(inv_node, "invert", "inverter")
         wrap(rec_mod.HeliBagRecorder, "_on_raw", "recording")
     with tempfile.TemporaryDirectory() as d:
-        res = fly_graph(Scenario(duration_s=duration), controller, Path(d))
+        res = fly_graph(Scenario(duration_s=duration), controller, Path(d), executor=executor)
     out = {"wall_s": res.wall_time_s, "rtf": duration / res.wall_time_s, "maxrss_mb": _maxrss_mb(), "memory": res.memory}
     if split:
         ticks = int(duration * 500)
@@ -186,7 +186,7 @@ def main() -> int:
         funcs = {
             "offline": lambda: _offline(args[0], float(args[1])),
             "steps": lambda: _controller_steps(args[0]),
-            "graph": lambda: _graph(args[0], float(args[1]), args[2] == "split"),
+            "graph": lambda: _graph(args[0], float(args[1]), args[2] == "split", args[3] if len(args) > 3 else "single"),
             "floor": _floor,
             "processes": lambda: _processes(float(args[0]), float(args[1])),
         }
@@ -200,6 +200,7 @@ def main() -> int:
         ("floor", "floor", ()),
         ("graph_split", "graph", ("afsmc", "20", "split")),
         ("graph_afsmc", "graph", ("afsmc", "120", "plain")), ("graph_smc", "graph", ("smc", "120", "plain")),
+        ("graph_events_afsmc", "graph", ("afsmc", "120", "plain", "events")),
         ("processes_lockstep", "processes", ("20", "0")), ("processes_paced", "processes", ("20", "0.5")),
     ]
     for key, kind, args in steps:
@@ -228,6 +229,7 @@ def report(r: dict) -> str:
     ]
     for key, label in (("offline_afsmc", "offline engine, AFSMC, 120 s"), ("offline_smc", "offline engine, SMC, 120 s"),
                        ("graph_afsmc", "in-process graph, AFSMC, 120 s"), ("graph_smc", "in-process graph, SMC, 120 s"),
+                       ("graph_events_afsmc", "in-process graph, EventsExecutor, AFSMC, 120 s"),
                        ("processes_lockstep", "processes engine, lockstep, AFSMC, 20 s"),
                        ("processes_paced", "processes engine, paced 0.5, AFSMC, 20 s")):
         x = r[key]

@@ -75,7 +75,7 @@ def fly(args) -> dict:
 
         try:
             res = fly_graph(scenario, args.controller, out, params_file=args.params, pace=args.pace,
-                            processes=args.engine == "processes", progress=progress.update)
+                            processes=args.engine == "processes", progress=progress.update, executor=args.executor)
         except (RuntimeError, OSError) as exc:
             raise CliError(str(exc)) from exc
         progress.done()
@@ -110,7 +110,8 @@ def compare(args) -> dict:
     for i, name in enumerate(("smc", "afsmc")):
         cmd = [sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", args.engine, "--controller", name,
                "--out", str(out / name), "--progress-file", str(out / f".{name}.progress")]
-        for flag, val in (("--scenario", args.scenario), ("--duration", args.duration), ("--params", args.params), ("--pace", args.pace)):
+        for flag, val in (("--scenario", args.scenario), ("--duration", args.duration), ("--params", args.params), ("--pace", args.pace),
+                          ("--executor", args.executor if args.engine == "graph" else None)):
             if val:
                 cmd += [flag, str(val)]
         env = apply_network_defaults(dict(os.environ))
@@ -248,12 +249,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=("afsmc", "smc"), default="afsmc")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--executor", choices=("single", "events"), default="single",
+                   help="in-process graph executor: SingleThreadedExecutor (default) or the faster EventsExecutor")
     p.add_argument("--progress-file", type=Path, default=None, help=argparse.SUPPRESS)
     common(p)
     p.set_defaults(func=fly)
 
     p = sub.add_parser("compare", help="fly SMC and AFSMC, write OUT/comparison.md, figures, bags and metrics")
     p.add_argument("--engine", choices=ENGINES, default="graph")
+    p.add_argument("--executor", choices=("single", "events"), default="single", help="in-process graph executor")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (graph engines; 0 = lockstep)")
     p.add_argument("--out", type=Path, required=True)
     common(p)

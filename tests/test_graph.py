@@ -91,3 +91,11 @@ def test_processes_engine_flight_completes(tmp_path, domain_id):
     assert len(raw[topics.POSE]) == 501
     off = fly_offline(Scenario(duration_s=1.0), ControllerConfig.from_file(), "smc")
     np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+
+
+def test_events_executor_flies_the_same_flight(tmp_path, domain_id):
+    """The faster executor is correct in lockstep: the same states and commands, tick for tick."""
+    g = fly_graph(SHORT, "afsmc", tmp_path, domain_id=domain_id, executor="events")
+    off = fly_offline(SHORT, ControllerConfig.from_file(), "afsmc")
+    np.testing.assert_array_equal(g.record.position, off.record.position[::SHORT.rates.substeps])
+    np.testing.assert_array_equal(g.record.actuators, off.record.actuators)

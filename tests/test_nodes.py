@@ -5,7 +5,6 @@ import time
 import pytest
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
@@ -69,8 +68,10 @@ def test_every_parameter_has_a_description_and_range(ctx):
         node.destroy_node()
 
 
-def test_controller_timers_fire_at_their_rates_on_sim_time(ctx):
-    """Drive /clock by hand over 0.1 s of sim time: 50 control, 25 approximation, 10 adaptation fires."""
+@pytest.mark.parametrize("executor", ["single", "events"])
+def test_controller_timers_fire_at_their_rates_on_sim_time(ctx, executor):
+    """Drive /clock by hand over 0.1 s of sim time, lockstep-style (each tick once its timers ran):
+    50 control, 25 approximation, 10 adaptation fires, on either executor."""
     from rosgraph_msgs.msg import Clock as ClockMsg
 
     from heli_common.messages import to_time
@@ -78,7 +79,9 @@ def test_controller_timers_fire_at_their_rates_on_sim_time(ctx):
 
     node = HeliControllerNode(context=ctx, cli_args=CLI)
     clock_node = rclpy.create_node("test_clock", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
+    from heli_afsmc.engines.graph import _make_executor
+
+    ex = _make_executor(executor, ctx)
     ex.add_node(node)
     ex.add_node(clock_node)
     counts = {"control": 0, "approximation": 0, "adaptation": 0}

@@ -1,9 +1,12 @@
 """Graph engines: the four nodes and the recorder, in one process or as OS processes.
 
-In-process, every node is added to one ``SingleThreadedExecutor`` (measured correct for
-sim-time timers here; the EventsExecutor and MultiThreadedExecutor are not: see README) in
-its own ``Context``, and spun until the plant reports the end of the flight and the recorder
-has the last state. The processes engine starts every node through its console script with
+In-process, every node is added to one executor in its own ``Context`` and spun (``spin_once``)
+until the plant reports the end of the flight and the recorder has the last state. The executor
+is rclpy's ``SingleThreadedExecutor`` by default; ``executor="events"`` uses
+``rclpy.experimental.EventsExecutor`` (about twice as fast here). ROS_NOTES records that the
+EventsExecutor's ``spin()`` and its sim-time timers are unreliable when the clock runs ahead; in
+lockstep the clock waits for every step, and the tests show both executors give bit-identical
+flights (MultiThreadedExecutor stalls here and is not offered). The processes engine starts every node through its console script with
 ``--ros-args --params-file``, waits for the plant to exit, then stops the rest with SIGINT.
 """
 
@@ -80,7 +83,7 @@ def _node_classes():
 
 def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path | None = None, pace: float = 0.0,
               processes: bool = False, progress=None, domain_id: int | None = None, overrides: dict | None = None,
-              fault=None) -> GraphResult:
+              fault=None, executor: str = "single") -> GraphResult:
     """Fly through the ROS 2 graph; the record is read back from the bag.
 
     ``fault`` (tests): called on every supervision step, in-process with ``(nodes, executor)``,
@@ -100,15 +103,30 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     if processes:
         _run_processes(base, flight, scenario, progress, domain_id, fault)
     else:
-        memory = _run_in_process(base, flight, scenario, progress, domain_id, fault)
+        memory = _run_in_process(base, flight, scenario, progress, domain_id, fault, executor)
     wall = time.perf_counter() - start
     return GraphResult(read_record(bag, scenario.duration_s), wall, bag, memory)
 
 
-def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None) -> dict:
+EXECUTORS = ("single", "events")
+
+
+def _make_executor(kind: str, ctx):
+    if kind == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor(context=ctx)
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=ctx)
+    raise ValueError(f"executor: unknown {kind!r}; choose one of {', '.join(EXECUTORS)}")
+
+
+def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None,
+                    executor: str = "single") -> dict:
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
 
     ctx = Context()
     dom = int(os.environ.get("ROS_DOMAIN_ID", "0")) if domain_id is None else domain_id
@@ -120,7 +138,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
         for name in NODES:
             nodes.append(classes[name](context=ctx, cli_args=cli))
         sim, recorder = nodes[0], nodes[-1]
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = _make_executor(executor, ctx)
         for n in nodes:
             ex.add_node(n)
         final_ns = sim.n_ticks * sim.period_ns

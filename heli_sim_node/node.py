@@ -158,6 +158,7 @@ class HeliSimNode(Node):
         if self._ready_since is not None and (now - self._ready_since).nanoseconds >= self.params["start_settle_s"] * 1e9:
             self.started = True
             self._last_progress = now
+            self.get_logger().info(f"flight started: {self.n_ticks} ticks, pace {self.pace:g}")
             self._publish_state()
         elif (now - self._start_wait).nanoseconds > self.params["start_timeout_s"] * 1e9:
             self._fail(f"no controller/inverter appeared within {self.params['start_timeout_s']} s; is the graph running?")

@@ -95,12 +95,16 @@ def test_controller_restart_in_a_paced_processes_flight(tmp_path, domain_id):
     import time
 
     plan = {}
+    log = tmp_path / "heli_sim_node.log"
 
     def restart(procs, respawn):
         now = time.monotonic()
-        plan.setdefault("t0", now)
+        if "t0" not in plan:
+            if log.exists() and "flight started" in log.read_text():
+                plan["t0"] = now  # the plant's first step: sim time starts now
+            return
         ctrl = procs["heli_controller_node"]
-        if "killed" not in plan and now - plan["t0"] > 8.0:  # start-up (~5 s) plus a few s of flight
+        if "killed" not in plan and now - plan["t0"] > 6.0:  # 3 s of sim time at pace 0.5: settled in hover
             ctrl.send_signal(signal.SIGKILL)
             ctrl.wait()
             plan["killed"] = now

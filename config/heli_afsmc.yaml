@@ -72,6 +72,9 @@ heli_sim_node:
     start_timeout_s: 30.0        # wall seconds to wait for the graph's subscribers before the first step
     min_state_subscribers: 1     # subscribers of /heli/pose required before the first step (controller [+ recorder])
     retry_s: 1.0                 # wall seconds before re-publishing an unanswered step (lost-message recovery)
+    stale_hold_s: 0.02           # paced: the last command is held; warned about once it is this old (sim s)
+    stale_trim_s: 0.05           # paced: sim s without a command -> the full plant's hover trim (open loop)
+    max_command_age_s: 0.1       # paced: commands older than this (sim s) are dropped, never applied
 
 heli_bag_recorder:
   ros__parameters:

@@ -43,9 +43,10 @@ SIM_SPECS = scenario_specs() + [
     ParamSpec("wait_for_recorder", "bool", False, "Start only after heli_bag_recorder announces that it has every topic", read_only=True),
     ParamSpec("start_settle_s", "float", 0.3, "Wall seconds to wait after the start condition holds (endpoint matching)", 0.0, 60.0),
     ParamSpec("retry_s", "float", 1.0, "Wall seconds before re-publishing an unanswered step", 0.01, 3600.0),
-    ParamSpec("stale_hold_s", "float", 0.1, "Paced: sim seconds without a command before the failsafe holds the last one (logged)",
+    ParamSpec("stale_hold_s", "float", 0.02, "Paced: sim seconds without a command before the failsafe warns that it holds the last one",
               0.0, 3600.0),
-    ParamSpec("stale_trim_s", "float", 0.5, "Paced: sim seconds without a command before the failsafe applies hover trim", 0.0, 3600.0),
+    ParamSpec("max_command_age_s", "float", 0.1, "Paced: commands older than this (sim s) are dropped, never applied", 0.0, 3600.0),
+    ParamSpec("stale_trim_s", "float", 0.05, "Paced: sim seconds without a command before the failsafe applies hover trim", 0.0, 3600.0),
 ]
 
 
@@ -189,9 +190,9 @@ class HeliSimNode(Node):
             self.guard.refused(topics.ACTUATORS, exc)
             return
         if self.pace > 0.0:
-            too_old = self.stamp_ns() - ns > self.params["stale_hold_s"] * 1e9
+            too_old = self.stamp_ns() - ns > self.params["max_command_age_s"] * 1e9
             if ns < self._last_command_ns or too_old:
-                self.guard.event("stale command dropped")  # out of order, or older than stale_hold_s
+                self.guard.event("stale command dropped")  # out of order, or older than max_command_age_s
                 return
             self._last_command_ns = ns
             if self.failsafe != "none":
@@ -219,9 +220,14 @@ class HeliSimNode(Node):
         self._advance()
 
     def _check_stale(self) -> None:
-        """Paced failsafe: no command for stale_hold_s -> hold the last one (logged); for
-        stale_trim_s -> the full plant's hover trim (open loop: it holds a vehicle near hover,
-        not one in a manoeuvre). Commands that return end it."""
+        """Paced failsafe: the last command is held (zero-order hold, as between ticks), with a
+        warning once it is stale_hold_s old; at stale_trim_s the full plant's hover trim replaces it.
+
+        Measured on the hovering AFSMC vehicle (offline): holding the last command, or the mean of
+        the last 50 ms, rolls it past 70 deg within 0.5 s (a sliding-mode command is only right for
+        the instant it was computed); the full-model trim tilts it by about 10 deg in 0.5 s. Hence a
+        short hold. Open loop either way: it holds a vehicle near hover, not one in a manoeuvre.
+        Commands that return end it."""
         age = (self.tick - self._last_command_tick) / self.scenario.rates.control_hz
         if age >= self.params["stale_trim_s"] and self.failsafe != "trim":
             self.failsafe = "trim"

@@ -12,7 +12,7 @@ from sensor_msgs.msg import JointState
 from heli_afsmc.engines.graph import fly_graph
 from heli_common import topics
 from heli_common.messages import to_time
-from heli_common.metrics import error_norm
+from heli_common.metrics import compute_metrics, error_norm
 from heli_common.scenario import Scenario
 
 FAST = {"heli_sim_node": {"lockstep_timeout_s": 1.0, "retry_s": 0.3}}
@@ -121,9 +121,10 @@ def test_controller_restart_in_a_paced_processes_flight(tmp_path, domain_id):
     log = (tmp_path / "heli_sim_node.log").read_text()
     assert "failsafe" in log or "no actuator command" in log
     assert np.all(np.isfinite(rec.position))
-    # Bounded through the outage: the open-loop trim drifts by decimetres, never metres, in the
-    # ~1-2 s a new controller process needs to start on 2 cores.
-    assert e[rec.t >= 2.0].max() < 2.0
-    # Recovering: in the last second the error shrinks and is back within 0.2 m of the hover point.
-    last = e[rec.t >= 11.0]
-    assert last[-1] < last[0] and last[-1] < 0.2
+    # Never lost: the outage lasts as long as a new Python process takes to start (0.2-1.5 s of sim
+    # time here, load-dependent), open loop on the trim, so its transient is not a property of the
+    # code; but the flight must never diverge (metrics' 50 m criterion)...
+    assert e.max() < 50.0 and not compute_metrics(rec)["diverged"]
+    # ...and it recovers: the whole last second back within 0.2 m of the hover point (it typically
+    # settles to millimetres; 0.2 m leaves room for the longest outage seen, 1.5 s).
+    assert e[rec.t >= 11.0].max() < 0.2

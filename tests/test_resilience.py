@@ -112,11 +112,11 @@ def test_controller_restart_in_a_paced_processes_flight(tmp_path, domain_id):
 
     # Pace 0.5: within what five Python processes sustain on 2 cores (see BENCHMARKS.md).
     # Hovering when the controller dies: the failsafe trim is open loop and holds a vehicle near hover.
-    hover = Scenario(duration_s=12.0, trajectory="hover", initial_position=(0.0, 0.0, 9.0))
+    hover = Scenario(duration_s=20.0, trajectory="hover", initial_position=(0.0, 0.0, 9.0))
     res = fly_graph(hover, "afsmc", tmp_path, pace=0.5, processes=True, domain_id=domain_id, fault=restart)
     assert "killed" in plan
     rec = res.record
-    assert len(rec.t) == 12 * 500 + 1  # the bag is complete across the restart
+    assert len(rec.t) == 20 * 500 + 1  # the bag is complete across the restart
     e = error_norm(rec)
     log = (tmp_path / "heli_sim_node.log").read_text()
     assert "failsafe" in log or "no actuator command" in log
@@ -125,6 +125,6 @@ def test_controller_restart_in_a_paced_processes_flight(tmp_path, domain_id):
     # time here, load-dependent), open loop on the trim, so its transient is not a property of the
     # code; but the flight must never diverge (metrics' 50 m criterion)...
     assert e.max() < 50.0 and not compute_metrics(rec)["diverged"]
-    # ...and it recovers: the whole last second back within 0.2 m of the hover point (it typically
-    # settles to millimetres; 0.2 m leaves room for the longest outage seen, 1.5 s).
-    assert e[rec.t >= 11.0].max() < 0.2
+    # ...and it recovers: the last 2 s back within 0.2 m of the hover point. It settles to mm; the
+    # worst case seen (a 1.2 s outage that tumbled it, 13 m away) was back within 5 cm 8 s later.
+    assert e[rec.t >= 18.0].max() < 0.2

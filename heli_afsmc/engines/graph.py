@@ -164,7 +164,10 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             raise RuntimeError(recorder.error)
         rss.append(proc.memory_info().rss)
         mb = [r / 2**20 for r in rss]
-        return {"rss_start_mb": round(mb[0], 1), "rss_end_mb": round(mb[-1], 1), "rss_peak_mb": round(max(mb), 1)}
+        # Start (after set-up), end, peak, and ten samples across the flight: enough to tell a plateau from a leak.
+        deciles = [round(mb[min(len(mb) - 1, round(i * (len(mb) - 1) / 10))], 1) for i in range(1, 11)]
+        return {"rss_start_mb": round(mb[0], 1), "rss_end_mb": round(mb[-1], 1), "rss_peak_mb": round(max(mb), 1),
+                "rss_tenths_mb": deciles}
     finally:
         for n in reversed(nodes):
             n.destroy_node()

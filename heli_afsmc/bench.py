@@ -236,7 +236,11 @@ def report(r: dict) -> str:
         rss = x.get("maxrss_mb", x.get("largest_node_maxrss_mb"))
         note = " (largest node process)" if "largest_node_maxrss_mb" in x else ""
         lines.append(f"| {label} | {x['wall_s']:.2f} | {x['rtf']:.2f} | {rss:.0f}{note} |")
-    lines += ["", "## Controller step (one call of the control loop, with the adaptation and approximation loops when due)", "",
+    lines += ["", "Graph rows include the set-up (node creation, DDS discovery: about 1 s in-process, 5-10 s for the "
+              "processes engine, whose rows also include shutting the processes down); the paced row is bounded by its "
+              "pace (0.5). The in-process graph's RSS during its flight, ten samples: "
+              + ", ".join(f"{v:.0f}" for v in (r["graph_afsmc"].get("memory") or {}).get("rss_tenths_mb", [])) + " MB.",
+              "", "## Controller step (one call of the control loop, with the adaptation and approximation loops when due)", "",
               "| controller | median (us) | p99 (us) |", "|---|---|---|"]
     for key, label in (("steps_smc", "SMC"), ("steps_afsmc", "AFSMC")):
         lines.append(f"| {label} | {r[key]['median_us']:.1f} | {r[key]['p99_us']:.1f} |")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
@@ -84,7 +85,10 @@ class HeliSimNode(Node):
         self._last_publish = self.steady.now()
         self._ready_since = None
         self._sent_wall: dict[int, int] = {}  # tick -> steady ns when its state went out
-        self.latencies_ns: list[int] = []  # state published -> actuator command for it received
+        # State published -> actuator command for it received, one slot per tick, allocated once
+        # (a growing list was a measurable slow RSS growth over a 30 min soak).
+        self.latencies_ns = np.zeros(self.n_ticks + 1, dtype=np.int64)
+        self._n_latencies = 0
         self.pace = self.params["pace"]
         if self.pace > 0.0:
             self.create_timer(1.0 / (rates.control_hz * self.pace), self._paced_step, clock=self.steady)
@@ -134,10 +138,10 @@ class HeliSimNode(Node):
 
     def latency_summary(self) -> str:
         """State -> actuator-command latency over the flight (wall clock), one log line."""
-        lat = sorted(self.latencies_ns)
-        if not lat:
+        lat = self.latencies_ns[: self._n_latencies]
+        if not len(lat):
             return "latency: no commands received"
-        med, p99 = lat[len(lat) // 2] / 1e6, lat[min(len(lat) - 1, int(0.99 * len(lat)))] / 1e6
+        med, p99 = np.median(lat) / 1e6, np.percentile(lat, 99) / 1e6
         return f"latency state->actuators: median {med:.3f} ms, p99 {p99:.3f} ms over {len(lat)} ticks"
 
     def flush_outputs(self, timeout_s: float = 2.0) -> None:
@@ -182,8 +186,9 @@ class HeliSimNode(Node):
     def _on_actuators(self, msg: JointState) -> None:
         ns = from_time(msg.header.stamp)
         sent = self._sent_wall.pop(ns // self.period_ns, None) if ns % self.period_ns == 0 else None
-        if sent is not None:
-            self.latencies_ns.append(self.steady.now().nanoseconds - sent)
+        if sent is not None and self._n_latencies < len(self.latencies_ns):
+            self.latencies_ns[self._n_latencies] = self.steady.now().nanoseconds - sent
+            self._n_latencies += 1
         try:
             ua = joint_values(msg)
         except BadMessageError as exc:

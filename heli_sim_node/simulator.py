@@ -30,7 +30,7 @@ class Simulator:
         self.scenario = scenario
         self.rates: Rates = scenario.rates
         self.params = nominal.scaled(scenario.plant_scale)
-        self.plant = HelicopterPlant(self.params, 1.0 / self.rates.physics_hz)
+        HelicopterPlant(self.params, 1.0 / self.rates.physics_hz)  # validates the parameters (inertia, step)
         self.state = np.array(initial_state(scenario.initial_position, scenario.initial_yaw), dtype=float)
         self.step_index = 0
         self.command: tuple[float, ...] = hover_trim(nominal)
@@ -72,7 +72,3 @@ class Simulator:
     def diverged(self) -> bool:
         """Non-finite state (the flight cannot go on)."""
         return not bool(np.all(np.isfinite(self.state)))
-
-    @staticmethod
-    def state_size() -> int:
-        return STATE_SIZE

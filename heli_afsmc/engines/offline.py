@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -53,8 +53,6 @@ def fly_offline(scenario: Scenario, config: ControllerConfig, controller_name: s
     clamps = 0
     rates = scenario.rates
     if config.rates != rates:
-        from dataclasses import replace
-
         config = replace(config, rates=rates)
     ctrl = controller or make_controller(config, controller_name, NOMINAL)
     sim = Simulator(scenario, NOMINAL)

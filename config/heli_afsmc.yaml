@@ -71,6 +71,9 @@ heli_sim_node:
     lockstep_timeout_s: 10.0     # wall seconds without an actuator command before a lockstep flight stops with an error
     start_timeout_s: 30.0        # wall seconds to wait for the graph's subscribers before the first step
     min_state_subscribers: 1     # subscribers of /heli/pose required before the first step (controller [+ recorder])
+    require_subscribers: ""      # further start condition, "topic=count,topic=count" (the graph engines fill it in)
+    wait_for_recorder: false     # start only once heli_bag_recorder announces (latched) that it has every topic
+    start_settle_s: 0.3          # wall seconds to wait after the start condition holds (endpoint matching)
     retry_s: 1.0                 # wall seconds before re-publishing an unanswered step (lost-message recovery)
     stale_hold_s: 0.02           # paced: the last command is held; warned about once it is this old (sim s)
     stale_trim_s: 0.05           # paced: sim s without a command -> the full plant's hover trim (open loop)
@@ -79,7 +82,8 @@ heli_sim_node:
 heli_bag_recorder:
   ros__parameters:
     output: "flight.mcap"        # bag file to write
-    flush_interval_s: 1.0        # sim seconds between chunk flushes (crash safety)
+    flush_interval_s: 1.0        # sim seconds between chunk flushes (crash safety: at most this much is lost on SIGKILL)
+    flight_info: ""              # YAML describing the flight (controller, scenario), stored in the bag (engines fill it in)
 
 heli_inverter_node:
   ros__parameters:

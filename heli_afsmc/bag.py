@@ -9,40 +9,9 @@ import yaml
 from mcap_ros2.reader import read_ros2_messages
 
 from heli_common import topics
+from heli_common.messages import joint_values, pose_values, wrench_values
 from heli_common.metrics import FlightRecord
-from heli_common.rotations import euler_from_quaternion
-from heli_common.validation import (
-    ACTUATOR_MAX_RAD,
-    POSITION_MAX_M,
-    THRUST_MAX_N,
-    TORQUE_MAX_NM,
-    BadMessageError,
-    check,
-    check_quaternion,
-)
-from heli_inverter_node.inverter import ACTUATOR_NAMES
-
-
-def _valid(topic: str, msg) -> bool:
-    """The nodes' own acceptance test (heli_common.validation) applied to a recorded message."""
-    try:
-        if topic in (topics.POSE, topics.REF_POSE):
-            p, q = msg.pose.position, msg.pose.orientation
-            for v in (p.x, p.y, p.z):
-                check("position", v, POSITION_MAX_M)
-            check_quaternion("orientation", q.x, q.y, q.z, q.w)
-        elif topic == topics.ACTUATORS:
-            by = dict(zip(msg.name, msg.position))
-            for n in ACTUATOR_NAMES:
-                check(n, by[n], ACTUATOR_MAX_RAD)
-        else:
-            w = msg.wrench
-            check("force.z", w.force.z, THRUST_MAX_N)
-            for v in (w.torque.x, w.torque.y, w.torque.z):
-                check("torque", v, TORQUE_MAX_NM)
-    except (BadMessageError, KeyError):
-        return False
-    return True
+from heli_common.validation import BadMessageError
 
 
 def _ns(h) -> int:
@@ -72,21 +41,18 @@ def read_record(path: Path | str, duration_s: float | None = None) -> FlightReco
         msg = m.ros_msg
         t = m.channel.topic
         ns = _ns(msg.header)
-        if not _valid(t, msg):
+        try:  # the nodes' own acceptance test and conversion (heli_common.messages)
+            if t == topics.POSE:
+                p, euler = pose_values(msg)
+                pose[ns] = (tuple(p), tuple(euler))
+            elif t == topics.REF_POSE:
+                ref[ns] = tuple(pose_values(msg)[0])
+            elif t == topics.ACTUATORS:
+                ua[ns] = list(joint_values(msg))
+            else:
+                u[ns] = list(wrench_values(msg))
+        except BadMessageError:
             skipped += 1  # a bad message on the wire (e.g. a foreign publisher): the nodes dropped it too
-            continue
-        if t == topics.POSE:
-            p, q = msg.pose.position, msg.pose.orientation
-            pose[ns] = ((p.x, p.y, p.z), euler_from_quaternion(q.x, q.y, q.z, q.w))
-        elif t == topics.REF_POSE:
-            p = msg.pose.position
-            ref[ns] = (p.x, p.y, p.z)
-        elif t == topics.ACTUATORS:
-            by = dict(zip(msg.name, msg.position))
-            ua[ns] = [by[n] for n in ACTUATOR_NAMES]
-        else:
-            w = msg.wrench
-            u[ns] = [w.force.z, w.torque.x, w.torque.y, w.torque.z]
     stamps = sorted(set(pose) & set(ref))
     if not stamps:
         raise ValueError(f"{path}: no matching {topics.POSE} and {topics.REF_POSE} messages")

@@ -104,14 +104,14 @@ def accel_values(m: AccelStamped) -> np.ndarray:
     return np.array([check(f"accel.linear.{n}", v, ACCEL_MAX_M_S2) for n, v in zip("xyz", (a.x, a.y, a.z))])
 
 
-def vehicle_state(pose: PoseStamped, twist: TwistStamped) -> VehicleState:
-    pv, tv = pose_values(pose), twist_values(twist)
-    return VehicleState(pv[0], tv[0], pv[1], tv[1])
+def vehicle_state(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.ndarray]) -> VehicleState:
+    """From :func:`pose_values` and :func:`twist_values` results (already validated)."""
+    return VehicleState(pose[0], twist[0], pose[1], twist[1])
 
 
-def reference(pose: PoseStamped, twist: TwistStamped, accel: AccelStamped) -> Reference:
-    pv, tv = pose_values(pose), twist_values(twist)
-    return Reference(pv[0], tv[0], accel_values(accel), float(pv[1][2]))
+def reference(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.ndarray], accel: np.ndarray) -> Reference:
+    """From :func:`pose_values`, :func:`twist_values` and :func:`accel_values` results (already validated)."""
+    return Reference(pose[0], twist[0], accel, float(pose[1][2]))
 
 
 def wrench_values(m: WrenchStamped) -> tuple[float, float, float, float]:

@@ -94,7 +94,7 @@ class HeliControllerNode(Node):
 
     def _on_input(self, key: str, topic: str, validator, msg) -> None:
         try:
-            validator(msg)
+            values = validator(msg)  # validated and converted once, on arrival
         except BadMessageError as exc:
             self.guard.refused(topic, exc)  # dropped: the last good input of this tick stays
             return
@@ -105,7 +105,7 @@ class HeliControllerNode(Node):
             if k == self.last_tick and key == "pose" and self.last_msg is not None:
                 self.pub.publish(self.last_msg)  # the plant repeated a step: answer it again
             return
-        self.inputs[k][key] = msg
+        self.inputs[k][key] = values
         if key == "pose":
             self.newest = max(self.newest, k)
         self._try(k)
@@ -119,7 +119,7 @@ class HeliControllerNode(Node):
         due = {n for n in LOOPS if k % self.every[n] == 0}
         if k > 0 and not due <= self.fired.get(k, set()):
             return
-        x = vehicle_state(got["pose"], got["twist"])  # validated on arrival
+        x = vehicle_state(got["pose"], got["twist"])
         ref = reference(got["ref_pose"], got["ref_twist"], got["ref_accel"])
         loops = Loops(control=True, approximation="approximation" in due, adaptation="adaptation" in due)
         out = self.controller.step(x, ref, loops)

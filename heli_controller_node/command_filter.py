@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
+from heli_controller_node.kernel import filter_advance
+
 
 class CommandFilter:
     """Filter ``channels`` signals at a fixed step.
@@ -32,8 +34,8 @@ class CommandFilter:
         m[:3, :3] = a
         m[2, 3] = omega**3
         e = expm(m * dt)
-        self.ad = e[:3, :3]
-        self.bd = e[:3, 3].reshape(3, 1)
+        self.ad = e[:3, :3].copy()
+        self.bd = e[:3, 3].copy()
         self.x = np.zeros((3, channels))  # rows: value, first, second derivative
 
     def reset(self, value: np.ndarray) -> None:
@@ -55,4 +57,4 @@ class CommandFilter:
 
     def advance(self, command: np.ndarray) -> None:
         """Move one step with ``command`` (channels,) held over it."""
-        self.x = self.ad @ self.x + self.bd * command.reshape(1, -1)
+        filter_advance(self.ad, self.bd, self.x, np.ascontiguousarray(command, dtype=float))

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from heli_controller_node.kernel import fuzzy_basis
+
 
 class FuzzyBasis:
     """Normalised firing strengths for ``c`` channels at once.
@@ -23,13 +25,13 @@ class FuzzyBasis:
     """
 
     def __init__(self, e_centers, e_sigma, edot_centers, edot_sigma) -> None:
-        self.e_centers = np.atleast_2d(np.asarray(e_centers, dtype=float))
-        self.edot_centers = np.atleast_2d(np.asarray(edot_centers, dtype=float))
+        self.e_centers = np.ascontiguousarray(np.atleast_2d(np.asarray(e_centers, dtype=float)))
+        self.edot_centers = np.ascontiguousarray(np.atleast_2d(np.asarray(edot_centers, dtype=float)))
         c, n = self.e_centers.shape
         if self.edot_centers.shape != (c, n):
             raise ValueError("error and error-rate centres must have the same shape (channels, sets)")
-        self.e_inv = 1.0 / np.asarray(e_sigma, dtype=float).reshape(c, 1)
-        self.edot_inv = 1.0 / np.asarray(edot_sigma, dtype=float).reshape(c, 1)
+        self.e_inv = 1.0 / np.asarray(e_sigma, dtype=float).reshape(c)
+        self.edot_inv = 1.0 / np.asarray(edot_sigma, dtype=float).reshape(c)
         if not (np.all(np.isfinite(self.e_inv)) and np.all(self.e_inv > 0) and np.all(np.isfinite(self.edot_inv)) and np.all(self.edot_inv > 0)):
             raise ValueError("fuzzy set widths must be positive and finite")
         self.channels, self.sets = c, n
@@ -42,11 +44,7 @@ class FuzzyBasis:
         error-rate set ``j``. Memberships are computed in the log domain and shifted by their
         maximum, so far outside the sets the basis stays finite (it saturates on the nearest rule).
         """
-        a = (e.reshape(-1, 1) - self.e_centers) * self.e_inv
-        b = (edot.reshape(-1, 1) - self.edot_centers) * self.edot_inv
-        la = -0.5 * a * a
-        lb = -0.5 * b * b
-        la -= la.max(axis=1, keepdims=True)
-        lb -= lb.max(axis=1, keepdims=True)
-        w = (np.exp(la)[:, :, None] * np.exp(lb)[:, None, :]).reshape(self.channels, self.rules)
-        return w / w.sum(axis=1, keepdims=True)
+        xi = np.empty((self.channels, self.rules))
+        fuzzy_basis(np.ascontiguousarray(e, dtype=float), np.ascontiguousarray(edot, dtype=float),
+                    self.e_centers, self.e_inv, self.edot_centers, self.edot_inv, xi)
+        return xi

@@ -16,9 +16,10 @@ exist (ERRATA, gaps). Both controllers therefore use the same two-loop structure
 for AFSMC (3.40), with the adaptive law derived from (3.46)-(3.47) for ``e = x_d - x``:
 ``theta_dot = -(1/rho) S xi`` (ERRATA 6), projected onto ``|theta| <= theta_max``.
 
-The three AFSMC loops - adaptation, approximation, control law - are separate methods so
-that they can run at separate rates (Fig. 5); :meth:`SlidingController.step` runs the ones
-due at a tick in that fixed order, after computing the tracking errors once.
+The three AFSMC loops - adaptation, approximation, control law - are separate parts of the
+tick's kernel (:mod:`.kernel`), each switched on by a bit, so that they can run at separate
+rates (Fig. 5); :meth:`SlidingController.step` runs the ones due at a tick in that fixed order,
+after computing the tracking errors once.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from heli_common.params import NOMINAL, HeliParams
-from heli_common.rotations import euler_from_quaternion, euler_rate_matrix, quaternion_from_euler
+from heli_common.rotations import euler_from_quaternion, quaternion_from_euler
+from heli_controller_node import kernel
 from heli_controller_node.command_filter import CommandFilter
 from heli_controller_node.config import ControllerConfig, SwitchingGains
 from heli_controller_node.fuzzy import FuzzyBasis
@@ -86,13 +88,17 @@ class ControlOutput:
     attitude_command: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
-def wrap_angle(a):
-    """Wrap to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+def loop_bits(loops: Loops) -> int:
+    """``loops`` as the kernel's bit mask."""
+    return ((kernel.CONTROL if loops.control else 0) | (kernel.APPROX if loops.approximation else 0)
+            | (kernel.ADAPT if loops.adaptation else 0))
 
 
 class SlidingController:
     """The hierarchical sliding-mode law shared by SMC and AFSMC.
+
+    The arithmetic of a tick is :func:`heli_controller_node.kernel.step` (compiled); this
+    object holds its gains (``law``), the command filter, the learned weights and ``f_hat``.
 
     Parameters
     ----------
@@ -105,16 +111,28 @@ class SlidingController:
     """
 
     name = "sliding"
+    fuzzy = False
 
     def __init__(self, config: ControllerConfig, gains: SwitchingGains, params: HeliParams = NOMINAL) -> None:
         self.params = params
         self.dt = 1.0 / config.rates.control_hz
+        self.law = np.zeros(kernel.LAW_SIZE)
+        self._init_basis(config)
         self.retune(config)
         p = params
         self.J = np.array([[p.Ixx, 0.0, -p.Ixz], [0.0, p.Iyy, 0.0], [-p.Ixz, 0.0, p.Izz]])
         self.filter = CommandFilter(config.filter_omega, self.dt, 3)
         self.f_hat = np.zeros(6)
-        self._started = False
+        self.out = np.zeros(kernel.OUT_SIZE)
+        self._meas = np.empty(12)
+        self._ref = np.empty(10)
+        self._restart = True
+
+    def _init_basis(self, config: ControllerConfig) -> None:
+        # The base law has no fuzzy system: placeholders of the kernel's types, never read.
+        self.basis = FuzzyBasis(np.zeros((6, 1)), np.ones(6), np.zeros((6, 1)), np.ones(6))
+        self.theta = np.zeros((6, 1))
+        self.xi = np.zeros((6, 1))
 
     def _gains_of(self, config: ControllerConfig) -> SwitchingGains:
         return config.smc if self.name == "smc" else config.afsmc
@@ -129,98 +147,60 @@ class SlidingController:
         self.k = np.concatenate([config.k_position, config.k_attitude])
         self.eta = np.concatenate([self.gains.eta_position, self.gains.eta_attitude])
         self.tan_tilt = math.tan(math.radians(config.tilt_max_deg))
+        p, law = self.params, self.law
+        law[kernel.C:kernel.C + 6] = self.c
+        law[kernel.K:kernel.K + 6] = self.k
+        law[kernel.ETA:kernel.ETA + 6] = self.eta
+        law[kernel.BL] = self.gains.boundary_layer
+        law[kernel.TAN_TILT] = self.tan_tilt
+        law[kernel.MASS], law[kernel.GRAV] = p.m, p.g
+        law[kernel.IXX], law[kernel.IYY], law[kernel.IZZ], law[kernel.IXZ] = p.Ixx, p.Iyy, p.Izz, p.Ixz
+        law[kernel.DT_ADAPT] = 1.0 / config.rates.adaptation_hz
+        law[kernel.FUZZY] = 1.0 if self.fuzzy else 0.0
 
     def reset(self) -> None:
         """Forget the filter state and the learned residual (restart from the initial weights)."""
-        self.f_hat = np.zeros(6)
-        self._started = False
+        self.f_hat[:] = 0.0
+        self.theta[:] = 0.0
+        self._restart = True
 
-    # -- the three loops -------------------------------------------------------------------
+    def step_vector(self, meas: np.ndarray, ref: np.ndarray, loops: int) -> np.ndarray:
+        """One tick on packed inputs (the engines' fast path).
 
-    def errors(self, x: VehicleState, ref: Reference) -> TrackingErrors:
-        """Tracking errors ``e = x_d - x`` (3.31) and surfaces ``S = e_dot + c e`` (3.32)."""
-        if not self._started:
-            self.filter.reset(np.array([x.attitude[0], x.attitude[1], x.attitude[2]]))
-            self._started = True
-        gamma_dot = euler_rate_matrix(x.attitude[0], x.attitude[1]) @ x.body_rates
-        e = np.empty(6)
-        ed = np.empty(6)
-        e[:3] = ref.position - x.position
-        ed[:3] = ref.velocity - x.velocity
-        e[3:] = self.filter.value - x.attitude
-        e[5] = wrap_angle(e[5])
-        ed[3:] = self.filter.rate - gamma_dot
-        return TrackingErrors(e, ed, ed + self.c * e, gamma_dot)
+        Parameters
+        ----------
+        meas : ndarray, shape (12,)
+            ``[P, V, gamma, omega]`` (m, m/s, rad ZYX, rad/s body).
+        ref : ndarray, shape (10,)
+            ``[P_d, V_d, A_d, psi_d]`` (m, m/s, m/s^2, rad).
+        loops : int
+            Bit mask of the loops due (:func:`loop_bits`).
 
-    def adapt(self, err: TrackingErrors, dt: float) -> None:
-        """Adaptation loop: nothing to adapt in the base law."""
-
-    def approximate(self, err: TrackingErrors) -> None:
-        """Approximation loop: the base law's residual estimate stays zero."""
-
-    def control(self, x: VehicleState, ref: Reference, err: TrackingErrors) -> ControlOutput:
-        """Control loop: U from the current errors and ``f_hat``, then advance the command filter."""
-        p = self.params
-        bl = self.gains.boundary_layer
-        sw = np.clip(err.s / bl, -1.0, 1.0) if bl > 0.0 else np.sign(err.s)
-        v = self.c * err.e_dot + self.k * err.s + self.eta * sw - self.f_hat
-        # Position loop -> desired force (world frame), tilt-limited.
-        fx, fy, fz = (p.m * (ref.acceleration + v[:3])).tolist()
-        fz += p.m * p.g
-        fz = max(fz, 0.1 * p.m * p.g)
-        h = math.hypot(fx, fy)
-        hmax = fz * self.tan_tilt
-        if h > hmax:
-            fx, fy = fx * hmax / h, fy * hmax / h
-        phi, theta, psi = x.attitude.tolist()
-        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        r3 = (cf * cp * st + sf * sp, cf * sp * st - sf * cp, ct * cf)
-        tm = fx * r3[0] + fy * r3[1] + fz * r3[2]
-        # Desired roll/pitch: body z along the force, with the desired yaw.
-        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-        zx, zy, zz = fx / norm, fy / norm, fz / norm
-        cy, sy = math.cos(ref.yaw), math.sin(ref.yaw)
-        zx, zy = cy * zx + sy * zy, -sy * zx + cy * zy
-        phi_c = math.atan2(-zy, math.hypot(zx, zz))
-        theta_c = math.atan2(zx, zz)
-        # Attitude loop -> Q = J omega_dot + omega x J omega, omega_dot = H^-1 (gdd - H_dot omega).
-        # Scalar on purpose: the 3x3 products are cheaper than numpy calls at this size.
-        g1, g2, g3 = (self.filter.acceleration + v[3:]).tolist()
-        wp, wq, wr = x.body_rates.tolist()
-        phid, thd = float(err.gamma_dot[0]), float(err.gamma_dot[1])
-        tt, sec = st / ct, 1.0 / ct
-        sec2 = sec * sec
-        # H_dot omega (rows of euler_rate_matrix_dot; its first column is zero).
-        hw1 = (phid * tt * cf + thd * sf * sec2) * wq + (-phid * tt * sf + thd * cf * sec2) * wr
-        hw2 = -phid * sf * wq - phid * cf * wr
-        hw3 = (phid * cf * sec + thd * sf * st * sec2) * wq + (-phid * sf * sec + thd * cf * st * sec2) * wr
-        b1, b2, b3 = g1 - hw1, g2 - hw2, g3 - hw3
-        # H^-1 = [[1, 0, -s(theta)], [0, c(phi), s(phi) c(theta)], [0, -s(phi), c(phi) c(theta)]].
-        a1 = b1 - st * b3
-        a2 = cf * b2 + sf * ct * b3
-        a3 = -sf * b2 + cf * ct * b3
-        ixx, iyy, izz, ixz = p.Ixx, p.Iyy, p.Izz, p.Ixz
-        jx, jy, jz = ixx * wp - ixz * wr, iyy * wq, -ixz * wp + izz * wr
-        q1 = ixx * a1 - ixz * a3 + (wq * jz - wr * jy)
-        q2 = iyy * a2 + (wr * jx - wp * jz)
-        q3 = -ixz * a1 + izz * a3 + (wp * jy - wq * jx)
-        # Advance the filter towards the new command (yaw unwrapped next to the filter's value).
-        psi_c = self.filter.value[2] + wrap_angle(ref.yaw - self.filter.value[2])
-        command = np.array([phi_c, theta_c, psi_c])
-        self.filter.advance(command)
-        return ControlOutput(np.array([tm, q1, q2, q3]), err, self.f_hat.copy(), command)
+        Returns
+        -------
+        ndarray, shape (28,)
+            The controller's own output buffer (overwritten by the next call):
+            ``U (4), e (6), e_dot (6), S (6), gamma_dot (3), attitude command (3)``.
+        """
+        if self._restart:
+            loops |= kernel.RESTART
+            self._restart = False
+        b = self.basis
+        kernel.step(meas, ref, loops, self.law, self.filter.x, self.filter.ad, self.filter.bd, self.theta, self.f_hat,
+                    b.e_centers, b.e_inv, b.edot_centers, b.edot_inv, self.xi, self.out)
+        return self.out
 
     def step(self, x: VehicleState, ref: Reference, loops: Loops = ALL_LOOPS) -> ControlOutput | None:
         """Run the loops due at this tick in the order adaptation, approximation, control."""
-        err = self.errors(x, ref)
-        if loops.adaptation:
-            self.adapt(err, 1.0 / self.config.rates.adaptation_hz)
-        if loops.approximation:
-            self.approximate(err)
-        if loops.control:
-            return self.control(x, ref, err)
-        return None
+        m, r = self._meas, self._ref
+        m[0:3], m[3:6], m[6:9], m[9:12] = x.position, x.velocity, x.attitude, x.body_rates
+        r[0:3], r[3:6], r[6:9], r[9] = ref.position, ref.velocity, ref.acceleration, ref.yaw
+        out = self.step_vector(m, r, loop_bits(loops))
+        if not loops.control:
+            return None
+        errs = TrackingErrors(out[kernel.E:kernel.E + 6].copy(), out[kernel.ED:kernel.ED + 6].copy(),
+                              out[kernel.S:kernel.S + 6].copy(), out[kernel.GDOT:kernel.GDOT + 3].copy())
+        return ControlOutput(out[kernel.U:kernel.U + 4].copy(), errs, self.f_hat.copy(), out[kernel.CMD:kernel.CMD + 3].copy())
 
 
 class SMC(SlidingController):
@@ -248,12 +228,18 @@ class AFSMC(SlidingController):
     """
 
     name = "afsmc"
+    fuzzy = True
 
     def __init__(self, config: ControllerConfig, params: HeliParams = NOMINAL, adaptation_sign: float = 1.0) -> None:
         self.adaptation_sign = adaptation_sign
         super().__init__(config, config.afsmc, params)
+
+    def _init_basis(self, config: ControllerConfig) -> None:
         self.basis = FuzzyBasis(config.fuzzy_e_centers, config.fuzzy_e_sigma, config.fuzzy_edot_centers, config.fuzzy_edot_sigma)
+        if self.basis.channels != 6:
+            raise ValueError(f"fuzzy sets: need 6 channels, got {self.basis.channels}")
         self.theta = np.zeros((6, self.basis.rules))
+        self.xi = np.zeros((6, self.basis.rules))
 
     def _gains_of(self, config: ControllerConfig) -> SwitchingGains:
         return config.afsmc
@@ -262,25 +248,11 @@ class AFSMC(SlidingController):
         """New gains and adaptation gains/bounds; the weights are kept (then projected on the new bound).
         The fuzzy sets are fixed at construction."""
         super().retune(config)
-        self.gain = np.array([config.gain_position] * 3 + [config.gain_attitude] * 3).reshape(6, 1) * self.adaptation_sign
-        self.theta_max = np.array([config.theta_max_position] * 3 + [config.theta_max_attitude] * 3).reshape(6, 1)
-        if hasattr(self, "theta"):
-            np.clip(self.theta, -self.theta_max, self.theta_max, out=self.theta)
-
-    def reset(self) -> None:
-        super().reset()
-        self.theta = np.zeros((6, self.basis.rules))
-
-    def adapt(self, err: TrackingErrors, dt: float) -> None:
-        """theta <- Proj(theta - dt (1/rho) S xi)."""
-        xi = self.basis(err.e, err.e_dot)
-        self.theta -= (dt * err.s).reshape(6, 1) * self.gain * xi
-        np.clip(self.theta, -self.theta_max, self.theta_max, out=self.theta)
-
-    def approximate(self, err: TrackingErrors) -> None:
-        """f_hat = theta^T xi(x), per channel (3.40)."""
-        xi = self.basis(err.e, err.e_dot)
-        self.f_hat = np.einsum("ij,ij->i", self.theta, xi)
+        self.gain = np.array([config.gain_position] * 3 + [config.gain_attitude] * 3) * self.adaptation_sign
+        self.theta_max = np.array([config.theta_max_position] * 3 + [config.theta_max_attitude] * 3)
+        self.law[kernel.GAIN:kernel.GAIN + 6] = self.gain
+        self.law[kernel.THETA_MAX:kernel.THETA_MAX + 6] = self.theta_max
+        np.clip(self.theta, -self.theta_max.reshape(6, 1), self.theta_max.reshape(6, 1), out=self.theta)
 
 
 def make_controller(config: ControllerConfig, name: str | None = None, params: HeliParams = NOMINAL) -> SlidingController:

@@ -33,12 +33,11 @@ class Simulator:
         HelicopterPlant(self.params, 1.0 / self.rates.physics_hz)  # validates the parameters (inertia, step)
         self.state = np.array(initial_state(scenario.initial_position, scenario.initial_yaw), dtype=float)
         self.step_index = 0
-        self.command: tuple[float, ...] = hover_trim(nominal)
         wind = scenario.wind
         self._wind = lambda t: wind_acceleration(t, wind)
         self._packed = pack(self.params)
         self._wind_code = WIND_CODES[wind]
-        self._ua = np.array(self.command, dtype=float)
+        self._ua = np.array(hover_trim(nominal), dtype=float)
         self._no_out = np.empty((0, STATE_SIZE))
 
     @property
@@ -52,13 +51,17 @@ class Simulator:
     def wind(self, t: float | None = None) -> tuple[float, float, float]:
         return self._wind(self.t if t is None else t)
 
+    @property
+    def command(self) -> tuple[float, ...]:
+        """The held actuator command ``(theta_m, theta_t, a_s, b_s)``, rad."""
+        return tuple(self._ua.tolist())
+
     def set_command(self, ua: Sequence[float]) -> None:
         """Hold ``ua`` (4,) from now on. Non-finite commands are refused."""
-        ua = tuple(float(v) for v in ua)
-        if len(ua) != 4 or not all(np.isfinite(ua)):
+        a = np.asarray(ua, dtype=float)
+        if a.shape != (4,) or not np.isfinite(a).all():
             raise ValueError(f"actuator command must be 4 finite values, got {ua!r}")
-        self.command = ua
-        self._ua = np.array(ua, dtype=float)
+        self._ua[:] = a
 
     def advance(self, steps: int, out: np.ndarray | None = None) -> None:
         """Integrate ``steps`` physics steps; if ``out`` (steps, 12) is given, store each new state.

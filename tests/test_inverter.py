@@ -89,3 +89,33 @@ def test_written_out_cramer_equals_the_generic_determinants(u):
         expect.append(_det3(m) / det)
     _, _, a_s, b_s = invert(u)
     assert (a_s, b_s) == (expect[1], expect[2])  # bit for bit
+
+
+@settings(max_examples=2000, deadline=None)
+@given(st.tuples(st.floats(-1e5, 1e5), st.floats(-1e4, 1e4), st.floats(-1e4, 1e4), st.floats(-1e4, 1e4)))
+def test_compiled_inverter_and_clamp_are_bit_identical_to_the_reference(u):
+    # The offline engine runs the kernel, the inverter node the Python reference: the two
+    # engines agree only if these are the same to the bit, clamp and clamp report included.
+    from heli_inverter_node.inverter import ACTUATOR_NAMES, ActuatorLimits
+    from heli_inverter_node.kernel import REFUSED, invert_clamp, pack, pack_limits
+
+    limits = ActuatorLimits(theta_m=(-0.5, 1.0), a_s=(-0.1, 0.1))  # tight, so clamps happen
+    ua = np.full(4, -7.0)
+    hit = invert_clamp(np.array(u), pack(NOMINAL), pack_limits(limits), ua)
+    try:
+        expect, names = limits.clamp(invert(u))
+    except InverterError:
+        assert hit == REFUSED and np.all(ua == -7.0)
+        return
+    assert tuple(ua.tolist()) == expect
+    assert tuple(n for i, n in enumerate(ACTUATOR_NAMES) if hit >> i & 1) == names
+
+
+@pytest.mark.parametrize("u", [(math.nan, 0, 0, 0), (0, math.inf, 0, 0), (1e308, 1e308, 0, -1e308)])
+def test_compiled_inverter_refuses_what_the_reference_refuses(u):
+    from heli_inverter_node.inverter import ActuatorLimits
+    from heli_inverter_node.kernel import REFUSED, invert_clamp, pack, pack_limits
+
+    with pytest.raises(InverterError):
+        invert(u)
+    assert invert_clamp(np.array(u, dtype=float), pack(NOMINAL), pack_limits(ActuatorLimits()), np.zeros(4)) == REFUSED

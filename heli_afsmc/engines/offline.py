@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 
@@ -9,24 +10,17 @@ import numpy as np
 
 from heli_common.metrics import FlightRecord
 from heli_common.params import NOMINAL
-from heli_common.rates import Rates
 from heli_common.scenario import Scenario
 from heli_controller_node.config import ControllerConfig
-from heli_controller_node.sliding import Loops, SlidingController, VehicleState, make_controller
-from heli_inverter_node.inverter import ActuatorLimits, invert
+from heli_controller_node.kernel import ADAPT, APPROX, CONTROL, measure
+from heli_controller_node.sliding import SlidingController, make_controller
+from heli_inverter_node.inverter import ActuatorLimits
+from heli_inverter_node.kernel import REFUSED, invert_clamp, pack_limits
+from heli_inverter_node.kernel import pack as pack_inverter
 from heli_sim_node.simulator import Simulator
-from trajectory_node.reference import Reference, make_trajectory
+from trajectory_node.reference import make_trajectory
 
 DIVERGENCE_LIMIT_M = 50.0
-
-
-def loops_at(tick: int, rates: Rates) -> Loops:
-    """The loops due at control tick ``tick`` (tick 0 runs all of them)."""
-    return Loops(
-        control=True,
-        approximation=tick % rates.approximation_every == 0,
-        adaptation=tick % rates.adaptation_every == 0,
-    )
 
 
 @dataclass
@@ -72,24 +66,34 @@ def fly_offline(scenario: Scenario, config: ControllerConfig, controller_name: s
     # The reference of every tick at once (the stamp's time, as the trajectory node computes it;
     # vectorised numpy gives the same bits as one call per tick: the graph-equals-offline test checks it).
     refs = traj((np.arange(n_ctrl) * period_ns) / 1e9)
-    rp, rv, ra = refs.position.T.copy(), refs.velocity.T.copy(), refs.acceleration.T.copy()
+    ref_rows = np.empty((n_ctrl, 10))
+    ref_rows[:, 0:3], ref_rows[:, 3:6], ref_rows[:, 6:9] = refs.position.T, refs.velocity.T, refs.acceleration.T
+    ref_rows[:, 9] = refs.yaw
+    ticks = np.arange(n_ctrl)
+    bits = CONTROL | np.where(ticks % rates.approximation_every == 0, APPROX, 0) \
+        | np.where(ticks % rates.adaptation_every == 0, ADAPT, 0)
+    # The compiled fast path of what the nodes do per message (same kernels, same bits): measure
+    # through the quaternion, step the controller, invert and clamp, hold, integrate.
+    inv_params, inv_limits = pack_inverter(NOMINAL), pack_limits(limits)
+    meas = np.empty(12)
+    far = 10 * DIVERGENCE_LIMIT_M
     for k in range(n_ctrl):
-        x = VehicleState.from_vector(states[k * sub])
-        ref = Reference(rp[k], rv[k], ra[k], refs.yaw)
-        out = ctrl.step(x, ref, loops_at(k, rates))
-        try:
-            ua, hit = limits.clamp(invert(out.u))
-        except ValueError:
+        measure(states[k * sub], meas)
+        out = ctrl.step_vector(meas, ref_rows[k], int(bits[k]))
+        hit = invert_clamp(out, inv_params, inv_limits, ua_log[k])
+        if hit == REFUSED:
             diverged = True
             break
-        clamps += len(hit)
-        sim.set_command(ua)
-        u_log[k] = out.u
-        ua_log[k] = ua
-        fhat_log[k] = out.f_hat
+        if hit:
+            clamps += bin(hit).count("1")
+        sim.set_command(ua_log[k])
+        u_log[k] = out[0:4]
+        fhat_log[k] = ctrl.f_hat
         sim.advance(sub, states[k * sub + 1:(k + 1) * sub + 1])
         k_done = k + 1
-        if sim.diverged() or abs(states[(k + 1) * sub, 0:3] - ref.position).max() > 10 * DIVERGENCE_LIMIT_M:
+        last = states[(k + 1) * sub]
+        if not math.isfinite(last.sum()) or max(abs(last[0] - ref_rows[k, 0]), abs(last[1] - ref_rows[k, 1]),
+                                                abs(last[2] - ref_rows[k, 2])) > far:
             diverged = True
             break
         if progress is not None and (k + 1) % rates.control_hz == 0:

@@ -1,0 +1,104 @@
+"""The compiled controller arithmetic (heli_controller_node/kernel.py) against numpy formulas
+of the same equations."""
+
+import math
+
+import numpy as np
+import pytest
+
+from heli_common.rotations import euler_rate_matrix
+from heli_controller_node import kernel
+from heli_controller_node.config import ControllerConfig
+from heli_controller_node.sliding import AFSMC, SMC, Loops, VehicleState, loop_bits
+from trajectory_node.reference import Reference
+
+# exp differs by at most 1 ulp between libm (the kernel) and numpy's SIMD routine, and the
+# kernel sums 25 terms left to right where numpy sums pairwise: a few ulps relative per xi.
+ULPS = 1e-14
+
+
+def numpy_basis(e, ed, ec, es, dc, ds):
+    # Scaled by the inverse width, as the kernel does (a division would move the exponent by an
+    # ulp, i.e. exp(-60) by ~60 ulps).
+    a = (e.reshape(-1, 1) - ec) * (1.0 / es.reshape(-1, 1))
+    b = (ed.reshape(-1, 1) - dc) * (1.0 / ds.reshape(-1, 1))
+    la, lb = -0.5 * a * a, -0.5 * b * b
+    la -= la.max(axis=1, keepdims=True)
+    lb -= lb.max(axis=1, keepdims=True)
+    w = (np.exp(la)[:, :, None] * np.exp(lb)[:, None, :]).reshape(len(e), -1)
+    return w / w.sum(axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_fuzzy_kernel_equals_the_numpy_formula(seed):
+    cfg = ControllerConfig.from_file()
+    rng = np.random.default_rng(seed)
+    e, ed = rng.normal(size=6) * 0.3, rng.normal(size=6) * 2.0
+    ctrl = AFSMC(cfg)
+    expect = numpy_basis(e, ed, cfg.fuzzy_e_centers, np.asarray(cfg.fuzzy_e_sigma), cfg.fuzzy_edot_centers,
+                         np.asarray(cfg.fuzzy_edot_sigma))
+    np.testing.assert_allclose(ctrl.basis(e, ed), expect, rtol=ULPS, atol=1e-300)
+
+
+def random_inputs(rng):
+    x = VehicleState(rng.normal(size=3), rng.normal(size=3), rng.normal(size=3) * 0.3, rng.normal(size=3))
+    ref = Reference(rng.normal(size=3), rng.normal(size=3), rng.normal(size=3), float(rng.normal()))
+    return x, ref
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_one_afsmc_tick_equals_the_numpy_formulation(seed):
+    # Errors (3.31-3.32), adaptation theta <- Proj(theta - dt gain S xi), approximation
+    # f_hat = theta^T xi (3.40), written with numpy, against the kernel on the same state.
+    cfg = ControllerConfig.from_file()
+    rng = np.random.default_rng(seed)
+    ctrl = AFSMC(cfg)
+    ctrl.step(*random_inputs(rng))  # leave the filter somewhere non-trivial
+    ctrl.theta[:] = rng.normal(size=ctrl.theta.shape)
+    filt, theta0 = ctrl.filter.x.copy(), ctrl.theta.copy()
+    x, ref = random_inputs(rng)
+    out = ctrl.step(x, ref)
+    gdot = euler_rate_matrix(x.attitude[0], x.attitude[1]) @ x.body_rates
+    e = np.concatenate([ref.position - x.position, filt[0] - x.attitude])
+    e[5] = (e[5] + math.pi) % (2 * math.pi) - math.pi
+    ed = np.concatenate([ref.velocity - x.velocity, filt[1] - gdot])
+    s = ed + ctrl.c * e
+    np.testing.assert_allclose(out.errors.gamma_dot, gdot, rtol=ULPS, atol=1e-15)
+    np.testing.assert_allclose(out.errors.e, e, rtol=ULPS, atol=1e-15)
+    np.testing.assert_allclose(out.errors.s, s, rtol=ULPS, atol=1e-14)
+    xi = numpy_basis(e, ed, cfg.fuzzy_e_centers, np.asarray(cfg.fuzzy_e_sigma), cfg.fuzzy_edot_centers,
+                     np.asarray(cfg.fuzzy_edot_sigma))
+    bound = ctrl.theta_max.reshape(6, 1)
+    theta = np.clip(theta0 - (s / cfg.rates.adaptation_hz).reshape(6, 1) * ctrl.gain.reshape(6, 1) * xi, -bound, bound)
+    np.testing.assert_allclose(ctrl.theta, theta, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(out.f_hat, np.einsum("ij,ij->i", theta, xi), rtol=1e-12, atol=1e-13)
+
+
+def test_loops_run_only_when_due():
+    cfg = ControllerConfig.from_file()
+    rng = np.random.default_rng(7)
+    ctrl = AFSMC(cfg)
+    ctrl.step(*random_inputs(rng))
+    theta, f_hat = ctrl.theta.copy(), ctrl.f_hat.copy()
+    ctrl.step(*random_inputs(rng), Loops(control=True, approximation=False, adaptation=False))
+    np.testing.assert_array_equal(ctrl.theta, theta)
+    np.testing.assert_array_equal(ctrl.f_hat, f_hat)
+    ctrl.step(*random_inputs(rng), Loops(control=True, approximation=True, adaptation=False))
+    np.testing.assert_array_equal(ctrl.theta, theta)
+    assert not np.array_equal(ctrl.f_hat, f_hat)
+    smc = SMC(cfg)
+    for _ in range(3):
+        smc.step(*random_inputs(rng))
+    np.testing.assert_array_equal(smc.f_hat, 0.0)
+    assert loop_bits(Loops(True, False, True)) == kernel.CONTROL | kernel.ADAPT
+
+
+def test_measure_kernel_is_bit_identical_to_the_message_path():
+    # The offline engine measures with the kernel, the graph through /heli/pose's quaternion.
+    rng = np.random.default_rng(3)
+    meas = np.empty(12)
+    for _ in range(2000):
+        s = rng.normal(size=12) * np.array([50] * 6 + [3.0] * 3 + [10] * 3)
+        kernel.measure(s, meas)
+        x = VehicleState.from_vector(s)
+        np.testing.assert_array_equal(meas, np.concatenate([x.position, x.velocity, x.attitude, x.body_rates]))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from mcap_ros2.reader import read_ros2_messages
+from mcap.reader import make_reader
 
 from heli_common import topics
 from heli_common.messages import joint_values, pose_values, wrench_values
@@ -14,14 +14,8 @@ from heli_common.metrics import FlightRecord
 from heli_common.validation import BadMessageError
 
 
-def _ns(h) -> int:
-    return int(h.stamp.sec) * 1_000_000_000 + int(h.stamp.nanosec)
-
-
 def flight_info(path: Path | str) -> dict:
     """The ``heli_afsmc`` metadata of a bag (controller, engine, scenario), or {} for a foreign bag."""
-    from mcap.reader import make_reader
-
     with open(path, "rb") as f:
         for m in make_reader(f).iter_metadata():
             if m.name == "heli_afsmc":
@@ -37,22 +31,26 @@ def read_record(path: Path | str, duration_s: float | None = None) -> FlightReco
     u: dict[int, list] = {}
     want = [topics.POSE, topics.REF_POSE, topics.ACTUATORS, topics.VIRTUAL_CONTROL]
     skipped = 0
-    for m in read_ros2_messages(str(path), topics=want):
-        msg = m.ros_msg
-        t = m.channel.topic
-        ns = _ns(msg.header)
-        try:  # the nodes' own acceptance test and conversion (heli_common.messages)
-            if t == topics.POSE:
-                p, euler = pose_values(msg)
-                pose[ns] = (tuple(p), tuple(euler))
-            elif t == topics.REF_POSE:
-                ref[ns] = tuple(pose_values(msg)[0])
-            elif t == topics.ACTUATORS:
-                ua[ns] = list(joint_values(msg))
-            else:
-                u[ns] = list(wrench_values(msg))
-        except BadMessageError:
-            skipped += 1  # a bad message on the wire (e.g. a foreign publisher): the nodes dropped it too
+    with open(path, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages(topics=want):
+            t = channel.topic
+            if channel.message_encoding != "cdr":
+                raise ValueError(f"{path}: {t} is {channel.message_encoding!r}, not CDR")
+            try:  # the nodes' own decoding, acceptance test and conversion (heli_common.messages)
+                if t == topics.POSE:
+                    ns, (p, euler) = pose_values(message.data)
+                    pose[ns] = (tuple(p), tuple(euler))
+                elif t == topics.REF_POSE:
+                    ns, (p, _) = pose_values(message.data)
+                    ref[ns] = tuple(p)
+                elif t == topics.ACTUATORS:
+                    ns, v = joint_values(message.data)
+                    ua[ns] = list(v)
+                else:
+                    ns, v = wrench_values(message.data)
+                    u[ns] = list(v)
+            except BadMessageError:
+                skipped += 1  # a bad message on the wire (e.g. a foreign publisher): the nodes dropped it too
     stamps = sorted(set(pose) & set(ref))
     if not stamps:
         raise ValueError(f"{path}: no matching {topics.POSE} and {topics.REF_POSE} messages")

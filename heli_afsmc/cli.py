@@ -76,7 +76,7 @@ def fly(args) -> dict:
         try:
             res = fly_graph(scenario, args.controller, out, params_file=args.params, pace=args.pace,
                             processes=args.engine == "processes", progress=progress.update, executor=args.executor)
-        except (RuntimeError, OSError) as exc:
+        except (RuntimeError, OSError, ValueError) as exc:
             raise CliError(str(exc)) from exc
         progress.done()
         from heli_afsmc.bag import flight_info, metrics_from_bag
@@ -103,6 +103,13 @@ def compare(args) -> dict:
     from heli_afsmc.progress import watch
 
     _load(args)  # refuse bad input before starting anything
+    if args.engine == "graph":
+        from heli_afsmc.engines.graph import resolve_executor
+
+        try:
+            resolve_executor(args.executor, args.pace)
+        except ValueError as exc:
+            raise CliError(str(exc)) from exc
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     base = int(os.environ.get("ROS_DOMAIN_ID") or os.getpid() % 90 + 5)
@@ -249,15 +256,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=("afsmc", "smc"), default="afsmc")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--executor", choices=("single", "events"), default="single",
-                   help="in-process graph executor: SingleThreadedExecutor (default) or the faster EventsExecutor")
+    p.add_argument("--executor", choices=("events", "single"), default=None,
+                   help="in-process graph executor: EventsExecutor (default in lockstep) or SingleThreadedExecutor (default when paced)")
     p.add_argument("--progress-file", type=Path, default=None, help=argparse.SUPPRESS)
     common(p)
     p.set_defaults(func=fly)
 
     p = sub.add_parser("compare", help="fly SMC and AFSMC, write OUT/comparison.md, figures, bags and metrics")
     p.add_argument("--engine", choices=ENGINES, default="graph")
-    p.add_argument("--executor", choices=("single", "events"), default="single", help="in-process graph executor")
+    p.add_argument("--executor", choices=("events", "single"), default=None,
+                   help="in-process graph executor (default: events in lockstep, single when paced)")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (graph engines; 0 = lockstep)")
     p.add_argument("--out", type=Path, required=True)
     common(p)

@@ -10,7 +10,6 @@ retry) is not written twice. Chunks are flushed every ``flush_interval_s`` of si
 
 from __future__ import annotations
 
-import struct
 import sys
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from rclpy.node import Node
 from std_msgs.msg import Bool
 
 from heli_common import qos, topics
+from heli_common.cdr import CdrError, stamp_ns
 from heli_common.msgdefs import message_class, message_definition
 from heli_common.node_main import FatalNodeError, spin_node
 from heli_common.paramspec import ParamSpec
@@ -119,12 +119,6 @@ class McapBagWriter:
         return "\n".join(lines) + "\n"
 
 
-def header_stamp_ns(cdr: bytes) -> int:
-    """The header stamp of a stamped message (or Clock's clock) straight from CDR bytes."""
-    sec, nsec = struct.unpack_from("<iI", cdr, 4)
-    return sec * 1_000_000_000 + nsec
-
-
 class HeliBagRecorder(Node):
     def __init__(self, **kwargs) -> None:
         # Read-only parameters only: no parameter services (fewer wait-set entities per spin).
@@ -159,7 +153,11 @@ class HeliBagRecorder(Node):
     def _on_raw(self, topic: str, data: bytes) -> None:
         if self.error:
             return
-        ns = header_stamp_ns(data)
+        try:
+            ns = stamp_ns(data)
+        except CdrError as exc:  # a foreign publisher's garbage: it has no time to be logged at
+            self.get_logger().warn(f"{topic}: not recorded: {exc}", throttle_duration_sec=1.0)
+            return
         if self.last_stamp.get(topic) == ns:
             return  # a retried step: already recorded
         self.last_stamp[topic] = ns

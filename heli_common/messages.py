@@ -1,12 +1,17 @@
-"""Conversions between ROS messages and the core's numpy/dataclass types (thin, no logic)."""
+"""Conversions between the graph's messages on the wire and the core's numpy/dataclass types.
+
+The nodes publish and subscribe raw CDR (``raw=True``; :mod:`heli_common.cdr`): the encoders
+here turn core values into the bytes of the standard message, the decoders turn bytes into
+validated core values. Decoders raise :class:`~heli_common.validation.BadMessageError` naming
+the first bad field (``cdr`` for a malformed buffer), and return ``(stamp_ns, values)``.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
-from sensor_msgs.msg import JointState
 
+from heli_common import cdr
 from heli_common.rotations import euler_from_quaternion, quaternion_from_euler
 from heli_common.topics import BODY_FRAME, WORLD_FRAME
 from heli_common.validation import (
@@ -34,74 +39,94 @@ def from_time(t: Time) -> int:
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
 
 
-def _stamped(cls, ns: int, frame: str):
-    m = cls()
-    m.header.stamp = to_time(ns)
-    m.header.frame_id = frame
-    return m
+# -- core -> wire (CDR bytes of the standard message) ----------------------------------------------
 
 
-def pose_msg(ns: int, position, euler) -> PoseStamped:
-    m = _stamped(PoseStamped, ns, WORLD_FRAME)
-    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in position)
-    q = quaternion_from_euler(*(float(v) for v in euler))
-    m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = q
-    return m
+def clock(ns: int) -> bytes:
+    """rosgraph_msgs/Clock."""
+    return cdr.encode_clock(ns)
 
 
-def twist_msg(ns: int, linear, angular, frame: str = WORLD_FRAME) -> TwistStamped:
-    m = _stamped(TwistStamped, ns, frame)
-    m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = (float(v) for v in linear)
-    m.twist.angular.x, m.twist.angular.y, m.twist.angular.z = (float(v) for v in angular)
-    return m
+def pose(ns: int, position, euler) -> bytes:
+    """geometry_msgs/PoseStamped in the world frame; ``euler`` ZYX (rad) as a unit quaternion."""
+    x, y, z = position
+    return cdr.encode_stamped(ns, WORLD_FRAME, (float(x), float(y), float(z), *quaternion_from_euler(*(float(v) for v in euler))))
 
 
-def accel_msg(ns: int, linear) -> AccelStamped:
-    m = _stamped(AccelStamped, ns, WORLD_FRAME)
-    m.accel.linear.x, m.accel.linear.y, m.accel.linear.z = (float(v) for v in linear)
-    return m
+def twist(ns: int, linear, angular, frame: str = WORLD_FRAME) -> bytes:
+    """geometry_msgs/TwistStamped."""
+    return cdr.encode_stamped(ns, frame, tuple(float(v) for v in (*linear, *angular)))
 
 
-def vector_msg(ns: int, v) -> Vector3Stamped:
-    m = _stamped(Vector3Stamped, ns, WORLD_FRAME)
-    m.vector.x, m.vector.y, m.vector.z = (float(x) for x in v)
-    return m
+def accel(ns: int, linear) -> bytes:
+    """geometry_msgs/AccelStamped (angular zero)."""
+    x, y, z = linear
+    return cdr.encode_stamped(ns, WORLD_FRAME, (float(x), float(y), float(z), 0.0, 0.0, 0.0))
 
 
-def wrench_msg(ns: int, u) -> WrenchStamped:
-    m = _stamped(WrenchStamped, ns, BODY_FRAME)
-    m.wrench.force.z = float(u[0])
-    m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z = (float(u[1]), float(u[2]), float(u[3]))
-    return m
+def vector(ns: int, v) -> bytes:
+    """geometry_msgs/Vector3Stamped."""
+    x, y, z = v
+    return cdr.encode_stamped(ns, WORLD_FRAME, (float(x), float(y), float(z)))
 
 
-def joint_msg(ns: int, ua) -> JointState:
-    m = _stamped(JointState, ns, "")
-    m.name = list(ACTUATOR_NAMES)
-    m.position = [float(v) for v in ua]
-    return m
+def wrench(ns: int, u) -> bytes:
+    """geometry_msgs/WrenchStamped in the body frame: ``U = [Tm, Q1, Q2, Q3]`` as force.z and torque."""
+    return cdr.encode_stamped(ns, BODY_FRAME, (0.0, 0.0, float(u[0]), float(u[1]), float(u[2]), float(u[3])))
 
 
-# -- messages -> core: each raises validation.BadMessageError naming the first bad field ------------
+def joint(ns: int, ua) -> bytes:
+    """sensor_msgs/JointState: ``Ua`` by actuator name."""
+    return cdr.encode_joint_state(ns, "", ACTUATOR_NAMES, [float(v) for v in ua])
 
 
-def pose_values(m: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
-    p, q = m.pose.position, m.pose.orientation
-    pos = [check(f"pose.position.{n}", v, POSITION_MAX_M) for n, v in zip("xyz", (p.x, p.y, p.z))]
-    quat = check_quaternion("pose.orientation", q.x, q.y, q.z, q.w)
-    return np.array(pos), np.array(euler_from_quaternion(*quat))
+# -- wire -> core: each raises BadMessageError naming the first bad field -------------------------
 
 
-def twist_values(m: TwistStamped) -> tuple[np.ndarray, np.ndarray]:
-    a, b = m.twist.linear, m.twist.angular
-    lin = [check(f"twist.linear.{n}", v, VELOCITY_MAX_M_S) for n, v in zip("xyz", (a.x, a.y, a.z))]
-    ang = [check(f"twist.angular.{n}", v, RATE_MAX_RAD_S) for n, v in zip("xyz", (b.x, b.y, b.z))]
-    return np.array(lin), np.array(ang)
+def _stamped(data: bytes, count: int) -> tuple[int, tuple[float, ...]]:
+    try:
+        ns, _frame, vals = cdr.decode_stamped(data, count)
+    except cdr.CdrError as exc:
+        raise BadMessageError("cdr", None, str(exc)) from None
+    return ns, vals
 
 
-def accel_values(m: AccelStamped) -> np.ndarray:
-    a = m.accel.linear
-    return np.array([check(f"accel.linear.{n}", v, ACCEL_MAX_M_S2) for n, v in zip("xyz", (a.x, a.y, a.z))])
+def clock_ns(data: bytes) -> int:
+    """The time of a rosgraph_msgs/Clock."""
+    try:
+        return cdr.decode_clock(data)
+    except cdr.CdrError as exc:
+        raise BadMessageError("cdr", None, str(exc)) from None
+
+
+def stamp_ns(data: bytes) -> int:
+    """The header stamp of any stamped message (or a Clock's time), without validating the rest."""
+    try:
+        return cdr.stamp_ns(data)
+    except cdr.CdrError as exc:
+        raise BadMessageError("cdr", None, str(exc)) from None
+
+
+def pose_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
+    """PoseStamped -> (ns, (position (3,) m, ZYX euler (3,) rad))."""
+    ns, v = _stamped(data, 7)
+    pos = [check(f"pose.position.{n}", x, POSITION_MAX_M) for n, x in zip("xyz", v[0:3])]
+    quat = check_quaternion("pose.orientation", *v[3:7])
+    return ns, (np.array(pos), np.array(euler_from_quaternion(*quat)))
+
+
+def twist_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
+    """TwistStamped -> (ns, (linear (3,) m/s, angular (3,) rad/s))."""
+    ns, v = _stamped(data, 6)
+    lin = [check(f"twist.linear.{n}", x, VELOCITY_MAX_M_S) for n, x in zip("xyz", v[0:3])]
+    ang = [check(f"twist.angular.{n}", x, RATE_MAX_RAD_S) for n, x in zip("xyz", v[3:6])]
+    return ns, (np.array(lin), np.array(ang))
+
+
+def accel_values(data: bytes) -> tuple[int, np.ndarray]:
+    """AccelStamped -> (ns, linear (3,) m/s^2)."""
+    ns, v = _stamped(data, 6)
+    return ns, np.array([check(f"accel.linear.{n}", x, ACCEL_MAX_M_S2) for n, x in zip("xyz", v[0:3])])
 
 
 def vehicle_state(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.ndarray]) -> VehicleState:
@@ -114,21 +139,26 @@ def reference(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.n
     return Reference(pose[0], twist[0], accel, float(pose[1][2]))
 
 
-def wrench_values(m: WrenchStamped) -> tuple[float, float, float, float]:
-    f, t = m.wrench.force, m.wrench.torque
-    return (check("wrench.force.z", f.z, THRUST_MAX_N), check("wrench.torque.x", t.x, TORQUE_MAX_NM),
-            check("wrench.torque.y", t.y, TORQUE_MAX_NM), check("wrench.torque.z", t.z, TORQUE_MAX_NM))
+def wrench_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
+    """WrenchStamped -> (ns, U = (Tm, Q1, Q2, Q3))."""
+    ns, v = _stamped(data, 6)
+    return ns, (check("wrench.force.z", v[2], THRUST_MAX_N), check("wrench.torque.x", v[3], TORQUE_MAX_NM),
+                check("wrench.torque.y", v[4], TORQUE_MAX_NM), check("wrench.torque.z", v[5], TORQUE_MAX_NM))
 
 
-def joint_values(m: JointState) -> tuple[float, float, float, float]:
-    """Ua in ACTUATOR_NAMES order, matched by name."""
-    if len(m.name) != len(m.position):
-        raise BadMessageError("position", len(m.position), f"{len(m.name)} names but {len(m.position)} positions")
-    by_name = dict(zip(m.name, m.position))
+def joint_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
+    """JointState -> (ns, Ua in ACTUATOR_NAMES order, matched by name)."""
+    try:
+        ns, names, position = cdr.decode_joint_state(data)
+    except cdr.CdrError as exc:
+        raise BadMessageError("cdr", None, str(exc)) from None
+    if len(names) != len(position):
+        raise BadMessageError("position", len(position), f"{len(names)} names but {len(position)} positions")
+    by_name = dict(zip(names, position))
     for n in ACTUATOR_NAMES:
         if n not in by_name:
             raise BadMessageError(f"name[{n}]", None, "actuator missing")
-    return tuple(check(f"position[{n}]", by_name[n], ACTUATOR_MAX_RAD) for n in ACTUATOR_NAMES)  # type: ignore[return-value]
+    return ns, tuple(check(f"position[{n}]", by_name[n], ACTUATOR_MAX_RAD) for n in ACTUATOR_NAMES)  # type: ignore[return-value]
 
 
 VALIDATORS = {

@@ -20,7 +20,7 @@ from rclpy.node import Node
 
 from heli_common import qos, topics
 from heli_common.diagnostics import InputGuard
-from heli_common.messages import VALIDATORS, from_time, reference, vehicle_state, wrench_msg
+from heli_common.messages import VALIDATORS, reference, vehicle_state, wrench
 from heli_common.node_main import spin_node
 from heli_common.ros_params import declare
 from heli_common.validation import BadMessageError
@@ -48,12 +48,12 @@ class HeliControllerNode(Node):
         self.fired: dict[int, set[str]] = defaultdict(set)
         self.last_tick = -1
         self.newest = -1  # newest tick with a state: older ticks are never computed (paced backlog)
-        self.last_msg: WrenchStamped | None = None
+        self.last_msg: bytes | None = None
         self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.guard = InputGuard(self)
         for topic, typ, key, kind in INPUTS:
             self.create_subscription(typ, topic, lambda m, k=key, t=topic, v=VALIDATORS[kind]: self._on_input(k, t, v, m),
-                                     qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
+                                     qos.FLIGHT_DATA, raw=True, event_callbacks=qos.subscription_events())
         hz = {"control": rates.control_hz, "approximation": rates.approximation_hz, "adaptation": rates.adaptation_hz}
         self.timers_ = {name: self.create_timer(1.0 / hz[name], lambda n=name: self._on_timer(n)) for name in LOOPS}
 
@@ -92,13 +92,13 @@ class HeliControllerNode(Node):
         self.fired[k].add(name)
         self._try(k)
 
-    def _on_input(self, key: str, topic: str, validator, msg) -> None:
+    def _on_input(self, key: str, topic: str, validator, data: bytes) -> None:
         try:
-            values = validator(msg)  # validated and converted once, on arrival
+            ns, values = validator(data)  # decoded, validated and converted once, on arrival
         except BadMessageError as exc:
             self.guard.refused(topic, exc)  # dropped: the last good input of this tick stays
             return
-        k = self._tick_of(from_time(msg.header.stamp))
+        k = self._tick_of(ns)
         if k is None:
             return
         if k <= self.last_tick:
@@ -123,7 +123,7 @@ class HeliControllerNode(Node):
         ref = reference(got["ref_pose"], got["ref_twist"], got["ref_accel"])
         loops = Loops(control=True, approximation="approximation" in due, adaptation="adaptation" in due)
         out = self.controller.step(x, ref, loops)
-        msg = wrench_msg(k * self.period_ns, out.u)
+        msg = wrench(k * self.period_ns, out.u)
         self.pub.publish(msg)
         self.last_tick, self.last_msg = k, msg
         for d in (self.inputs, self.fired):

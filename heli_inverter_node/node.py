@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 
 from heli_common import qos, topics
 from heli_common.diagnostics import InputGuard
-from heli_common.messages import from_time, joint_msg, wrench_values
+from heli_common.messages import joint, wrench_values
 from heli_common.node_main import spin_node
 from heli_common.paramspec import ParamSpec, load_node_parameters, validate
 from heli_common.ros_params import declare
@@ -48,15 +48,16 @@ class HeliInverterNode(Node):
         self.limits = limits_from_parameters(self.params)
         self.guard = InputGuard(self)
         self.pub = self.create_publisher(JointState, topics.ACTUATORS, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
-        self.create_subscription(WrenchStamped, topics.VIRTUAL_CONTROL, self._on_u, qos.FLIGHT_DATA,
+        self.create_subscription(WrenchStamped, topics.VIRTUAL_CONTROL, self._on_u, qos.FLIGHT_DATA, raw=True,
                                  event_callbacks=qos.subscription_events())
 
     def _set_limits(self, values: dict) -> None:
         self.limits = limits_from_parameters(values)
 
-    def _on_u(self, msg: WrenchStamped) -> None:
+    def _on_u(self, data: bytes) -> None:
         try:
-            ua = invert(wrench_values(msg))
+            ns, u = wrench_values(data)
+            ua = invert(u)
         except BadMessageError as exc:
             self.guard.refused(topics.VIRTUAL_CONTROL, exc)
             return
@@ -66,7 +67,7 @@ class HeliInverterNode(Node):
         ua, hit = self.limits.clamp(ua)
         for name in hit:
             self.guard.event(f"clamped {name}", f"actuator {name} clamped to its limits {getattr(self.limits, name)} rad")
-        self.pub.publish(joint_msg(from_time(msg.header.stamp), ua))
+        self.pub.publish(joint(ns, ua))
 
 
 def main(args=None) -> int:

@@ -18,13 +18,13 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
-from heli_common import qos, topics
+from heli_common import messages, qos, topics
 from heli_common.diagnostics import InputGuard
-from heli_common.messages import from_time, joint_values, pose_msg, to_time, twist_msg, vector_msg
 from heli_common.node_main import spin_node
 from heli_common.paramspec import ParamSpec
 from heli_common.ros_params import declare
@@ -66,6 +66,7 @@ class HeliSimNode(Node):
         self.started = False
         self.finished = False
         self.error: str | None = None
+        self._waiting: list[tuple[int, Future]] = []
         self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK, event_callbacks=qos.publisher_events())
         self.pub_pose = self.create_publisher(PoseStamped, topics.POSE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.pub_twist = self.create_publisher(TwistStamped, topics.TWIST, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
@@ -73,7 +74,8 @@ class HeliSimNode(Node):
         self.recorder_ready = False
         if self.params["wait_for_recorder"]:
             self.create_subscription(Bool, topics.RECORDER_READY, self._on_recorder_ready, qos.LATCHED)
-        self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
+        self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, raw=True,
+                                 event_callbacks=qos.subscription_events())
         self.guard = InputGuard(self)
         self.failsafe = "none"  # paced mode: none | hold | trim
         self.trim = full_hover_trim(self.sim.params)[0]  # the plant's own equilibrium (heli_sim_node.trim)
@@ -103,10 +105,10 @@ class HeliSimNode(Node):
     def _publish_state(self) -> None:
         ns = self.stamp_ns()
         s = self.sim.state
-        self.pub_clock.publish(ClockMsg(clock=to_time(ns)))
-        self.pub_pose.publish(pose_msg(ns, s[0:3], s[6:9]))
-        self.pub_twist.publish(twist_msg(ns, s[3:6], s[9:12]))
-        self.pub_wind.publish(vector_msg(ns, self.sim.wind(ns / 1e9)))
+        self.pub_clock.publish(messages.clock(ns))
+        self.pub_pose.publish(messages.pose(ns, s[0:3], s[6:9]))
+        self.pub_twist.publish(messages.twist(ns, s[3:6], s[9:12]))
+        self.pub_wind.publish(messages.vector(ns, self.sim.wind(ns / 1e9)))
         self._last_publish = self.steady.now()
         self._sent_wall.setdefault(self.tick, self._last_publish.nanoseconds)
         if len(self._sent_wall) > 2000:
@@ -135,6 +137,22 @@ class HeliSimNode(Node):
         self._publish_state()
         if self.tick >= self.n_ticks:
             self.finished = True
+        self._notify()
+
+    def future_at_tick(self, tick: int) -> Future:
+        """A future that is done once the plant has reached ``tick`` or the flight has ended (an
+        in-process engine spins its executor until it: ``spin_until_future_complete``)."""
+        f = Future()
+        self._waiting.append((tick, f))
+        self._notify()
+        return f
+
+    def _notify(self) -> None:
+        if self._waiting:
+            done = [(t, f) for t, f in self._waiting if self.finished or self.tick >= t]
+            for item in done:
+                self._waiting.remove(item)
+                item[1].set_result(self.tick)
 
     def latency_summary(self) -> str:
         """State -> actuator-command latency over the flight (wall clock), one log line."""
@@ -153,6 +171,7 @@ class HeliSimNode(Node):
         self.error = reason
         self.finished = True
         self.get_logger().error(reason)
+        self._notify()
 
     # -- lockstep ---------------------------------------------------------------------------
 
@@ -183,17 +202,16 @@ class HeliSimNode(Node):
             # Unanswered for retry_s: publish the same step again (duplicates are idempotent downstream).
             self._publish_state()
 
-    def _on_actuators(self, msg: JointState) -> None:
-        ns = from_time(msg.header.stamp)
+    def _on_actuators(self, data: bytes) -> None:
+        try:
+            ns, ua = messages.joint_values(data)
+        except BadMessageError as exc:
+            self.guard.refused(topics.ACTUATORS, exc)
+            return
         sent = self._sent_wall.pop(ns // self.period_ns, None) if ns % self.period_ns == 0 else None
         if sent is not None and self._n_latencies < len(self.latencies_ns):
             self.latencies_ns[self._n_latencies] = self.steady.now().nanoseconds - sent
             self._n_latencies += 1
-        try:
-            ua = joint_values(msg)
-        except BadMessageError as exc:
-            self.guard.refused(topics.ACTUATORS, exc)
-            return
         if self.pace > 0.0:
             too_old = self.stamp_ns() - ns > self.params["max_command_age_s"] * 1e9
             if ns < self._last_command_ns or too_old:

@@ -93,9 +93,20 @@ def test_processes_engine_flight_completes(tmp_path, domain_id):
     np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
 
 
-def test_events_executor_flies_the_same_flight(tmp_path, domain_id):
-    """The faster executor is correct in lockstep: the same states and commands, tick for tick."""
-    g = fly_graph(SHORT, "afsmc", tmp_path, domain_id=domain_id, executor="events")
+def test_single_threaded_executor_flies_the_same_flight(tmp_path, domain_id):
+    """The other executor (the default ones flew graph_flights): the same states and commands, tick for tick."""
+    g = fly_graph(SHORT, "afsmc", tmp_path, domain_id=domain_id, executor="single")
     off = fly_offline(SHORT, ControllerConfig.from_file(), "afsmc")
     np.testing.assert_array_equal(g.record.position, off.record.position[::SHORT.rates.substeps])
     np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+
+
+def test_executor_defaults_and_refusals():
+    from heli_afsmc.engines.graph import resolve_executor
+
+    assert resolve_executor(None, 0.0) == "events" and resolve_executor(None, 0.5) == "single"
+    assert resolve_executor("single", 0.0) == "single"
+    with pytest.raises(ValueError, match="misfire"):
+        resolve_executor("events", 1.0)  # its sim-time timers are only shown correct in lockstep
+    with pytest.raises(ValueError, match="unknown"):
+        resolve_executor("multi", 0.0)

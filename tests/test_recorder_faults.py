@@ -18,7 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from heli_afsmc.cli import main
 from heli_common import qos, topics
-from heli_common.messages import pose_msg
+from heli_common.messages import pose
 
 RECORDER = str(Path(sys.executable).parent / "heli_bag_recorder")
 
@@ -50,7 +50,7 @@ def _publish_poses(domain_id: int, proc: subprocess.Popen, seconds: float, rate_
         def tick():
             if sent[0] < n:
                 k = sent[0]
-                pub.publish(pose_msg(k * period, (k * 0.01, 0.0, 1.0), (0.0, 0.0, 0.0)))
+                pub.publish(pose(k * period, (k * 0.01, 0.0, 1.0), (0.0, 0.0, 0.0)))
                 sent[0] += 1
 
         # Paced on a wall-clock timer (4x the sim rate), as a paced flight publishes: the recorder's

@@ -20,7 +20,7 @@ FAST = {"heli_sim_node": {"lockstep_timeout_s": 1.0, "retry_s": 0.3}}
 
 def test_lockstep_stops_with_a_clear_error_when_a_node_dies(tmp_path, domain_id):
     def kill_controller(nodes, ex):
-        if nodes["heli_sim_node"].tick == 200 and nodes["heli_controller_node"] in ex.get_nodes():
+        if nodes["heli_sim_node"].tick >= 200 and nodes["heli_controller_node"] in ex.get_nodes():
             ex.remove_node(nodes["heli_controller_node"])  # no longer spun: as dead as a crashed process
 
     with pytest.raises(RuntimeError, match="missing or dead"):

@@ -12,13 +12,13 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from heli_common import qos, topics
-from heli_common.messages import accel_msg, from_time, pose_msg, twist_msg
+from heli_common import messages, qos, topics
 from heli_common.node_main import spin_node
 from heli_common.paramspec import ParamSpec
 from heli_common.rates import RATE_SPECS, Rates
 from heli_common.ros_params import declare
 from heli_common.scenario import TRAJECTORIES
+from heli_common.validation import BadMessageError
 from trajectory_node.reference import make_trajectory
 
 NODE_NAME = "trajectory_node"
@@ -38,16 +38,20 @@ class TrajectoryNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, topics.REF_POSE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.pub_twist = self.create_publisher(TwistStamped, topics.REF_TWIST, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.pub_accel = self.create_publisher(AccelStamped, topics.REF_ACCEL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
-        self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, qos.CLOCK, event_callbacks=qos.subscription_events())
+        self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, qos.CLOCK, raw=True, event_callbacks=qos.subscription_events())
 
-    def _on_clock(self, msg: ClockMsg) -> None:
-        ns = from_time(msg.clock)
+    def _on_clock(self, data: bytes) -> None:
+        try:
+            ns = messages.clock_ns(data)
+        except BadMessageError as exc:
+            self.get_logger().warn(f"{topics.CLOCK}: refused: {exc}", throttle_duration_sec=1.0)
+            return
         if ns % self.rates.control_period_ns:
             return  # not a control tick
         ref = self.trajectory(ns / 1e9)
-        self.pub_pose.publish(pose_msg(ns, ref.position, (0.0, 0.0, ref.yaw)))
-        self.pub_twist.publish(twist_msg(ns, ref.velocity, (0.0, 0.0, 0.0)))
-        self.pub_accel.publish(accel_msg(ns, ref.acceleration))
+        self.pub_pose.publish(messages.pose(ns, ref.position, (0.0, 0.0, ref.yaw)))
+        self.pub_twist.publish(messages.twist(ns, ref.velocity, (0.0, 0.0, 0.0)))
+        self.pub_accel.publish(messages.accel(ns, ref.acceleration))
 
 
 def main(args=None) -> int:

@@ -1,12 +1,17 @@
 """Graph engines: the four nodes and the recorder, in one process or as OS processes.
 
-In-process, every node is added to one executor in its own ``Context`` and spun (``spin_once``)
-until the plant reports the end of the flight and the recorder has the last state. The executor
-is rclpy's ``SingleThreadedExecutor`` by default; ``executor="events"`` uses
-``rclpy.experimental.EventsExecutor`` (about twice as fast here). ROS_NOTES records that the
-EventsExecutor's ``spin()`` and its sim-time timers are unreliable when the clock runs ahead; in
-lockstep the clock waits for every step, and the tests show both executors give bit-identical
-flights (MultiThreadedExecutor stalls here and is not offered). The processes engine starts every node through its console script with
+In-process, every node is added to one executor in one ``Context``, spun with
+``spin_until_future_complete`` a sim second at a time (the plant's :meth:`future_at_tick`)
+until the plant reports the end of the flight and the recorder has the last state.
+
+Executor: in lockstep, ``rclpy.experimental.EventsExecutor`` by default (three times as fast as
+``SingleThreadedExecutor`` here); paced, ``SingleThreadedExecutor``. ROS_NOTES records that
+the EventsExecutor's ``spin()`` is broken and its sim-time timers misfire when ``/clock`` runs
+ahead of the graph. Neither happens in lockstep: we never call ``spin()``, and the clock waits
+for every step. Tests show it: exactly the due timer fires on a hand-driven clock, and
+flights bit-identical to the offline engine and to ``SingleThreadedExecutor``. Paced, the
+clock does not wait, so ``executor="events"`` is refused there. MultiThreadedExecutor stalls
+here and is not offered. The processes engine starts every node through its console script with
 ``--ros-args --params-file``, waits for the plant to exit, then stops the rest with SIGINT.
 """
 
@@ -83,14 +88,18 @@ def _node_classes():
 
 def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path | None = None, pace: float = 0.0,
               processes: bool = False, progress=None, domain_id: int | None = None, overrides: dict | None = None,
-              fault=None, executor: str = "single") -> GraphResult:
+              fault=None, executor: str | None = None) -> GraphResult:
     """Fly through the ROS 2 graph; the record is read back from the bag.
+
+    ``executor`` (in-process only): ``"events"`` or ``"single"``; default events in lockstep,
+    single when paced (events is refused when paced: see the module docstring).
 
     ``fault`` (tests): called on every supervision step, in-process with ``(nodes, executor)``,
     for processes with ``(procs, respawn)`` where ``respawn(name)`` starts that node again.
     """
     from heli_afsmc.bag import read_record
 
+    executor = resolve_executor(executor, pace)
     apply_network_defaults()
     out = Path(out)
     bag = out / "flight.mcap"
@@ -108,7 +117,19 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     return GraphResult(read_record(bag, scenario.duration_s), wall, bag, memory)
 
 
-EXECUTORS = ("single", "events")
+EXECUTORS = ("events", "single")
+
+
+def resolve_executor(executor: str | None, pace: float) -> str:
+    """The in-process executor for a flight: the default for its mode, or the one asked for if it is correct there."""
+    if executor is None:
+        return "events" if pace == 0.0 else "single"
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor: unknown {executor!r}; choose one of {', '.join(EXECUTORS)}")
+    if executor == "events" and pace != 0.0:
+        raise ValueError("executor: the EventsExecutor's sim-time timers misfire when the clock does not wait for the graph "
+                         "(ROS_NOTES); a paced flight uses the single-threaded executor")
+    return executor
 
 
 def _make_executor(kind: str, ctx):
@@ -124,7 +145,7 @@ def _make_executor(kind: str, ctx):
 
 
 def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None,
-                    executor: str = "single") -> dict:
+                    executor: str = "events") -> dict:
     import rclpy
     from rclpy.context import Context
 
@@ -148,7 +169,11 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
         rss = [proc.memory_info().rss]
         by_name = dict(zip(NODES, nodes))
         while ctx.ok():
-            ex.spin_once(timeout_sec=0.1)
+            if sim.finished:
+                ex.spin_once(timeout_sec=0.1)  # the recorder takes the last step's messages
+            else:  # spin without returning to Python until the next sim second (or 0.1 s of wall time)
+                target = min(sim.tick + scenario.rates.control_hz, sim.n_ticks)
+                ex.spin_until_future_complete(sim.future_at_tick(target), timeout_sec=0.1)
             if fault is not None:
                 fault(by_name, ex)
             if sim.finished and (sim.error or all(recorder.last_stamp.get(t) == final_ns for t in (topics.POSE, topics.REF_POSE))):

@@ -1,0 +1,162 @@
+"""CDR (XCDR1) encoding and decoding of the graph's per-tick messages, in plain ``struct``.
+
+rclpy turns every message into Python objects and back (about 16 us to deserialize, 5-10 us
+to serialize one here, ``ROS_NOTES``); a tick carries nine messages to some twenty
+subscriptions. The nodes therefore subscribe with ``raw=True`` and publish ``bytes`` built
+here: the same standard messages on the wire (any ROS 2 tool reads them), at about 1 us each.
+
+The layout is the OMG CDR that rmw_fastrtps writes: a 4-byte encapsulation header
+(``00 01`` little endian, ``00 00`` big endian; options ``00 00``), then the fields in
+declaration order, each aligned to its own size relative to the end of the header; a string
+is a uint32 length that counts its terminating NUL, then the bytes and the NUL; a sequence a
+uint32 count then its elements. We write zero padding (rclpy leaves whatever was in memory).
+Tests check every encoder against ``rclpy.serialization.deserialize_message`` and every
+decoder against ``serialize_message``.
+
+Decoders raise :class:`CdrError` (a ``ValueError``) on a short or malformed buffer.
+"""
+
+from __future__ import annotations
+
+import struct
+
+_LE = b"\x00\x01\x00\x00"
+_TIME = struct.Struct("<iI")
+_U32 = struct.Struct("<I")
+
+
+class CdrError(ValueError):
+    """A buffer that is not a well-formed CDR message of the expected type."""
+
+
+def _pad(offset: int, align: int) -> int:
+    return (-offset) % align
+
+
+def _header_body(ns: int, frame: str) -> bytes:
+    """std_msgs/Header (stamp, frame_id), unpadded."""
+    name = frame.encode() + b"\x00"
+    return _TIME.pack(ns // 1_000_000_000, ns % 1_000_000_000) + _U32.pack(len(name)) + name
+
+
+def _header(ns: int, frame: str) -> bytes:
+    """Encapsulation + Header, padded so that a float64 may follow."""
+    body = _header_body(ns, frame)
+    return _LE + body + b"\x00" * _pad(len(body), 8)
+
+
+_DOUBLES = {n: struct.Struct(f"<{n}d") for n in (3, 6, 7)}
+_DOUBLES_BE = {n: struct.Struct(f">{n}d") for n in (3, 6, 7)}
+
+
+def encode_stamped(ns: int, frame: str, values) -> bytes:
+    """A ``Header`` followed by ``len(values)`` float64 (3, 6 or 7): Vector3Stamped, TwistStamped,
+    AccelStamped, WrenchStamped (force, torque), PoseStamped (position, orientation x y z w)."""
+    return _header(ns, frame) + _DOUBLES[len(values)].pack(*values)
+
+
+def encode_clock(ns: int) -> bytes:
+    """rosgraph_msgs/Clock."""
+    return _LE + _TIME.pack(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def encode_joint_state(ns: int, frame: str, names, position) -> bytes:
+    """sensor_msgs/JointState with ``name`` and ``position``; ``velocity`` and ``effort`` empty."""
+    out = bytearray(_LE + _header_body(ns, frame))
+    out += b"\x00" * _pad(len(out) - 4, 4)
+    out += _U32.pack(len(names))
+    for n in names:
+        out += b"\x00" * _pad(len(out) - 4, 4)
+        raw = n.encode() + b"\x00"
+        out += _U32.pack(len(raw)) + raw
+    out += b"\x00" * _pad(len(out) - 4, 4)
+    out += _U32.pack(len(position))
+    if position:
+        out += b"\x00" * _pad(len(out) - 4, 8)
+        out += struct.pack(f"<{len(position)}d", *position)
+    out += b"\x00" * _pad(len(out) - 4, 4)
+    out += _U32.pack(0) + _U32.pack(0)  # velocity, effort
+    return bytes(out)
+
+
+def _endian(data: bytes) -> str:
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        raise CdrError("not a CDR buffer (bad encapsulation header)")
+    return "<" if data[1] == 1 else ">"
+
+
+def _read_header(data: bytes) -> tuple[str, int, str, int]:
+    """(endianness, stamp ns, frame_id, offset of the byte after the frame string)."""
+    e = _endian(data)
+    if len(data) < 16:
+        raise CdrError(f"CDR buffer too short for a header ({len(data)} bytes)")
+    sec, nsec, n = struct.unpack_from(e + "iII", data, 4)
+    end = 16 + n
+    if n < 1 or end > len(data) or data[end - 1] != 0:
+        raise CdrError("CDR header: bad frame_id string")
+    try:
+        frame = data[16:end - 1].decode()
+    except UnicodeDecodeError as exc:
+        raise CdrError("CDR header: frame_id is not UTF-8") from exc
+    return e, sec * 1_000_000_000 + nsec, frame, end
+
+
+def stamp_ns(data: bytes) -> int:
+    """The header stamp (ns) of any stamped message, or the time of a Clock."""
+    e = _endian(data)
+    if len(data) < 12:
+        raise CdrError(f"CDR buffer too short for a stamp ({len(data)} bytes)")
+    sec, nsec = struct.unpack_from(e + "iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def decode_stamped(data: bytes, count: int) -> tuple[int, str, tuple[float, ...]]:
+    """(stamp ns, frame_id, the ``count`` float64 after the header) of a message laid out as
+    :func:`encode_stamped` writes it. Extra trailing bytes are refused."""
+    e, ns, frame, off = _read_header(data)
+    off += _pad(off - 4, 8)
+    s = (_DOUBLES if e == "<" else _DOUBLES_BE)[count]
+    if off + s.size != len(data):
+        raise CdrError(f"CDR body: expected {count} float64, got {len(data) - off} bytes")
+    return ns, frame, s.unpack_from(data, off)
+
+
+def decode_clock(data: bytes) -> int:
+    """rosgraph_msgs/Clock -> ns."""
+    if len(data) != 12:
+        raise CdrError(f"Clock: expected 12 bytes, got {len(data)}")
+    return stamp_ns(data)
+
+
+def decode_joint_state(data: bytes) -> tuple[int, list[str], tuple[float, ...]]:
+    """(stamp ns, name, position) of a sensor_msgs/JointState (velocity and effort skipped)."""
+    e, ns, _frame, off = _read_header(data)
+    u32 = struct.Struct(e + "I")
+
+    def count(off: int) -> tuple[int, int]:
+        off += _pad(off - 4, 4)
+        if off + 4 > len(data):
+            raise CdrError("JointState: truncated")
+        return u32.unpack_from(data, off)[0], off + 4
+
+    n, off = count(off)
+    if n > len(data):
+        raise CdrError("JointState: bad name count")
+    names = []
+    for _ in range(n):
+        k, off = count(off)
+        end = off + k
+        if k < 1 or end > len(data) or data[end - 1] != 0:
+            raise CdrError("JointState: bad name string")
+        try:
+            names.append(data[off:end - 1].decode())
+        except UnicodeDecodeError as exc:
+            raise CdrError("JointState: name is not UTF-8") from exc
+        off = end
+    m, off = count(off)
+    if m:
+        off += _pad(off - 4, 8)
+    if off + 8 * m > len(data):
+        raise CdrError("JointState: position truncated")
+    position = struct.unpack_from(f"{e}{m}d", data, off)
+    return ns, names, position

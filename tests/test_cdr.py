@@ -1,0 +1,85 @@
+"""The hand-written CDR codecs (heli_common/cdr.py) against rclpy's own serialization."""
+
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from heli_common import cdr
+
+FRAMES = ["", "w", "world", "base_link", "a" * 7, "a" * 8, "ünï"]
+
+
+def _fill_stamped(cls, rng, frame):
+    m = cls()
+    m.header.stamp.sec = int(rng.integers(0, 2**31 - 1))
+    m.header.stamp.nanosec = int(rng.integers(0, 10**9))
+    m.header.frame_id = frame
+    vals = rng.normal(size=7) * 10.0 ** rng.integers(-300, 300, size=7)
+    if cls is PoseStamped:
+        p, q = m.pose.position, m.pose.orientation
+        fields = [(p, "x"), (p, "y"), (p, "z"), (q, "x"), (q, "y"), (q, "z"), (q, "w")]
+    elif cls is Vector3Stamped:
+        fields = [(m.vector, n) for n in "xyz"]
+    else:
+        body = m.twist if cls is TwistStamped else m.accel if cls is AccelStamped else m.wrench
+        a, b = (body.force, body.torque) if cls is WrenchStamped else (body.linear, body.angular)
+        fields = [(a, n) for n in "xyz"] + [(b, n) for n in "xyz"]
+    for (obj, name), v in zip(fields, vals):
+        setattr(obj, name, float(v))
+    return m, tuple(float(v) for v in vals[:len(fields)])
+
+
+@pytest.mark.parametrize("cls", [PoseStamped, TwistStamped, AccelStamped, WrenchStamped, Vector3Stamped])
+@pytest.mark.parametrize("frame", FRAMES)
+def test_stamped_codecs_match_rclpy(cls, frame):
+    rng = np.random.default_rng(len(frame))
+    for _ in range(20):
+        m, vals = _fill_stamped(cls, rng, frame)
+        ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        ours = cdr.encode_stamped(ns, frame, vals)
+        assert deserialize_message(ours, cls) == m
+        theirs = serialize_message(m)
+        assert len(ours) == len(theirs)
+        assert cdr.decode_stamped(theirs, len(vals)) == (ns, frame, vals)
+        assert cdr.stamp_ns(theirs) == ns
+
+
+def test_clock_codec_matches_rclpy():
+    for ns in (0, 1, 999_999_999, 1_000_000_000, 123 * 10**9 + 456):
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = ns // 10**9, ns % 10**9
+        assert deserialize_message(cdr.encode_clock(ns), Clock) == c
+        assert cdr.decode_clock(serialize_message(c)) == ns
+
+
+@pytest.mark.parametrize("names", [[], ["theta_m"], ["theta_m", "theta_t", "a_s", "b_s"], ["a", "bb", "ccc", "dddd", "eeeee"]])
+@pytest.mark.parametrize("frame", ["", "x", "base_link"])
+def test_joint_state_codec_matches_rclpy(names, frame):
+    pos = [math.pi * (i + 1) for i in range(len(names))]
+    m = JointState()
+    m.header.frame_id = frame
+    m.header.stamp.sec, m.header.stamp.nanosec = 12, 34
+    m.name, m.position = names, pos
+    assert deserialize_message(cdr.encode_joint_state(12 * 10**9 + 34, frame, names, pos), JointState) == m
+    m.velocity = [1.0] * len(names)  # a foreign publisher may fill the other fields
+    m.effort = [2.0]
+    assert cdr.decode_joint_state(serialize_message(m)) == (12 * 10**9 + 34, names, tuple(pos))
+
+
+@pytest.mark.parametrize("data", [b"", b"\x00\x01", b"\x01\x01\x00\x00" + bytes(80), serialize_message(PoseStamped())[:-1],
+                                  serialize_message(PoseStamped()) + b"\x00" * 8, serialize_message(TwistStamped())])
+def test_malformed_stamped_buffers_are_refused(data):
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_stamped(data, 7)
+
+
+@pytest.mark.parametrize("cut", [5, 20, 30, 60])
+def test_truncated_joint_state_is_refused(cut):
+    m = JointState(name=["theta_m", "theta_t"], position=[1.0, 2.0])
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_joint_state(serialize_message(m)[:cut])

@@ -17,6 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from heli_common import topics
 from heli_common.rosenv import apply_network_defaults
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -47,15 +48,15 @@ def _controller_steps(controller: str) -> dict:
     from heli_controller_node.config import ControllerConfig
 
     times = []
-    orig = sliding.SlidingController.step
+    orig = sliding.SlidingController.step_vector  # what every engine's controller step comes down to
 
-    def timed(self, x, ref, loops=sliding.ALL_LOOPS):
+    def timed(self, meas, ref, loops):
         t0 = time.perf_counter_ns()
-        out = orig(self, x, ref, loops)
+        out = orig(self, meas, ref, loops)
         times.append(time.perf_counter_ns() - t0)
         return out
 
-    sliding.SlidingController.step = timed
+    sliding.SlidingController.step_vector = timed
     fly_offline(Scenario(duration_s=20.0), ControllerConfig.from_file(), controller)
     a = np.array(times[500:]) / 1e3  # skip the first second (warm-up)
     return {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99)), "n": int(a.size)}
@@ -100,15 +101,17 @@ def _graph(controller: str, duration: float, split: bool, executor: str = "singl
     return out
 
 
-def _floor(n: int = 3000) -> dict:
-    """A bare publish -> callback -> publish -> callback round trip on one SingleThreadedExecutor."""
+def _floor(executor: str, raw: bool, n: int = 3000) -> dict:
+    """A bare publish -> callback -> publish -> callback round trip between two nodes on one
+    executor (WrenchStamped, the graph's reliable QoS), as CDR bytes (``raw``, what the graph
+    sends) or as rclpy message objects."""
     import numpy as np
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
 
-    from heli_common import qos
+    from heli_afsmc.engines.graph import _make_executor
+    from heli_common import messages, qos
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")))
@@ -116,17 +119,18 @@ def _floor(n: int = 3000) -> dict:
     b = rclpy.create_node("bench_pong", context=ctx)
     pub_a = a.create_publisher(WrenchStamped, "/bench/ping", qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
     pub_b = b.create_publisher(WrenchStamped, "/bench/pong", qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
-    b.create_subscription(WrenchStamped, "/bench/ping", pub_b.publish, qos.FLIGHT_DATA, event_callbacks=qos.subscription_events())
-    got = []
-    a.create_subscription(WrenchStamped, "/bench/pong", lambda m: got.append(time.perf_counter_ns()), qos.FLIGHT_DATA,
+    b.create_subscription(WrenchStamped, "/bench/ping", pub_b.publish, qos.FLIGHT_DATA, raw=raw,
                           event_callbacks=qos.subscription_events())
-    ex = SingleThreadedExecutor(context=ctx)
+    got = []
+    a.create_subscription(WrenchStamped, "/bench/pong", lambda m: got.append(time.perf_counter_ns()), qos.FLIGHT_DATA, raw=raw,
+                          event_callbacks=qos.subscription_events())
+    ex = _make_executor(executor, ctx)
     ex.add_node(a)
     ex.add_node(b)
     while pub_a.get_subscription_count() < 1 or pub_b.get_subscription_count() < 1:
         ex.spin_once(timeout_sec=0.05)
     rtt = []
-    msg = WrenchStamped()
+    msg = messages.wrench(0, (1.0, 2.0, 3.0, 4.0)) if raw else WrenchStamped()
     for _ in range(n):
         before = len(got)
         t0 = time.perf_counter_ns()
@@ -139,6 +143,111 @@ def _floor(n: int = 3000) -> dict:
     rclpy.try_shutdown(context=ctx)
     r = np.array(rtt[200:]) / 1e3
     return {"median_us": float(np.median(r)), "p99_us": float(np.percentile(r, 99))}
+
+
+def _pattern(executor: str, ticks: int = 5000) -> dict:
+    """The graph's message pattern with no work in it: the same five nodes, topics, types, QoS,
+    fan-out, ``use_sim_time`` clocks and three sim-time timers, every callback reduced to reading
+    a stamp and sending prepared bytes. What a tick costs in rclpy before any of our code runs."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from heli_afsmc.engines.graph import _make_executor
+    from heli_common import cdr, messages, qos
+    from heli_common.msgdefs import message_class
+
+    period = 2_000_000
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    sim_time = [Parameter("use_sim_time", value=True)]
+    plant = rclpy.create_node("pattern_plant", context=ctx)
+    nodes = [plant] + [rclpy.create_node(f"pattern_{n}", context=ctx, parameter_overrides=sim_time)
+                       for n in ("trajectory", "controller", "inverter", "recorder")]
+    _, traj, ctrl, inv, rec = nodes
+
+    def pub(node, topic):
+        profile = qos.CLOCK if topic == topics.CLOCK else qos.FLIGHT_DATA
+        return node.create_publisher(message_class(topics.TYPES[topic]), topic, profile, event_callbacks=qos.publisher_events())
+
+    def sub(node, topic, cb):
+        profile = qos.CLOCK if topic == topics.CLOCK else qos.FLIGHT_DATA
+        node.create_subscription(message_class(topics.TYPES[topic]), topic, cb, profile, raw=True,
+                                 event_callbacks=qos.subscription_events())
+
+    p_clock, p_pose, p_twist, p_wind = (pub(plant, t) for t in (topics.CLOCK, topics.POSE, topics.TWIST, topics.WIND))
+    r_pose, r_twist, r_accel = (pub(traj, t) for t in (topics.REF_POSE, topics.REF_TWIST, topics.REF_ACCEL))
+    p_u, p_ua = pub(ctrl, topics.VIRTUAL_CONTROL), pub(inv, topics.ACTUATORS)
+    state = {"tick": 0, "inputs": {}, "fired": -1}
+    done = Future()
+
+    def publish_state(k):
+        ns = k * period
+        p_clock.publish(messages.clock(ns))
+        p_pose.publish(messages.pose(ns, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)))
+        p_twist.publish(messages.twist(ns, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+        p_wind.publish(messages.vector(ns, (0.0, 0.0, 0.0)))
+
+    def on_ua(data):
+        k = cdr.stamp_ns(data) // period
+        if k != state["tick"]:
+            return
+        state["tick"] = k + 1
+        if k + 1 >= ticks:
+            done.set_result(True)
+        else:
+            publish_state(k + 1)
+
+    def on_clock(data):
+        ns = cdr.decode_clock(data)
+        r_pose.publish(messages.pose(ns, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)))
+        r_twist.publish(messages.twist(ns, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+        r_accel.publish(messages.accel(ns, (0.0, 0.0, 0.0)))
+
+    def try_control(k):
+        if len(state["inputs"].get(k, ())) == 5 and (k == 0 or state["fired"] >= k):
+            del state["inputs"][k]
+            p_u.publish(messages.wrench(k * period, (60.0, 0.0, 0.0, 0.0)))
+
+    def on_input(key, data):
+        k = cdr.stamp_ns(data) // period
+        state["inputs"].setdefault(k, set()).add(key)
+        try_control(k)
+
+    def on_control_timer():
+        k = ctrl.get_clock().now().nanoseconds // period
+        state["fired"] = k
+        try_control(k)
+
+    sub(plant, topics.ACTUATORS, on_ua)
+    sub(traj, topics.CLOCK, on_clock)
+    for t in (topics.POSE, topics.TWIST, topics.REF_POSE, topics.REF_TWIST, topics.REF_ACCEL):
+        sub(ctrl, t, lambda d, t=t: on_input(t, d))
+    ctrl.create_timer(0.002, on_control_timer)
+    ctrl.create_timer(0.004, lambda: None)
+    ctrl.create_timer(0.01, lambda: None)
+    sub(inv, topics.VIRTUAL_CONTROL, lambda d: p_ua.publish(messages.joint(cdr.stamp_ns(d), (0.8, 0.0, 0.0, 0.0))))
+    recorded = []
+    for t in topics.RECORDED:
+        sub(rec, t, lambda d: recorded.append(len(d)))
+    ex = _make_executor(executor, ctx)
+    for n in nodes:
+        ex.add_node(n)
+    pubs = (p_clock, p_pose, p_twist, p_wind, r_pose, r_twist, r_accel, p_u, p_ua)
+    deadline = time.monotonic() + 30.0
+    while min(p.get_subscription_count() for p in pubs) < 2 and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.05)
+    t0 = time.perf_counter()
+    publish_state(0)
+    ex.spin_until_future_complete(done, timeout_sec=600.0)
+    wall = time.perf_counter() - t0
+    for n in nodes:
+        n.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+    if not done.done():
+        raise RuntimeError("pattern benchmark stalled")
+    return {"us_per_tick": wall * 1e6 / ticks, "ticks": ticks, "recorded": len(recorded)}
 
 
 def _processes(duration: float, pace: float) -> dict:
@@ -186,8 +295,9 @@ def main() -> int:
         funcs = {
             "offline": lambda: _offline(args[0], float(args[1])),
             "steps": lambda: _controller_steps(args[0]),
-            "graph": lambda: _graph(args[0], float(args[1]), args[2] == "split", args[3] if len(args) > 3 else "single"),
-            "floor": _floor,
+            "graph": lambda: _graph(args[0], float(args[1]), args[2] == "split", args[3]),
+            "floor": lambda: _floor(args[0], args[1] == "raw"),
+            "pattern": lambda: _pattern(args[0]),
             "processes": lambda: _processes(float(args[0]), float(args[1])),
         }
         print(json.dumps(funcs[kind]()))
@@ -197,10 +307,12 @@ def main() -> int:
     steps = [
         ("offline_afsmc", "offline", ("afsmc", "120")), ("offline_smc", "offline", ("smc", "120")),
         ("steps_afsmc", "steps", ("afsmc",)), ("steps_smc", "steps", ("smc",)),
-        ("floor", "floor", ()),
-        ("graph_split", "graph", ("afsmc", "20", "split")),
-        ("graph_afsmc", "graph", ("afsmc", "120", "plain")), ("graph_smc", "graph", ("smc", "120", "plain")),
-        ("graph_events_afsmc", "graph", ("afsmc", "120", "plain", "events")),
+        ("floor_events_raw", "floor", ("events", "raw")), ("floor_events_msg", "floor", ("events", "msg")),
+        ("floor_single_raw", "floor", ("single", "raw")),
+        ("pattern_events", "pattern", ("events",)), ("pattern_single", "pattern", ("single",)),
+        ("graph_split", "graph", ("afsmc", "20", "split", "events")),
+        ("graph_afsmc", "graph", ("afsmc", "120", "plain", "events")), ("graph_smc", "graph", ("smc", "120", "plain", "events")),
+        ("graph_single_afsmc", "graph", ("afsmc", "120", "plain", "single")),
         ("processes_lockstep", "processes", ("20", "0")), ("processes_paced", "processes", ("20", "0.5")),
     ]
     for key, kind, args in steps:
@@ -217,8 +329,9 @@ def main() -> int:
 
 def report(r: dict) -> str:
     m = r["machine"]
-    g, f = r["graph_split"], r["floor"]
+    g = r["graph_split"]
     tick_us = g["wall_s"] * 1e6 / (20 * 500)
+    floor, pattern = r["floor_events_raw"]["median_us"], r["pattern_events"]["us_per_tick"]
     lines = [
         "# Benchmarks", "",
         f"Measured by `make bench` on {m['date']}, commit {m['commit']}: {m['cpu']}, {m['cores']} cores, "
@@ -228,15 +341,17 @@ def report(r: dict) -> str:
         "| what | wall (s) | sim s per wall s | peak RSS (MB) |", "|---|---|---|---|",
     ]
     for key, label in (("offline_afsmc", "offline engine, AFSMC, 120 s"), ("offline_smc", "offline engine, SMC, 120 s"),
-                       ("graph_afsmc", "in-process graph, AFSMC, 120 s"), ("graph_smc", "in-process graph, SMC, 120 s"),
-                       ("graph_events_afsmc", "in-process graph, EventsExecutor, AFSMC, 120 s"),
+                       ("graph_afsmc", "in-process graph (EventsExecutor, the default), AFSMC, 120 s"),
+                       ("graph_smc", "in-process graph (EventsExecutor), SMC, 120 s"),
+                       ("graph_single_afsmc", "in-process graph, SingleThreadedExecutor, AFSMC, 120 s"),
                        ("processes_lockstep", "processes engine, lockstep, AFSMC, 20 s"),
                        ("processes_paced", "processes engine, paced 0.5, AFSMC, 20 s")):
         x = r[key]
         rss = x.get("maxrss_mb", x.get("largest_node_maxrss_mb"))
         note = " (largest node process)" if "largest_node_maxrss_mb" in x else ""
         lines.append(f"| {label} | {x['wall_s']:.2f} | {x['rtf']:.2f} | {rss:.0f}{note} |")
-    lines += ["", "Graph rows include the set-up (node creation, DDS discovery: about 1 s in-process, 5-10 s for the "
+    lines += ["", "Offline rows exclude loading the compiled kernels (a warm-up flight first; numba caches them on disk). "
+              "Graph rows include the set-up (node creation, DDS discovery: about 1 s in-process, 5-10 s for the "
               "processes engine, whose rows also include shutting the processes down); the paced row is bounded by its "
               "pace (0.5). The in-process graph's RSS during its flight, ten samples: "
               + ", ".join(f"{v:.0f}" for v in (r["graph_afsmc"].get("memory") or {}).get("rss_tenths_mb", [])) + " MB.",
@@ -244,14 +359,26 @@ def report(r: dict) -> str:
               "| controller | median (us) | p99 (us) |", "|---|---|---|"]
     for key, label in (("steps_smc", "SMC"), ("steps_afsmc", "AFSMC")):
         lines.append(f"| {label} | {r[key]['median_us']:.1f} | {r[key]['p99_us']:.1f} |")
-    lines += ["", "## Where an in-process graph tick goes (AFSMC, 20 s, 10 000 ticks)", "",
+    lines += ["", "## Messaging floor (same executor, same run)", "",
+              "A bare publish -> callback -> publish -> callback round trip between two nodes (WrenchStamped, the graph's "
+              "reliable QoS):", "", "| executor, payload | median (us) | p99 (us) |", "|---|---|---|"]
+    for key, label in (("floor_events_raw", "EventsExecutor, CDR bytes (what the graph sends)"),
+                       ("floor_events_msg", "EventsExecutor, rclpy message objects"),
+                       ("floor_single_raw", "SingleThreadedExecutor, CDR bytes")):
+        lines.append(f"| {label} | {r[key]['median_us']:.1f} | {r[key]['p99_us']:.1f} |")
+    lines += ["", "The graph's message pattern with no work in it (same five nodes, topics, types, QoS, fan-out, "
+              "`use_sim_time` clocks and three sim-time timers; each callback only reads a stamp and sends prepared "
+              "bytes): "
+              f"{pattern:.0f} us per tick with the EventsExecutor ({1e6 / pattern / 500:.2f} sim s per wall s at most), "
+              f"{r['pattern_single']['us_per_tick']:.0f} us with the SingleThreadedExecutor "
+              f"({1e6 / r['pattern_single']['us_per_tick'] / 500:.2f}).", "",
+              "## Where an in-process graph tick goes (AFSMC, EventsExecutor, 20 s, 10 000 ticks)", "",
               "| part | us per tick |", "|---|---|"]
     for k, v in g["per_tick_us"].items():
         lines.append(f"| {k} | {v:.1f} |")
-    lines += ["", f"Messaging floor, same executor (SingleThreadedExecutor, two nodes, WrenchStamped, reliable): a "
-              f"publish -> callback -> publish -> callback round trip takes {f['median_us']:.0f} us median "
-              f"({f['p99_us']:.0f} us p99). One graph tick costs {tick_us:.0f} us = {tick_us / f['median_us']:.1f} such round "
-              "trips; a tick carries 9 messages to 20 subscriptions (the recorder takes all 9).", "",
+    lines += ["", f"One tick costs {tick_us:.0f} us (set-up included) = {tick_us / floor:.0f} bare round trips "
+              f"= {tick_us / pattern:.1f} x the empty pattern. A tick carries 9 messages to 27 subscriptions "
+              "(the recorder takes all 9; four nodes' sim-time clocks take /clock).", "",
               "## Processes engine, state -> actuator latency (wall clock, from the plant's log)", "",
               "| mode | median (ms) | p99 (ms) |", "|---|---|---|"]
     for key, label in (("processes_lockstep", "lockstep"), ("processes_paced", "paced 0.5")):

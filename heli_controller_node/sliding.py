@@ -127,6 +127,16 @@ class SlidingController:
         self._meas = np.empty(12)
         self._ref = np.empty(10)
         self._restart = True
+        self._load_kernel()
+
+    def _load_kernel(self) -> None:
+        """Load the compiled tick (numba's disk cache, ~0.2 s once per process) now, on scratch
+        copies of the state, so that the first real tick is not late (in a paced flight a late
+        first command would trip the plant's failsafe)."""
+        b = self.basis
+        kernel.step(np.zeros(12), np.zeros(10), kernel.RESTART | kernel.ADAPT | kernel.APPROX | kernel.CONTROL, self.law.copy(),
+                    self.filter.x.copy(), self.filter.ad, self.filter.bd, self.theta.copy(), self.f_hat.copy(),
+                    b.e_centers, b.e_inv, b.edot_centers, b.edot_inv, self.xi.copy(), self.out.copy())
 
     def _init_basis(self, config: ControllerConfig) -> None:
         # The base law has no fuzzy system: placeholders of the kernel's types, never read.

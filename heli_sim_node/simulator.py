@@ -39,6 +39,8 @@ class Simulator:
         self._wind_code = WIND_CODES[wind]
         self._ua = np.array(hover_trim(nominal), dtype=float)
         self._no_out = np.empty((0, STATE_SIZE))
+        # Load the compiled kernel now (numba's disk cache), not at the first step: zero steps change nothing.
+        rk4_steps(self.state, self._ua, 0, 0, self.rates.physics_hz, self._packed, self._wind_code, self._no_out)
 
     @property
     def t(self) -> float:

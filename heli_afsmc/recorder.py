@@ -4,8 +4,9 @@ Raw (CDR) subscriptions, written without re-serialising: profile ``ros2``, one `
 schema per type (the root ``.msg`` text followed by every dependency), ``cdr`` channels with
 ``offered_qos_profiles`` metadata, and the ``rosbag2`` metadata record. ``log_time`` and
 ``publish_time`` are the message's header stamp (sim time), read straight from the CDR bytes,
-so the bag is reproducible. A message repeating the last stamp of its topic (a lockstep
-retry) is not written twice. Chunks are flushed every ``flush_interval_s`` of sim time.
+so the bag is reproducible. A message repeating the last one of its topic byte for byte (a
+lockstep retry: the nodes' encoding is deterministic) is not written twice; anything else on the
+wire is, a foreign message with a duplicate stamp included. Chunks are flushed every ``flush_interval_s`` of sim time.
 """
 
 from __future__ import annotations
@@ -129,7 +130,8 @@ class HeliBagRecorder(Node):
         self.bag.add_flight_info(self.params["flight_info"])
         self.flush_ns = int(self.params["flush_interval_s"] * 1e9)
         self._next_flush = self.flush_ns
-        self.last_stamp: dict[str, int] = {}
+        self.last_stamp: dict[str, int] = {}  # per topic, of the last message written
+        self.last_data: dict[str, bytes] = {}
         self.error: str | None = None
         self.subs = []
         for topic in topics.RECORDED:
@@ -158,8 +160,9 @@ class HeliBagRecorder(Node):
         except CdrError as exc:  # a foreign publisher's garbage: it has no time to be logged at
             self.get_logger().warn(f"{topic}: not recorded: {exc}", throttle_duration_sec=1.0)
             return
-        if self.last_stamp.get(topic) == ns:
-            return  # a retried step: already recorded
+        if self.last_data.get(topic) == data:
+            return  # a retried step (the same bytes again): already recorded
+        self.last_data[topic] = data
         self.last_stamp[topic] = ns
         try:
             self.bag.write(topic, data, ns)

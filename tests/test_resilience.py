@@ -62,7 +62,8 @@ def test_hostile_publisher_is_dropped_counted_and_the_flight_goes_on(tmp_path, d
             ex.add_node(n)
             seen["nodes"] = nodes
         sim = nodes["heli_sim_node"]
-        if sim.tick % 50 == 1:
+        if sim.tick - seen.get("last", -100) >= 50:  # every 50 ticks or so (this hook runs about every 0.1 s)
+            seen["last"] = sim.tick
             stamp = to_time(sim.stamp_ns())
             pose = PoseStamped()
             pose.header.stamp = stamp

@@ -9,11 +9,12 @@ ROOT = Path(__file__).resolve().parent.parent
 CORE = [
     "heli_common/params.py", "heli_common/rotations.py", "heli_common/rotor.py", "heli_common/scenario.py",
     "heli_common/metrics.py", "heli_common/paramspec.py", "heli_common/rates.py", "heli_common/rosenv.py",
-    "heli_sim_node/plant.py", "heli_sim_node/wind.py", "heli_sim_node/simulator.py",
+    "heli_common/cdr.py",
+    "heli_sim_node/plant.py", "heli_sim_node/kernel.py", "heli_sim_node/wind.py", "heli_sim_node/simulator.py",
     "trajectory_node/reference.py",
     "heli_controller_node/fuzzy.py", "heli_controller_node/command_filter.py", "heli_controller_node/sliding.py",
-    "heli_controller_node/config.py", "heli_controller_node/bounds.py",
-    "heli_inverter_node/inverter.py", "heli_afsmc/engines/offline.py",
+    "heli_controller_node/config.py", "heli_controller_node/bounds.py", "heli_controller_node/kernel.py",
+    "heli_inverter_node/inverter.py", "heli_inverter_node/kernel.py", "heli_afsmc/engines/offline.py",
 ]
 ROS_ROOTS = {"rclpy", "geometry_msgs", "sensor_msgs", "std_msgs", "rosgraph_msgs", "diagnostic_msgs", "builtin_interfaces"}
 

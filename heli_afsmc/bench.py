@@ -145,10 +145,13 @@ def _floor(executor: str, raw: bool, n: int = 3000) -> dict:
     return {"median_us": float(np.median(r)), "p99_us": float(np.percentile(r, 99))}
 
 
-def _pattern(executor: str, ticks: int = 5000) -> dict:
+def _pattern(executor: str, variant: str = "full", ticks: int = 5000) -> dict:
     """The graph's message pattern with no work in it: the same five nodes, topics, types, QoS,
     fan-out, ``use_sim_time`` clocks and three sim-time timers, every callback reduced to reading
-    a stamp and sending prepared bytes. What a tick costs in rclpy before any of our code runs."""
+    a stamp and sending prepared bytes. What a tick costs in rclpy before any of our code runs.
+
+    ``variant`` takes parts away to show what they cost: ``no_recorder`` (no recorder node),
+    ``sim_time_controller_only`` (only the controller, which has timers, uses sim time)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
@@ -161,11 +164,13 @@ def _pattern(executor: str, ticks: int = 5000) -> dict:
     period = 2_000_000
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")))
-    sim_time = [Parameter("use_sim_time", value=True)]
+    def node(name):
+        clock = variant != "sim_time_controller_only" or name == "controller"
+        return rclpy.create_node(f"pattern_{name}", context=ctx, parameter_overrides=[Parameter("use_sim_time", value=clock)])
+
     plant = rclpy.create_node("pattern_plant", context=ctx)
-    nodes = [plant] + [rclpy.create_node(f"pattern_{n}", context=ctx, parameter_overrides=sim_time)
-                       for n in ("trajectory", "controller", "inverter", "recorder")]
-    _, traj, ctrl, inv, rec = nodes
+    traj, ctrl, inv, rec = (node(n) for n in ("trajectory", "controller", "inverter", "recorder"))
+    nodes = [plant, traj, ctrl, inv] + ([] if variant == "no_recorder" else [rec])
 
     def pub(node, topic):
         profile = qos.CLOCK if topic == topics.CLOCK else qos.FLIGHT_DATA
@@ -229,14 +234,18 @@ def _pattern(executor: str, ticks: int = 5000) -> dict:
     ctrl.create_timer(0.01, lambda: None)
     sub(inv, topics.VIRTUAL_CONTROL, lambda d: p_ua.publish(messages.joint(cdr.stamp_ns(d), (0.8, 0.0, 0.0, 0.0))))
     recorded = []
-    for t in topics.RECORDED:
-        sub(rec, t, lambda d: recorded.append(len(d)))
+    if variant != "no_recorder":
+        for t in topics.RECORDED:
+            sub(rec, t, lambda d: recorded.append(len(d)))
+    else:
+        rec.destroy_node()
     ex = _make_executor(executor, ctx)
     for n in nodes:
         ex.add_node(n)
     pubs = (p_clock, p_pose, p_twist, p_wind, r_pose, r_twist, r_accel, p_u, p_ua)
     deadline = time.monotonic() + 30.0
-    while min(p.get_subscription_count() for p in pubs) < 2 and time.monotonic() < deadline:
+    want = 1 if variant == "no_recorder" else 2
+    while min(p.get_subscription_count() for p in pubs) < want and time.monotonic() < deadline:
         ex.spin_once(timeout_sec=0.05)
     t0 = time.perf_counter()
     publish_state(0)
@@ -297,7 +306,7 @@ def main() -> int:
             "steps": lambda: _controller_steps(args[0]),
             "graph": lambda: _graph(args[0], float(args[1]), args[2] == "split", args[3]),
             "floor": lambda: _floor(args[0], args[1] == "raw"),
-            "pattern": lambda: _pattern(args[0]),
+            "pattern": lambda: _pattern(args[0], args[1] if len(args) > 1 else "full"),
             "processes": lambda: _processes(float(args[0]), float(args[1])),
         }
         print(json.dumps(funcs[kind]()))
@@ -310,6 +319,8 @@ def main() -> int:
         ("floor_events_raw", "floor", ("events", "raw")), ("floor_events_msg", "floor", ("events", "msg")),
         ("floor_single_raw", "floor", ("single", "raw")),
         ("pattern_events", "pattern", ("events",)), ("pattern_single", "pattern", ("single",)),
+        ("pattern_events_no_recorder", "pattern", ("events", "no_recorder")),
+        ("pattern_events_one_clock", "pattern", ("events", "sim_time_controller_only")),
         ("graph_split", "graph", ("afsmc", "20", "split", "events")),
         ("graph_afsmc", "graph", ("afsmc", "120", "plain", "events")), ("graph_smc", "graph", ("smc", "120", "plain", "events")),
         ("graph_single_afsmc", "graph", ("afsmc", "120", "plain", "single")),
@@ -371,7 +382,10 @@ def report(r: dict) -> str:
               "bytes): "
               f"{pattern:.0f} us per tick with the EventsExecutor ({1e6 / pattern / 500:.2f} sim s per wall s at most), "
               f"{r['pattern_single']['us_per_tick']:.0f} us with the SingleThreadedExecutor "
-              f"({1e6 / r['pattern_single']['us_per_tick'] / 500:.2f}).", "",
+              f"({1e6 / r['pattern_single']['us_per_tick'] / 500:.2f}). What its parts cost (EventsExecutor): without "
+              f"the recorder {r['pattern_events_no_recorder']['us_per_tick']:.0f} us; with sim time only on the "
+              f"controller (the one node with timers; issue 3 asks for it on all) "
+              f"{r['pattern_events_one_clock']['us_per_tick']:.0f} us.", "",
               "## Where an in-process graph tick goes (AFSMC, EventsExecutor, 20 s, 10 000 ticks)", "",
               "| part | us per tick |", "|---|---|"]
     for k, v in g["per_tick_us"].items():

@@ -364,7 +364,8 @@ def report(r: dict) -> str:
     lines += ["", "Offline rows exclude loading the compiled kernels (a warm-up flight first; numba caches them on disk). "
               "Graph rows include the set-up (node creation, DDS discovery: about 1 s in-process, 5-10 s for the "
               "processes engine, whose rows also include shutting the processes down); the paced row is bounded by its "
-              "pace (0.5). The in-process graph's RSS during its flight, ten samples: "
+              "pace (0.5); an in-process graph's peak RSS includes reading its bag back for the metrics. Its RSS during "
+              "the flight, ten samples: "
               + ", ".join(f"{v:.0f}" for v in (r["graph_afsmc"].get("memory") or {}).get("rss_tenths_mb", [])) + " MB.",
               "", "## Controller step (one call of the control loop, with the adaptation and approximation loops when due)", "",
               "| controller | median (us) | p99 (us) |", "|---|---|---|"]

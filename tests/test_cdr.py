@@ -83,3 +83,18 @@ def test_truncated_joint_state_is_refused(cut):
     m = JointState(name=["theta_m", "theta_t"], position=[1.0, 2.0])
     with pytest.raises(cdr.CdrError):
         cdr.decode_joint_state(serialize_message(m)[:cut])
+
+
+def test_big_endian_buffers_decode():
+    # CDR lets the writer choose its byte order (encapsulation 00 00 = big endian): a foreign
+    # publisher on another architecture is read, not refused.
+    import struct
+
+    frame = b"world\x00"
+    body = struct.pack(">iII", 5, 7, len(frame)) + frame
+    body += b"\x00" * ((-len(body)) % 8) + struct.pack(">7d", 1.0, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0)
+    assert cdr.decode_stamped(b"\x00\x00\x00\x00" + body, 7) == (5 * 10**9 + 7, "world", (1.0, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0))
+    names = struct.pack(">iII", 1, 2, 1) + b"\x00" + b"\x00" * 3 + struct.pack(">II", 1, 2) + b"a\x00"
+    names += b"\x00" * ((-len(names)) % 4) + struct.pack(">I", 1)
+    names += b"\x00" * ((-len(names)) % 8) + struct.pack(">d", 0.5) + struct.pack(">II", 0, 0)
+    assert cdr.decode_joint_state(b"\x00\x00\x00\x00" + names) == (10**9 + 2, ["a"], (0.5,))

@@ -112,3 +112,58 @@ def test_controller_timers_fire_at_their_rates_on_sim_time(ctx, executor):
     finally:
         node.destroy_node()
         clock_node.destroy_node()
+
+
+def test_malformed_cdr_is_refused_by_every_node_and_the_recorder_keeps_going(ctx, tmp_path):
+    # The nodes take raw CDR: a truncated or garbage buffer from a foreign publisher must be a
+    # counted refusal, never an exception in a callback.
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from heli_afsmc.recorder import HeliBagRecorder
+    from heli_common import messages, qos, topics
+    from heli_controller_node.node import HeliControllerNode
+    from heli_inverter_node.node import HeliInverterNode
+    from heli_sim_node.node import HeliSimNode
+
+    bag = tmp_path / "r.mcap"
+    nodes = [HeliControllerNode(context=ctx, cli_args=CLI), HeliInverterNode(context=ctx, cli_args=CLI),
+             HeliSimNode(context=ctx, cli_args=CLI), HeliBagRecorder(context=ctx, cli_args=CLI + ["-p", f"heli_bag_recorder:output:={bag}"])]
+    ctrl, inv, sim, rec = nodes
+    intruder = rclpy.create_node("intruder", context=ctx)
+    pubs = {t: intruder.create_publisher(c, t, qos.FLIGHT_DATA) for t, c in
+            ((topics.POSE, PoseStamped), (topics.VIRTUAL_CONTROL, WrenchStamped), (topics.ACTUATORS, JointState))}
+    ex = SingleThreadedExecutor(context=ctx)
+    for n in nodes + [intruder]:
+        ex.add_node(n)
+    try:
+        deadline = time.monotonic() + 10
+        while min(p.get_subscription_count() for p in pubs.values()) < 2 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        good = messages.pose(0, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0))
+        for p in pubs.values():
+            p.publish(good[:-5])  # truncated
+            p.publish(b"\x00\x01\x00\x00" + b"\xff" * 3)  # a header that is not there
+        pubs[topics.POSE].publish(good)
+        deadline = time.monotonic() + 10
+        while rec.last_data.get(topics.POSE) != good or ctrl.guard.counts.get("/heli/pose: cdr", 0) < 2:
+            assert time.monotonic() < deadline, (dict(ctrl.guard.counts), rec.last_stamp)
+            ex.spin_once(timeout_sec=0.05)
+        def refused(node, topic):  # a truncated pose read as a JointState may fail on a field, not on the layout
+            return sum(v for k, v in node.guard.counts.items() if k.startswith(topic + ":"))
+
+        while refused(inv, topics.VIRTUAL_CONTROL) < 2 or refused(sim, topics.ACTUATORS) < 2:
+            assert time.monotonic() < deadline, (dict(inv.guard.counts), dict(sim.guard.counts))
+            ex.spin_once(timeout_sec=0.05)
+        assert 0 in ctrl.inputs and "pose" in ctrl.inputs[0]  # the good one after the bad ones is taken
+    finally:
+        for n in nodes + [intruder]:
+            n.destroy_node()
+    from mcap.reader import make_reader
+
+    with open(bag, "rb") as f:
+        datas = [m.data for _, c, m in make_reader(f).iter_messages() if c.topic == topics.POSE]
+    # What was on the wire with a stamp is kept (the bag reader drops it as the nodes did); the
+    # buffer too short to hold a stamp cannot be logged at a time and is not.
+    assert datas == [good[:-5], good]

@@ -148,7 +148,8 @@ def _floor(executor: str, raw: bool, n: int = 3000) -> dict:
 def _pattern(executor: str, variant: str = "full", ticks: int = 5000) -> dict:
     """The graph's message pattern with no work in it: the same five nodes, topics, types, QoS,
     fan-out, ``use_sim_time`` clocks and three sim-time timers, every callback reduced to reading
-    a stamp and sending prepared bytes. What a tick costs in rclpy before any of our code runs.
+    a stamp and publishing constant values encoded with it (the messages a tick must send). What
+    a tick costs in rclpy before any of our work runs.
 
     ``variant`` takes parts away to show what they cost: ``no_recorder`` (no recorder node),
     ``sim_time_controller_only`` (only the controller, which has timers, uses sim time)."""
@@ -379,8 +380,8 @@ def report(r: dict) -> str:
                        ("floor_single_raw", "SingleThreadedExecutor, CDR bytes")):
         lines.append(f"| {label} | {r[key]['median_us']:.1f} | {r[key]['p99_us']:.1f} |")
     lines += ["", "The graph's message pattern with no work in it (same five nodes, topics, types, QoS, fan-out, "
-              "`use_sim_time` clocks and three sim-time timers; each callback only reads a stamp and sends prepared "
-              "bytes): "
+              "`use_sim_time` clocks and three sim-time timers; each callback only reads a stamp and publishes constant "
+              "values encoded with it): "
               f"{pattern:.0f} us per tick with the EventsExecutor ({1e6 / pattern / 500:.2f} sim s per wall s at most), "
               f"{r['pattern_single']['us_per_tick']:.0f} us with the SingleThreadedExecutor "
               f"({1e6 / r['pattern_single']['us_per_tick'] / 500:.2f}). What its parts cost (EventsExecutor): without "

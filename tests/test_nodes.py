@@ -141,13 +141,17 @@ def test_malformed_cdr_is_refused_by_every_node_and_the_recorder_keeps_going(ctx
         deadline = time.monotonic() + 10
         while min(p.get_subscription_count() for p in pubs.values()) < 2 and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
-        good = messages.pose(0, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0))
+        # Stamped at a tick the plant (which may start its own flight here) has not reached.
+        t_good = 2_000_000_000
+        good = messages.pose(t_good, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0))
         for p in pubs.values():
             p.publish(good[:-5])  # truncated
             p.publish(b"\x00\x01\x00\x00" + b"\xff" * 3)  # a header that is not there
         pubs[topics.POSE].publish(good)
         deadline = time.monotonic() + 10
-        while rec.last_data.get(topics.POSE) != good or ctrl.guard.counts.get("/heli/pose: cdr", 0) < 2:
+        k_good = t_good // ctrl.period_ns
+        while (rec.last_data.get(topics.POSE) != good or ctrl.guard.counts.get("/heli/pose: cdr", 0) < 2
+               or "pose" not in ctrl.inputs.get(k_good, {})):
             assert time.monotonic() < deadline, (dict(ctrl.guard.counts), rec.last_stamp)
             ex.spin_once(timeout_sec=0.05)
         def refused(node, topic):  # a truncated pose read as a JointState may fail on a field, not on the layout
@@ -156,14 +160,14 @@ def test_malformed_cdr_is_refused_by_every_node_and_the_recorder_keeps_going(ctx
         while refused(inv, topics.VIRTUAL_CONTROL) < 2 or refused(sim, topics.ACTUATORS) < 2:
             assert time.monotonic() < deadline, (dict(inv.guard.counts), dict(sim.guard.counts))
             ex.spin_once(timeout_sec=0.05)
-        assert 0 in ctrl.inputs and "pose" in ctrl.inputs[0]  # the good one after the bad ones is taken
+        assert list(ctrl.inputs[k_good]["pose"][0]) == [1.0, 2.0, 3.0]  # the good one after the bad ones is taken
     finally:
         for n in nodes + [intruder]:
             n.destroy_node()
     from mcap.reader import make_reader
 
     with open(bag, "rb") as f:
-        datas = [m.data for _, c, m in make_reader(f).iter_messages() if c.topic == topics.POSE]
+        datas = [m.data for _, c, m in make_reader(f).iter_messages() if c.topic == topics.POSE and m.log_time == t_good]
     # What was on the wire with a stamp is kept (the bag reader drops it as the nodes did); the
     # buffer too short to hold a stamp cannot be logged at a time and is not.
     assert datas == [good[:-5], good]

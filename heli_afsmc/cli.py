@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from heli_common.rosenv import apply_network_defaults
@@ -292,12 +294,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM, turned into an exception so that a flight ends like on Ctrl-C: nodes destroyed, bag finalised."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     apply_network_defaults()
     args = build_parser().parse_args(argv)
     if getattr(args, "duration", None) is not None and not args.duration > 0:
         print("heli-afsmc: error: --duration must be positive", file=sys.stderr)
         return 2
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() else None
     try:
         args.func(args)
     except CliError as exc:
@@ -306,6 +317,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("heli-afsmc: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("heli-afsmc: terminated", file=sys.stderr)
+        return 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return 0
 
 

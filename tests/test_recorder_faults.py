@@ -122,3 +122,25 @@ def test_full_disk_fails_at_the_failing_write(domain_id):
     assert proc.wait(timeout=20) == 2
     out = proc.stdout.read()
     assert "No space left on device" in out and "Traceback" not in out
+
+
+@pytest.mark.parametrize("sig,rc", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+def test_a_signalled_graph_flight_stops_and_leaves_a_valid_bag(tmp_path, domain_id, sig, rc):
+    # Ctrl-C or a kill of `heli-afsmc fly --engine graph` ends the flight like the end of a flight:
+    # nodes destroyed, the bag finalised (summary and footer), a clear line and the shell's code.
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    cli = str(Path(sys.executable).parent / "heli-afsmc")
+    p = subprocess.Popen([cli, "fly", "--engine", "graph", "--duration", "120", "--out", str(tmp_path)], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    bag = tmp_path / "flight.mcap"
+    deadline = time.monotonic() + 60
+    while not (bag.exists() and bag.stat().st_size > 100_000):  # flying: a few chunks are out
+        assert p.poll() is None and time.monotonic() < deadline, p.stdout.read() if p.poll() is not None else "no flight"
+        time.sleep(0.1)  # watching another process's output file: nothing to spin here
+    p.send_signal(sig)
+    out, _ = p.communicate(timeout=30)
+    assert p.returncode == rc, out
+    assert ("interrupted" if sig == signal.SIGINT else "terminated") in out
+    with open(bag, "rb") as f:
+        summary = make_reader(f).get_summary()  # only a finalised file has one
+    assert summary is not None and summary.statistics.message_count > 1000

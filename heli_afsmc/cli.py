@@ -57,6 +57,8 @@ def fly(args) -> dict:
     from heli_common.metrics import compute_metrics
 
     config, scenario = _load(args)
+    if args.executor and args.engine != "graph":
+        raise CliError("--executor applies to the in-process graph (--engine graph) only")
     out = Path(args.out)
     progress = _progress(f"{args.controller}/{args.engine}", scenario.duration_s, args.progress_file)
     if args.engine == "offline":
@@ -105,6 +107,8 @@ def compare(args) -> dict:
     from heli_afsmc.progress import watch
 
     _load(args)  # refuse bad input before starting anything
+    if args.executor and args.engine != "graph":
+        raise CliError("--executor applies to the in-process graph (--engine graph) only")
     if args.engine == "graph":
         from heli_afsmc.engines.graph import resolve_executor
 

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from heli_afsmc.cli import main
 
 KEYS = {"mse_m2", "mae_m", "iae_m_s", "iae_paper", "mae_after_15s_m", "max_error_after_15s_m", "rise_time_s",
@@ -27,3 +29,14 @@ def test_bad_scenario_is_one_clear_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "wind" in err and "Traceback" not in err
     assert not (tmp_path / "o" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("argv,why", [
+    (["--engine", "offline", "--executor", "events"], "--executor applies"),
+    (["--engine", "processes", "--executor", "single"], "--executor applies"),
+    (["--engine", "graph", "--pace", "1", "--executor", "events"], "misfire"),  # refused before anything starts
+])
+def test_executor_option_is_refused_where_it_does_not_apply(tmp_path, capsys, argv, why):
+    assert main(["fly", *argv, "--duration", "0.1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert why in err and "Traceback" not in err

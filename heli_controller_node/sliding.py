@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from heli_common.params import NOMINAL, HeliParams
-from heli_common.rotations import euler_from_quaternion, quaternion_from_euler
 from heli_controller_node import kernel
 from heli_controller_node.command_filter import CommandFilter
 from heli_controller_node.config import ControllerConfig, SwitchingGains
@@ -46,14 +45,6 @@ class VehicleState:
     velocity: np.ndarray
     attitude: np.ndarray
     body_rates: np.ndarray
-
-    @classmethod
-    def from_vector(cls, s) -> VehicleState:
-        """From a plant state (12,). The attitude passes through the unit quaternion, exactly as it
-        does on ``/heli/pose``, so that the offline engine and the graph see identical inputs."""
-        s = np.asarray(s, dtype=float)
-        att = np.array(euler_from_quaternion(*quaternion_from_euler(s[6], s[7], s[8])))
-        return cls(s[0:3], s[3:6], att, s[9:12])
 
 
 @dataclass(frozen=True)
@@ -119,8 +110,6 @@ class SlidingController:
         self.law = np.zeros(kernel.LAW_SIZE)
         self._init_basis(config)
         self.retune(config)
-        p = params
-        self.J = np.array([[p.Ixx, 0.0, -p.Ixz], [0.0, p.Iyy, 0.0], [-p.Ixz, 0.0, p.Izz]])
         self.filter = CommandFilter(config.filter_omega, self.dt, 3)
         self.f_hat = np.zeros(6)
         self.out = np.zeros(kernel.OUT_SIZE)
@@ -133,10 +122,14 @@ class SlidingController:
         """Load the compiled tick (numba's disk cache, ~0.2 s once per process) now, on scratch
         copies of the state, so that the first real tick is not late (in a paced flight a late
         first command would trip the plant's failsafe)."""
-        b = self.basis
-        kernel.step(np.zeros(12), np.zeros(10), kernel.RESTART | kernel.ADAPT | kernel.APPROX | kernel.CONTROL, self.law.copy(),
-                    self.filter.x.copy(), self.filter.ad, self.filter.bd, self.theta.copy(), self.f_hat.copy(),
-                    b.e_centers, b.e_inv, b.edot_centers, b.edot_inv, self.xi.copy(), self.out.copy())
+        self._tick(np.zeros(12), np.zeros(10), kernel.RESTART | kernel.ADAPT | kernel.APPROX | kernel.CONTROL,
+                   self.filter.x.copy(), self.theta.copy(), self.f_hat.copy(), self.xi.copy(), self.out.copy())
+
+    def _tick(self, meas, ref, loops, filt, theta, f_hat, xi, out) -> None:
+        """:func:`kernel.step` on this controller's gains, filter matrices and fuzzy sets, with the given state."""
+        b, f = self.basis, self.filter
+        kernel.step(meas, ref, loops, self.law, filt, f.ad, f.bd, theta, f_hat, b.e_centers, b.e_inv, b.edot_centers, b.edot_inv,
+                    xi, out)
 
     def _init_basis(self, config: ControllerConfig) -> None:
         # The base law has no fuzzy system: placeholders of the kernel's types, never read.
@@ -156,13 +149,12 @@ class SlidingController:
         self.c = np.concatenate([config.c_position, config.c_attitude])
         self.k = np.concatenate([config.k_position, config.k_attitude])
         self.eta = np.concatenate([self.gains.eta_position, self.gains.eta_attitude])
-        self.tan_tilt = math.tan(math.radians(config.tilt_max_deg))
         p, law = self.params, self.law
         law[kernel.C:kernel.C + 6] = self.c
         law[kernel.K:kernel.K + 6] = self.k
         law[kernel.ETA:kernel.ETA + 6] = self.eta
         law[kernel.BL] = self.gains.boundary_layer
-        law[kernel.TAN_TILT] = self.tan_tilt
+        law[kernel.TAN_TILT] = math.tan(math.radians(config.tilt_max_deg))
         law[kernel.MASS], law[kernel.GRAV] = p.m, p.g
         law[kernel.IXX], law[kernel.IYY], law[kernel.IZZ], law[kernel.IXZ] = p.Ixx, p.Iyy, p.Izz, p.Ixz
         law[kernel.DT_ADAPT] = 1.0 / config.rates.adaptation_hz
@@ -195,9 +187,7 @@ class SlidingController:
         if self._restart:
             loops |= kernel.RESTART
             self._restart = False
-        b = self.basis
-        kernel.step(meas, ref, loops, self.law, self.filter.x, self.filter.ad, self.filter.bd, self.theta, self.f_hat,
-                    b.e_centers, b.e_inv, b.edot_centers, b.edot_inv, self.xi, self.out)
+        self._tick(meas, ref, loops, self.filter.x, self.theta, self.f_hat, self.xi, self.out)
         return self.out
 
     def step(self, x: VehicleState, ref: Reference, loops: Loops = ALL_LOOPS) -> ControlOutput | None:

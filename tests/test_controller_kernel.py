@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from heli_common.rotations import euler_rate_matrix
+from heli_common.rotations import euler_from_quaternion, euler_rate_matrix, quaternion_from_euler
 from heli_controller_node import kernel
 from heli_controller_node.config import ControllerConfig
 from heli_controller_node.sliding import AFSMC, SMC, Loops, VehicleState, loop_bits
@@ -100,5 +100,5 @@ def test_measure_kernel_is_bit_identical_to_the_message_path():
     for _ in range(2000):
         s = rng.normal(size=12) * np.array([50] * 6 + [3.0] * 3 + [10] * 3)
         kernel.measure(s, meas)
-        x = VehicleState.from_vector(s)
-        np.testing.assert_array_equal(meas, np.concatenate([x.position, x.velocity, x.attitude, x.body_rates]))
+        attitude = euler_from_quaternion(*quaternion_from_euler(s[6], s[7], s[8]))  # what pose() and pose_values() do
+        np.testing.assert_array_equal(meas, np.concatenate([s[0:6], attitude, s[9:12]]))

@@ -168,12 +168,14 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
         proc = psutil.Process()
         rss = [proc.memory_info().rss]
         by_name = dict(zip(NODES, nodes))
+        milestone = None  # one pending future at a time (a paced second takes several 0.1 s spins)
         while ctx.ok():
             if sim.finished:
                 ex.spin_once(timeout_sec=0.1)  # the recorder takes the last step's messages
             else:  # spin without returning to Python until the next sim second (or 0.1 s of wall time)
-                target = min(sim.tick + scenario.rates.control_hz, sim.n_ticks)
-                ex.spin_until_future_complete(sim.future_at_tick(target), timeout_sec=0.1)
+                if milestone is None or milestone.done():
+                    milestone = sim.future_at_tick(min(sim.tick + scenario.rates.control_hz, sim.n_ticks))
+                ex.spin_until_future_complete(milestone, timeout_sec=0.1)
             if fault is not None:
                 fault(by_name, ex)
             if sim.finished and (sim.error or all(recorder.last_stamp.get(t) == final_ns for t in (topics.POSE, topics.REF_POSE))):

@@ -35,10 +35,6 @@ def to_time(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def from_time(t: Time) -> int:
-    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
-
-
 # -- core -> wire (CDR bytes of the standard message) ----------------------------------------------
 
 
@@ -83,28 +79,22 @@ def joint(ns: int, ua) -> bytes:
 # -- wire -> core: each raises BadMessageError naming the first bad field -------------------------
 
 
-def _stamped(data: bytes, count: int) -> tuple[int, tuple[float, ...]]:
+def _decode(decoder, *args):
+    """``decoder(*args)``, a malformed buffer reported as the bad field ``cdr``."""
     try:
-        ns, _frame, vals = cdr.decode_stamped(data, count)
+        return decoder(*args)
     except cdr.CdrError as exc:
         raise BadMessageError("cdr", None, str(exc)) from None
+
+
+def _stamped(data: bytes, count: int) -> tuple[int, tuple[float, ...]]:
+    ns, _frame, vals = _decode(cdr.decode_stamped, data, count)
     return ns, vals
 
 
 def clock_ns(data: bytes) -> int:
     """The time of a rosgraph_msgs/Clock."""
-    try:
-        return cdr.decode_clock(data)
-    except cdr.CdrError as exc:
-        raise BadMessageError("cdr", None, str(exc)) from None
-
-
-def stamp_ns(data: bytes) -> int:
-    """The header stamp of any stamped message (or a Clock's time), without validating the rest."""
-    try:
-        return cdr.stamp_ns(data)
-    except cdr.CdrError as exc:
-        raise BadMessageError("cdr", None, str(exc)) from None
+    return _decode(cdr.decode_clock, data)
 
 
 def pose_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
@@ -148,10 +138,7 @@ def wrench_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
 
 def joint_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
     """JointState -> (ns, Ua in ACTUATOR_NAMES order, matched by name)."""
-    try:
-        ns, names, position = cdr.decode_joint_state(data)
-    except cdr.CdrError as exc:
-        raise BadMessageError("cdr", None, str(exc)) from None
+    ns, names, position = _decode(cdr.decode_joint_state, data)
     if len(names) != len(position):
         raise BadMessageError("position", len(position), f"{len(names)} names but {len(position)} positions")
     by_name = dict(zip(names, position))

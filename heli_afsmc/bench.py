@@ -174,12 +174,10 @@ def _pattern(executor: str, variant: str = "full", ticks: int = 5000) -> dict:
     nodes = [plant, traj, ctrl, inv] + ([] if variant == "no_recorder" else [rec])
 
     def pub(node, topic):
-        profile = qos.CLOCK if topic == topics.CLOCK else qos.FLIGHT_DATA
-        return node.create_publisher(message_class(topics.TYPES[topic]), topic, profile, event_callbacks=qos.publisher_events())
+        return node.create_publisher(message_class(topics.TYPES[topic]), topic, qos.for_topic(topic), event_callbacks=qos.publisher_events())
 
     def sub(node, topic, cb):
-        profile = qos.CLOCK if topic == topics.CLOCK else qos.FLIGHT_DATA
-        node.create_subscription(message_class(topics.TYPES[topic]), topic, cb, profile, raw=True,
+        node.create_subscription(message_class(topics.TYPES[topic]), topic, cb, qos.for_topic(topic), raw=True,
                                  event_callbacks=qos.subscription_events())
 
     p_clock, p_pose, p_twist, p_wind = (pub(plant, t) for t in (topics.CLOCK, topics.POSE, topics.TWIST, topics.WIND))

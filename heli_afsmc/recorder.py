@@ -137,8 +137,7 @@ class HeliBagRecorder(Node):
         for topic in topics.RECORDED:
             typ = topics.TYPES[topic]
             self.bag.add_topic(topic, typ)
-            profile = qos.CLOCK if topic == topics.CLOCK else qos.FLIGHT_DATA
-            self.subs.append(self.create_subscription(message_class(typ), topic, lambda data, t=topic: self._on_raw(t, data), profile,
+            self.subs.append(self.create_subscription(message_class(typ), topic, lambda data, t=topic: self._on_raw(t, data), qos.for_topic(topic),
                                                       raw=True, event_callbacks=qos.subscription_events()))
         self.ready = False
         self.pub_ready = self.create_publisher(Bool, topics.RECORDER_READY, qos.LATCHED)

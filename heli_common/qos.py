@@ -2,6 +2,8 @@
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from heli_common import topics
+
 # Flight data: every message matters (the recorder keeps all of them), so reliable, with a
 # history of 1 s at the default control rate: a consumer stalled for less than that (a process
 # starting up next to it on 2 cores, say) loses nothing. Consumers that want only the newest
@@ -16,6 +18,11 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=Relia
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Diagnostics: latest state is enough.
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def for_topic(topic: str) -> QoSProfile:
+    """The profile of one of the graph's recorded topics (``heli_common.topics``)."""
+    return CLOCK if topic == topics.CLOCK else FLIGHT_DATA
 
 
 def publisher_events():

@@ -52,13 +52,26 @@ def _progress(label: str, duration: float, file: Path | None = None):
     return Progress(label, duration, file=file)
 
 
+def _check_executor(args) -> None:
+    """Refuse ``--executor`` where it does not apply, or where it would not be correct (events when paced)."""
+    if args.engine != "graph":
+        if args.executor:
+            raise CliError("--executor applies to the in-process graph (--engine graph) only")
+        return
+    from heli_afsmc.engines.graph import resolve_executor
+
+    try:
+        resolve_executor(args.executor, args.pace)
+    except ValueError as exc:
+        raise CliError(str(exc)) from exc
+
+
 def fly(args) -> dict:
     """Fly one scenario and write ``OUT/metrics.json`` (and, for graph engines, the bag)."""
     from heli_common.metrics import compute_metrics
 
     config, scenario = _load(args)
-    if args.executor and args.engine != "graph":
-        raise CliError("--executor applies to the in-process graph (--engine graph) only")
+    _check_executor(args)
     out = Path(args.out)
     progress = _progress(f"{args.controller}/{args.engine}", scenario.duration_s, args.progress_file)
     if args.engine == "offline":
@@ -107,15 +120,7 @@ def compare(args) -> dict:
     from heli_afsmc.progress import watch
 
     _load(args)  # refuse bad input before starting anything
-    if args.executor and args.engine != "graph":
-        raise CliError("--executor applies to the in-process graph (--engine graph) only")
-    if args.engine == "graph":
-        from heli_afsmc.engines.graph import resolve_executor
-
-        try:
-            resolve_executor(args.executor, args.pace)
-        except ValueError as exc:
-            raise CliError(str(exc)) from exc
+    _check_executor(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     base = int(os.environ.get("ROS_DOMAIN_ID") or os.getpid() % 90 + 5)

@@ -22,7 +22,9 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -144,6 +146,41 @@ def _make_executor(kind: str, ctx):
     raise ValueError(f"executor: unknown {kind!r}; choose one of {', '.join(EXECUTORS)}")
 
 
+@contextmanager
+def _signals_between_spins():
+    """Note SIGINT and SIGTERM during an in-process flight, to act on them between spins, in Python.
+
+    Left to the default handlers, the exception can be raised while rclpy's C++ executor is
+    converting a message for a callback; it then surfaces as a pybind11 conversion error
+    ("Unable to convert call argument ...") instead of KeyboardInterrupt (seen with the
+    EventsExecutor). Yields ``(pending, before)``: the signals received, and the handlers that
+    were installed before (restored on exit), for :func:`_deliver`.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield [], {}
+        return
+    pending: list[int] = []
+    before = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield pending, before
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
+    for signum in pending:  # one that came after the last spin
+        _deliver(signum, before)
+
+
+def _deliver(signum: int, before: dict) -> None:
+    """Act on ``signum`` as the handler in ``before`` would have: raise its exception, or ignore it."""
+    handler = before.get(signum, signal.SIG_DFL)
+    if handler is signal.SIG_IGN:
+        return
+    if callable(handler):
+        handler(signum, None)  # default_int_handler raises KeyboardInterrupt; the CLI's SIGTERM handler, Terminated
+        return
+    raise KeyboardInterrupt if signum == signal.SIGINT else SystemExit(128 + signum)
+
+
 def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None,
                     executor: str = "events") -> dict:
     import rclpy
@@ -153,52 +190,58 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
     dom = int(os.environ.get("ROS_DOMAIN_ID", "0")) if domain_id is None else domain_id
     rclpy.init(context=ctx, domain_id=dom)
     nodes = []
-    try:
-        cli = ["--ros-args", "--params-file", str(base), "--params-file", str(flight)]
-        classes = _node_classes()
-        for name in NODES:
-            nodes.append(classes[name](context=ctx, cli_args=cli))
-        sim, recorder = nodes[0], nodes[-1]
-        ex = _make_executor(executor, ctx)
-        for n in nodes:
-            ex.add_node(n)
-        final_ns = sim.n_ticks * sim.period_ns
-        wall0 = time.perf_counter()
-        last_report = 0
-        proc = psutil.Process()
-        rss = [proc.memory_info().rss]
-        by_name = dict(zip(NODES, nodes))
-        milestone = None  # one pending future at a time (a paced second takes several 0.1 s spins)
-        while ctx.ok():
-            if sim.finished:
-                ex.spin_once(timeout_sec=0.1)  # the recorder takes the last step's messages
-            else:  # spin without returning to Python until the next sim second (or 0.1 s of wall time)
-                if milestone is None or milestone.done():
-                    milestone = sim.future_at_tick(min(sim.tick + scenario.rates.control_hz, sim.n_ticks))
-                ex.spin_until_future_complete(milestone, timeout_sec=0.1)
-            if fault is not None:
-                fault(by_name, ex)
-            if sim.finished and (sim.error or all(recorder.last_stamp.get(t) == final_ns for t in (topics.POSE, topics.REF_POSE))):
-                break
-            if sim.tick - last_report >= scenario.rates.control_hz:  # once a sim second
-                last_report = sim.tick
-                rss.append(proc.memory_info().rss)
-                if progress is not None:
-                    progress(sim.tick / scenario.rates.control_hz, time.perf_counter() - wall0)
-        if sim.error:
-            raise RuntimeError(f"flight stopped: {sim.error}")
-        if recorder.error:
-            raise RuntimeError(recorder.error)
-        rss.append(proc.memory_info().rss)
-        mb = [r / 2**20 for r in rss]
-        # Start (after set-up), end, peak, and ten samples across the flight: enough to tell a plateau from a leak.
-        deciles = [round(mb[min(len(mb) - 1, round(i * (len(mb) - 1) / 10))], 1) for i in range(1, 11)]
-        return {"rss_start_mb": round(mb[0], 1), "rss_end_mb": round(mb[-1], 1), "rss_peak_mb": round(max(mb), 1),
-                "rss_tenths_mb": deciles}
-    finally:
-        for n in reversed(nodes):
-            n.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+    # Installed after rclpy.init, so that rclpy's own handler does not shut the context down under the flight.
+    with _signals_between_spins() as (pending, before):
+        try:
+            cli = ["--ros-args", "--params-file", str(base), "--params-file", str(flight)]
+            classes = _node_classes()
+            for name in NODES:
+                nodes.append(classes[name](context=ctx, cli_args=cli))
+            sim, recorder = nodes[0], nodes[-1]
+            ex = _make_executor(executor, ctx)
+            for n in nodes:
+                ex.add_node(n)
+            final_ns = sim.n_ticks * sim.period_ns
+            wall0 = time.perf_counter()
+            last_report = 0
+            proc = psutil.Process()
+            rss = [proc.memory_info().rss]
+            by_name = dict(zip(NODES, nodes))
+            milestone = None  # one pending future at a time (a paced second takes several 0.1 s spins)
+            while ctx.ok():
+                if sim.finished:
+                    ex.spin_once(timeout_sec=0.1)  # the recorder takes the last step's messages
+                else:  # spin without returning to Python until the next sim second (or 0.1 s of wall time)
+                    if milestone is None or milestone.done():
+                        milestone = sim.future_at_tick(min(sim.tick + scenario.rates.control_hz, sim.n_ticks))
+                    ex.spin_until_future_complete(milestone, timeout_sec=0.1)
+                while pending:
+                    _deliver(pending.pop(0), before)
+                if fault is not None:
+                    fault(by_name, ex)
+                if sim.finished and (sim.error or all(recorder.last_stamp.get(t) == final_ns for t in (topics.POSE, topics.REF_POSE))):
+                    break
+                if sim.tick - last_report >= scenario.rates.control_hz:  # once a sim second
+                    last_report = sim.tick
+                    rss.append(proc.memory_info().rss)
+                    if progress is not None:
+                        progress(sim.tick / scenario.rates.control_hz, time.perf_counter() - wall0)
+            if sim.error:
+                raise RuntimeError(f"flight stopped: {sim.error}")
+            if not sim.finished:
+                raise RuntimeError("flight stopped: the ROS context was shut down before the end of the flight")
+            if recorder.error:
+                raise RuntimeError(recorder.error)
+            rss.append(proc.memory_info().rss)
+            mb = [r / 2**20 for r in rss]
+            # Start (after set-up), end, peak, and ten samples across the flight: enough to tell a plateau from a leak.
+            deciles = [round(mb[min(len(mb) - 1, round(i * (len(mb) - 1) / 10))], 1) for i in range(1, 11)]
+            return {"rss_start_mb": round(mb[0], 1), "rss_end_mb": round(mb[-1], 1), "rss_peak_mb": round(max(mb), 1),
+                    "rss_tenths_mb": deciles}
+        finally:
+            for n in reversed(nodes):
+                n.destroy_node()
+            rclpy.try_shutdown(context=ctx)
 
 
 def _script(name: str) -> list[str]:

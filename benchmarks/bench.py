@@ -124,8 +124,8 @@ def _floor(executor: str, raw: bool, n: int = 3000) -> dict:
     from geometry_msgs.msg import WrenchStamped
     from rclpy.context import Context
 
-    from heli_afsmc.engines.graph import _make_executor
     from heli_common.ros import messages, qos
+    from heli_common.ros.node_main import make_executor
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id())
@@ -138,7 +138,7 @@ def _floor(executor: str, raw: bool, n: int = 3000) -> dict:
     got = []
     a.create_subscription(WrenchStamped, "/bench/pong", lambda m: got.append(time.perf_counter_ns()), qos.FLIGHT_DATA, raw=raw,
                           event_callbacks=qos.subscription_events())
-    ex = _make_executor(executor, ctx)
+    ex = make_executor(executor, ctx)
     ex.add_node(a)
     ex.add_node(b)
     while pub_a.get_subscription_count() < 1 or pub_b.get_subscription_count() < 1:
@@ -269,8 +269,8 @@ def _pattern(executor: str, variant: str = "full", ticks: int = 5000) -> dict:
     from rclpy.parameter import Parameter
     from rclpy.task import Future
 
-    from heli_afsmc.engines.graph import _make_executor
     from heli_common.ros import cdr
+    from heli_common.ros.node_main import make_executor
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id())
@@ -295,7 +295,7 @@ def _pattern(executor: str, variant: str = "full", ticks: int = 5000) -> dict:
             publish_state(k + 1)
 
     _pattern_io(plant)[1](topics.ACTUATORS, on_ua)
-    ex = _make_executor(executor, ctx)
+    ex = make_executor(executor, ctx)
     for n in [plant, *nodes.values()]:
         ex.add_node(n)
     deadline = time.monotonic() + 30.0
@@ -526,7 +526,6 @@ def _live(mode: str, duration: float) -> dict:
     subscribed to every channel (``client``)."""
     from heli_afsmc.engines.graph import fly_graph
     from heli_common.scenario import Scenario
-    from heli_foxglove_bridge.live import LIVE_TYPES
 
     port = 8700 + os.getpid() % 200
     kw: dict = {} if mode == "off" else {"live_port": port}
@@ -534,7 +533,7 @@ def _live(mode: str, duration: float) -> dict:
     with tempfile.TemporaryDirectory() as d:
         if mode == "client":
             ready = Path(d) / "ready"
-            client = subprocess.Popen([sys.executable, "-c", LIVE_CLIENT, str(port), str(ready), str(len(LIVE_TYPES))])
+            client = subprocess.Popen([sys.executable, "-c", LIVE_CLIENT, str(port), str(ready), str(len(topics.BAG_TYPES))])
 
             def hold(nodes, ex):  # the flight waits (lockstep) until the client has subscribed
                 while not ready.exists() and client.poll() is None:

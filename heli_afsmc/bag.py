@@ -333,10 +333,6 @@ def _pose_rows(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return good, np.hstack([p, euler])
 
 
-def _accept_pose(values):
-    return _pose_rows(values)
-
-
 def _accept_ref(values):
     good, rows = _pose_rows(values)
     return good, rows[:, 0:3]
@@ -355,8 +351,8 @@ def _accept_wrench(values):
 
 # topic -> (probe, doubles on the wire, acceptance and conversion, width of a row)
 _RECORD_TOPICS = {
-    topics.POSE: (_probe_stamped(7), 7, _accept_pose, 6),
-    topics.GROUND_TRUTH_POSE: (_probe_stamped(7), 7, _accept_pose, 6),
+    topics.POSE: (_probe_stamped(7), 7, _pose_rows, 6),
+    topics.GROUND_TRUTH_POSE: (_probe_stamped(7), 7, _pose_rows, 6),
     topics.REF_POSE: (_probe_stamped(7), 7, _accept_ref, 3),
     topics.ACTUATORS: (_probe_joint, 4, _accept_joint, 4),
     topics.ACTUATORS_APPLIED: (_probe_joint, 4, _accept_joint, 4),

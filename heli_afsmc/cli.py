@@ -18,7 +18,7 @@ import sys
 import threading
 from pathlib import Path
 
-from heli_common.ros.rosenv import apply_network_defaults, domain_id, sibling_domain_id
+from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, sibling_domain_id
 
 ENGINES = ("offline", "graph", "processes")
 
@@ -113,24 +113,10 @@ def _load(args):
     return config, scenario
 
 
-def _progress(label: str, duration: float, file: Path | None = None, pace: float = 0.0):
-    from heli_afsmc.progress import Progress
-
-    return Progress(label, duration, file=file, pace=pace)
-
-
 def _check_executor(args) -> None:
     """Refuse ``--executor`` where it does not apply."""
-    if args.engine != "graph":
-        if args.executor:
-            raise CliError("--executor applies to the in-process graph (--engine graph) only")
-        return
-    from heli_afsmc.engines.graph import resolve_executor
-
-    try:
-        resolve_executor(args.executor)
-    except ValueError as exc:
-        raise CliError(str(exc)) from exc
+    if args.engine != "graph" and args.executor:
+        raise CliError("--executor applies to the in-process graph (--engine graph) only")
 
 
 def _fifo_priority(args) -> int:
@@ -162,7 +148,9 @@ def fly(args) -> dict:
         raise CliError("--bag applies to the offline engine (the graph engines always write OUT/flight.mcap)")
     out = _prepare_out(Path(args.out))
     _check_resources(scenario, args.engine, out)
-    progress = _progress(f"{args.controller}/{args.engine}", scenario.duration_s, args.progress_file, args.pace)
+    from heli_afsmc.progress import Progress
+
+    progress = Progress(f"{args.controller}/{args.engine}", scenario.duration_s, file=args.progress_file, pace=args.pace)
     if args.engine == "offline":
         from heli_afsmc.engines.offline import fly_scenario
         from heli_inverter_node.config import load_limits
@@ -589,7 +577,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=("afsmc", "smc"), default="afsmc")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--executor", choices=("events", "single"), default=None,
+    p.add_argument("--executor", choices=EXECUTORS, default=None,
                    help="in-process graph executor: EventsExecutor (default) or SingleThreadedExecutor")
     p.add_argument("--fifo-priority", type=int, default=None, metavar="N",
                    help="paced graph flights: SCHED_FIFO priority of the tick's nodes (default 10; 0: the default scheduler)")
@@ -603,7 +591,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="fly SMC and AFSMC, write OUT/comparison.md, figures, bags and metrics")
     p.add_argument("--engine", choices=ENGINES, default="graph")
-    p.add_argument("--executor", choices=("events", "single"), default=None,
+    p.add_argument("--executor", choices=EXECUTORS, default=None,
                    help="in-process graph executor (default: events)")
     p.add_argument("--fifo-priority", type=int, default=None, metavar="N",
                    help="paced graph flights: SCHED_FIFO priority of the tick's nodes (default 10; 0: the default scheduler)")

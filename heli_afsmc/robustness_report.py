@@ -11,13 +11,11 @@ this). Two tables:
   (the share on the projection bound ``theta_max``, their RMS over ``theta_max``) and the
   tracking after the climb.
 
-``python -m heli_afsmc.robustness_report OUT [--soak]`` writes ``OUT/robustness.md``.
+``heli-afsmc study robustness --out OUT [--soak]`` writes ``OUT/robustness.md``.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -25,6 +23,7 @@ import numpy as np
 
 from heli_afsmc.analysis.metrics import compute_metrics
 from heli_afsmc.engines.offline import fly_scenario
+from heli_afsmc.report import ROBUSTNESS_MD
 from heli_common.imperfections import Sensors, turbulence_from_dict
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.scenario import Scenario, load_scenario
@@ -170,19 +169,6 @@ def robustness_markdown(flights: list[FlightRow], soak: list[FlightRow] | None =
 def write_robustness(out: Path, soak: bool = False, duration_s: float | None = None) -> Path:
     """Fly the tables and write ``out/robustness.md``."""
     out.mkdir(parents=True, exist_ok=True)
-    path = out / "robustness.md"
+    path = out / ROBUSTNESS_MD
     path.write_text(robustness_markdown(fly_robustness(duration_s=duration_s), adaptation_on_soak() if soak else None))
     return path
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m heli_afsmc.robustness_report", description=__doc__.splitlines()[0])
-    ap.add_argument("out", type=Path)
-    ap.add_argument("--soak", action="store_true", help="also fly the 30 min soak flight five times (about 4 min offline)")
-    args = ap.parse_args(argv)
-    print(write_robustness(args.out, args.soak))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -54,7 +54,7 @@ import zlib
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from copy import deepcopy
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -118,8 +118,6 @@ class ControllerEntry:
     name: str
     config: Any  # heli_controller_node.config.ControllerConfig
     limits: Any  # heli_inverter_node.inverter.ActuatorLimits
-    params: str | None = None
-    overrides: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -222,7 +220,7 @@ def _controllers(raw: Any, where: Path) -> tuple[tuple[ControllerEntry, ...], li
             limits = load_limits(path)
         except ValueError as exc:
             raise SpecError(f"SPEC key '{key}': {exc}") from exc
-        entries.append(ControllerEntry(label, name, config, limits, None if path is None else str(path), dict(overrides)))
+        entries.append(ControllerEntry(label, name, config, limits))
         fingerprint.append([label, name, dict(overrides), None if path is None else hashlib.sha256(path.read_bytes()).hexdigest()])
     return tuple(entries), fingerprint
 
@@ -458,7 +456,6 @@ def fly_task(task: FlightTask) -> dict[str, Any]:
         last = traceback.extract_tb(exc.__traceback__)[-1]
         row.update(message=f"{type(exc).__name__}: {exc} ({Path(last.filename).name}:{last.lineno})".replace("\n", " "), error_source="flight")
         return row
-    metrics.pop("controller", None)  # metrics.json's controller is the row's controller_name; the row's controller is its label
     metrics.update(engine="offline", wall_time_s=res.wall_time_s)
     row["status"] = "diverged" if metrics["diverged"] else "ok"
     if metrics["diverged"]:

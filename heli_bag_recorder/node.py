@@ -69,7 +69,6 @@ class HeliBagRecorder(Node):
                                                  lambda data: self._on_raw(topics.PATH, data), qos.REFERENCE_PATH, raw=True,
                                                  event_callbacks=qos.subscription_events())
         self.listeners: list = []
-        self.ready = False
         self.pub_ready = self.create_publisher(Bool, topics.RECORDER_READY, qos.LATCHED)
         self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.log = ThrottledLog(self)
@@ -79,7 +78,6 @@ class HeliBagRecorder(Node):
         """Announce (latched) once every recorded topic has a matched publisher, so that a plant
         waiting for the recorder starts only when nothing of the flight can be missed."""
         if all(s.get_publisher_count() >= 1 for s in self.subs):
-            self.ready = True
             self.pub_ready.publish(Bool(data=True))
             self._ready_timer.cancel()
 

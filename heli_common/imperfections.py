@@ -129,7 +129,8 @@ class Sensors:
 
 # -- parsing ----------------------------------------------------------------------------------
 
-def _number(key: str, v: Any, low: float | None = None, strict_low: bool = False) -> float:
+def checked_number(key: str, v: Any, low: float | None = None, strict_low: bool = False) -> float:
+    """Scenario key ``key``'s value ``v`` as a finite float, at least (``strict_low``: above) ``low``."""
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
         raise ScenarioError(f"scenario key {key!r}: expected a finite number, got {v!r}")
     x = float(v)
@@ -143,7 +144,7 @@ def _vector(key: str, v: Any, low: float | None = None, strict_low: bool = False
         v = [v, v, v]
     if not isinstance(v, (list, tuple)) or len(v) != 3:
         raise ScenarioError(f"scenario key {key!r}: expected [x, y, z] (or one number for all three), got {v!r}")
-    return tuple(_number(key, x, low, strict_low) for x in v)  # type: ignore[return-value]
+    return tuple(checked_number(key, x, low, strict_low) for x in v)  # type: ignore[return-value]
 
 
 def _seed(key: str, v: Any) -> int:
@@ -167,7 +168,7 @@ def turbulence_from_dict(data: Mapping[str, Any]) -> tuple[Turbulence, bool]:
     paper = data.get("paper", True)
     if not isinstance(paper, bool):
         raise ScenarioError(f"scenario key 'wind.paper': expected true or false, got {paper!r}")
-    altitude = _number("wind.altitude_m", data.get("altitude_m", DEFAULT_ALTITUDE_M))
+    altitude = checked_number("wind.altitude_m", data.get("altitude_m", DEFAULT_ALTITUDE_M))
     lo, hi = ALTITUDE_RANGE_M
     if not lo <= altitude <= hi:
         raise ScenarioError(f"scenario key 'wind.altitude_m': the low-altitude Dryden model holds for "
@@ -185,7 +186,7 @@ def turbulence_from_dict(data: Mapping[str, Any]) -> tuple[Turbulence, bool]:
     t = Turbulence(
         sigma_mps=tuple(sigma), length_m=tuple(length),
         mean_mps=_vector("wind.mean_mps", data.get("mean_mps", 0.0)),
-        airspeed_mps=_number("wind.airspeed_mps", data.get("airspeed_mps", DEFAULT_AIRSPEED_MPS), 0.0, strict_low=True),
+        airspeed_mps=checked_number("wind.airspeed_mps", data.get("airspeed_mps", DEFAULT_AIRSPEED_MPS), 0.0, strict_low=True),
         drag_per_s=_vector("wind.drag_per_s", data.get("drag_per_s", DEFAULT_DRAG_PER_S), 0.0),
         seed=_seed("wind.seed", data.get("seed", 0)), intensity=intensity, altitude_m=altitude)
     return t, paper
@@ -196,7 +197,7 @@ def sensors_from_dict(data: Any, control_hz: int) -> Sensors:
     if not isinstance(data, Mapping):
         raise ScenarioError(f"scenario key 'sensors': expected a map, got {data!r}")
     _keys("sensors", data, set(Sensors.SIGMAS) | {"bias", "rate_hz", "latency_s", "seed"})
-    kw: dict[str, Any] = {k: _number(f"sensors.{k}", data[k], 0.0) for k in Sensors.SIGMAS if k in data}
+    kw: dict[str, Any] = {k: checked_number(f"sensors.{k}", data[k], 0.0) for k in Sensors.SIGMAS if k in data}
     bias = data.get("bias", {})
     if not isinstance(bias, Mapping):
         raise ScenarioError(f"scenario key 'sensors.bias': expected a map, got {bias!r}")
@@ -211,7 +212,7 @@ def sensors_from_dict(data: Any, control_hz: int) -> Sensors:
                                 f"({control_hz} Hz), got {r!r}")
         kw["rate_hz"] = r
     if "latency_s" in data:
-        lat = _number("sensors.latency_s", data["latency_s"], 0.0)
+        lat = checked_number("sensors.latency_s", data["latency_s"], 0.0)
         periods = lat * control_hz
         if abs(periods - round(periods)) > 1e-9 * max(1.0, periods):
             raise ScenarioError(f"scenario key 'sensors.latency_s': must be a whole number of control periods "

@@ -18,6 +18,7 @@ from heli_common.imperfections import (
     ScenarioError,
     Sensors,
     Turbulence,
+    checked_number,
     imperfection_specs,
     imperfections_from_parameters,
     imperfections_to_parameters,
@@ -111,7 +112,7 @@ class Scenario:
     def with_duration(self, duration_s: float | None) -> Scenario:
         if duration_s is None:
             return self
-        return replace(self, duration_s=_positive("duration_s", duration_s))
+        return replace(self, duration_s=checked_number("duration_s", duration_s, 0.0, strict_low=True))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data, as in a scenario file."""
@@ -127,26 +128,6 @@ class Scenario:
             "trajectory": self.trajectory,
             "actuators": self.actuators.to_dict(),
         } | ({} if self.sensors is None else {"sensors": self.sensors.to_dict()})
-
-
-def _number(key: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise ScenarioError(f"scenario key {key!r}: expected a finite number, got {v!r}")
-    return float(v)
-
-
-def _positive(key: str, v: Any) -> float:
-    x = _number(key, v)
-    if x <= 0.0:
-        raise ScenarioError(f"scenario key {key!r}: must be positive, got {v!r}")
-    return x
-
-
-def _nonnegative(key: str, v: Any) -> float:
-    x = _number(key, v)
-    if x < 0.0:
-        raise ScenarioError(f"scenario key {key!r}: must be >= 0, got {v!r}")
-    return x
 
 
 def _per_actuator(key: str, v: Any) -> list:
@@ -177,15 +158,15 @@ def actuators_from_dict(data: Any) -> Actuators:
         return Actuators()
     kw: dict[str, Any] = {}
     if "delay_s" in data:
-        kw["delay_s"] = _nonnegative("actuators.delay_s", data["delay_s"])
+        kw["delay_s"] = checked_number("actuators.delay_s", data["delay_s"], 0.0)
     if "flapping_tau_s" in data:
-        kw["flapping_tau_s"] = _nonnegative("actuators.flapping_tau_s", data["flapping_tau_s"])
+        kw["flapping_tau_s"] = checked_number("actuators.flapping_tau_s", data["flapping_tau_s"], 0.0)
     if "tau_s" in data:
-        kw["tau_s"] = tuple(_nonnegative("actuators.tau_s", v) for v in _per_actuator("actuators.tau_s", data["tau_s"]))
+        kw["tau_s"] = tuple(checked_number("actuators.tau_s", v, 0.0) for v in _per_actuator("actuators.tau_s", data["tau_s"]))
     if "rate_limit" in data:
         rates = []
         for v in _per_actuator("actuators.rate_limit", data["rate_limit"]):
-            r = math.inf if v is None or (isinstance(v, float) and v == math.inf) else _number("actuators.rate_limit", v)
+            r = math.inf if v is None or (isinstance(v, float) and v == math.inf) else checked_number("actuators.rate_limit", v)
             if not r > 0.0:
                 raise ScenarioError(f"scenario key 'actuators.rate_limit': must be positive (null or .inf: none), got {v!r}")
             rates.append(r)
@@ -199,8 +180,8 @@ def actuators_from_dict(data: Any) -> Actuators:
             key = f"actuators.range.{name}"
             if not isinstance(pair, (list, tuple)) or len(pair) != 2:
                 raise ScenarioError(f"scenario key {key!r}: expected [min, max], got {pair!r}")
-            lo = -math.inf if pair[0] is None or pair[0] == -math.inf else _number(key, pair[0])
-            hi = math.inf if pair[1] is None or pair[1] == math.inf else _number(key, pair[1])
+            lo = -math.inf if pair[0] is None or pair[0] == -math.inf else checked_number(key, pair[0])
+            hi = math.inf if pair[1] is None or pair[1] == math.inf else checked_number(key, pair[1])
             if not lo < hi:
                 raise ScenarioError(f"scenario key {key!r}: need min < max, got {list(pair)!r}")
             pairs.append((lo, hi))
@@ -227,11 +208,11 @@ def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None) -> Sc
         p = data["initial_position"]
         if not isinstance(p, (list, tuple)) or len(p) != 3:
             raise ScenarioError(f"scenario key 'initial_position': expected [x, y, z] in m, got {p!r}")
-        kw["initial_position"] = tuple(_number("initial_position", v) for v in p)
+        kw["initial_position"] = tuple(checked_number("initial_position", v) for v in p)
     if "initial_yaw" in data:
-        kw["initial_yaw"] = _number("initial_yaw", data["initial_yaw"])
+        kw["initial_yaw"] = checked_number("initial_yaw", data["initial_yaw"])
     if "duration_s" in data:
-        kw["duration_s"] = _positive("duration_s", data["duration_s"])
+        kw["duration_s"] = checked_number("duration_s", data["duration_s"], 0.0, strict_low=True)
     if "wind" in data and isinstance(data["wind"], Mapping):
         kw["turbulence"], paper = turbulence_from_dict(data["wind"])
         kw["wind"] = "paper" if paper else "none"
@@ -252,7 +233,7 @@ def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None) -> Sc
         for name, factor in ps.items():
             if name not in SCALABLE:
                 raise ScenarioError(f"scenario key 'plant_scale.{name}': unknown parameter; known: {', '.join(SCALABLE)}")
-            scale[name] = _positive(f"plant_scale.{name}", factor)
+            scale[name] = checked_number(f"plant_scale.{name}", factor, 0.0, strict_low=True)
         kw["plant_scale"] = scale
     if "actuators" in data:
         kw["actuators"] = actuators_from_dict(data["actuators"])

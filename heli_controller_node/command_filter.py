@@ -10,11 +10,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
-from heli_controller_node.kernel import filter_advance
-
 
 class CommandFilter:
-    """Filter ``channels`` signals at a fixed step.
+    """Filter ``channels`` signals at a fixed step: the compiled controller advances
+    :attr:`x` with :func:`heli_controller_node.kernel.filter_advance`.
 
     Parameters
     ----------
@@ -37,24 +36,3 @@ class CommandFilter:
         self.transition = e[:3, :3].copy()  # x(k+1) = transition x(k) + input_gain command(k)
         self.input_gain = e[:3, 3].copy()
         self.x = np.zeros((3, channels))  # rows: value, first, second derivative
-
-    def reset(self, value: np.ndarray) -> None:
-        """Start at rest at ``value`` (shape (channels,))."""
-        self.x[:] = 0.0
-        self.x[0] = value
-
-    @property
-    def value(self) -> np.ndarray:
-        return self.x[0]
-
-    @property
-    def rate(self) -> np.ndarray:
-        return self.x[1]
-
-    @property
-    def acceleration(self) -> np.ndarray:
-        return self.x[2]
-
-    def advance(self, command: np.ndarray) -> None:
-        """Move one step with ``command`` (channels,) held over it."""
-        filter_advance(self.transition, self.input_gain, self.x, np.ascontiguousarray(command, dtype=float))

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from heli_controller_node.kernel import fuzzy_basis
-
 
 class FuzzyBasis:
-    """Normalised firing strengths for ``c`` channels at once.
+    """The sets of ``c`` channels' fuzzy systems, as the compiled
+    :func:`heli_controller_node.kernel.fuzzy_basis` reads them.
 
     Parameters
     ----------
@@ -34,17 +33,4 @@ class FuzzyBasis:
         self.edot_inv = 1.0 / np.asarray(edot_sigma, dtype=float).reshape(c)
         if not (np.all(np.isfinite(self.e_inv)) and np.all(self.e_inv > 0) and np.all(np.isfinite(self.edot_inv)) and np.all(self.edot_inv > 0)):
             raise ValueError("fuzzy set widths must be positive and finite")
-        self.channels, self.sets = c, n
-        self.rules = n * n
-
-    def __call__(self, e: np.ndarray, edot: np.ndarray) -> np.ndarray:
-        """xi(x) of eq (3.39), shape (c, n*n); each row sums to 1.
-
-        ``e`` and ``edot`` have shape (c,). Rule ``l = i * n + j`` pairs error set ``i`` with
-        error-rate set ``j``. Memberships are computed in the log domain and shifted by their
-        maximum, so far outside the sets the basis stays finite (it saturates on the nearest rule).
-        """
-        xi = np.empty((self.channels, self.rules))
-        fuzzy_basis(np.ascontiguousarray(e, dtype=float), np.ascontiguousarray(edot, dtype=float),
-                    self.e_centers, self.e_inv, self.edot_centers, self.edot_inv, xi)
-        return xi
+        self.channels, self.rules = c, n * n

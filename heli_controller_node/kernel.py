@@ -160,7 +160,7 @@ def control(meas, ref, params, filter_state, transition, input_gain, f_hat, outp
     phid, thd = outputs[GDOT], outputs[GDOT + 1]
     tt, sec = st / ct, 1.0 / ct
     sec2 = sec * sec
-    # H_dot omega (rows of euler_rate_matrix_dot; its first column is zero).
+    # H_dot omega (rows of dH/dt, tests/reference_plant.py euler_rate_matrix_dot; its first column is zero).
     hw1 = (phid * tt * cf + thd * sf * sec2) * wq + (-phid * tt * sf + thd * cf * sec2) * wr
     hw2 = -phid * sf * wq - phid * cf * wr
     hw3 = (phid * cf * sec + thd * sf * st * sec2) * wq + (-phid * sf * sec + thd * cf * st * sec2) * wr

@@ -35,7 +35,7 @@ SUBSCRIPTIONS = ((topics.POSE, PoseStamped, "pose", "pose"), (topics.TWIST, Twis
 class HeliControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.params = declare(self, CONTROLLER_SPECS, on_change=self._reconfigure, check=self._check)
+        self.params = declare(self, CONTROLLER_SPECS, on_change=self._reconfigure, check=ControllerConfig.from_parameters)
         self.config = ControllerConfig.from_parameters(self.params)
         self.controller = make_controller(self.config)
         rates = self.config.rates
@@ -53,10 +53,6 @@ class HeliControllerNode(Node):
         self.matches = MatchReporter(self)
 
     # -- parameters ---------------------------------------------------------------------------
-
-    @staticmethod
-    def _check(values: dict) -> None:
-        ControllerConfig.from_parameters(values)  # cross-parameter rules (rates, fuzzy sets)
 
     def _reconfigure(self, values: dict) -> None:
         """Accepted run-time changes take effect at the next tick. New gains keep the learned

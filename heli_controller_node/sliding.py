@@ -198,9 +198,6 @@ class SMC(SlidingController):
 
     name = "smc"
 
-    def __init__(self, config: ControllerConfig, params: HeliParams = NOMINAL) -> None:
-        super().__init__(config, params)
-
     def _gains_of(self, config: ControllerConfig) -> SwitchingGains:
         return config.smc
 

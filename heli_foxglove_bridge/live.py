@@ -1,9 +1,8 @@
 """The Foxglove WebSocket server of a flight: every recorded topic as a channel (pure: no rclpy).
 
 :class:`LiveView` starts a foxglove-sdk WebSocket server (bound to 127.0.0.1 by default) with
-one channel per topic of a bag (:data:`heli_common.ros.topics.BAG_TYPES`) and ``/diagnostics``
-(the nodes' dropped-input counts, 1 Hz; not in the bag): message encoding
-``cdr``, schema encoding ``ros2msg`` with the same schema texts the recorder writes, so a
+one channel per topic of a bag (:data:`heli_common.ros.topics.BAG_TYPES`, ``/diagnostics``
+among them): message encoding ``cdr``, schema encoding ``ros2msg`` with the same schema texts the recorder writes, so a
 Foxglove or Lichtblick client decodes them as it decodes the bag. :meth:`LiveView.log` takes
 the raw CDR bytes and their sim-time stamp; the server sends them to subscribed clients from
 its own threads, and a channel nobody subscribes to costs one check. The server's time
@@ -29,8 +28,6 @@ HOST = "127.0.0.1"
 TIME_PERIOD_NS = 20_000_000
 """Sim time sent to clients every 20 ms of sim time (50 Hz: smooth enough for a playback clock)."""
 LATCHED = (topics.PATH, topics.NODE_CONFIG)  # sent once, kept for clients that come later (the last node configuration only)
-DIAGNOSTICS = "/diagnostics"  # heli_common.ros.diagnostics.DIAGNOSTICS_TOPIC (that module needs rclpy)
-LIVE_TYPES = topics.BAG_TYPES | {DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray"}
 
 
 class LiveView:
@@ -57,7 +54,7 @@ class LiveView:
 
         self._context = foxglove.Context()
         self.channels = {}
-        for topic, type_name in LIVE_TYPES.items():
+        for topic, type_name in topics.BAG_TYPES.items():
             schema = foxglove.Schema(name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
             self.channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr", context=self._context)
         self._latched: dict[str, tuple[bytes, int]] = {}

@@ -21,7 +21,7 @@ from heli_common.ros.msgdefs import message_class
 from heli_common.ros.node_main import FatalNodeError, spin_node
 from heli_common.ros.ros_params import declare
 from heli_common.ros.scene import SceneDeriver
-from heli_foxglove_bridge.live import DEFAULT_PORT, DIAGNOSTICS, LIVE_TYPES, LiveView
+from heli_foxglove_bridge.live import DEFAULT_PORT, LiveView
 
 NODE_NAME = "heli_foxglove_bridge"
 BRIDGE_SPECS = [
@@ -47,7 +47,6 @@ class HeliFoxgloveBridge(Node):
         self.subs.append(self.create_subscription(message_class(topics.SCENE_TYPES[topics.PATH]), topics.PATH,
                                                   lambda data: self._on_raw(topics.PATH, data), qos.REFERENCE_PATH, raw=True,
                                                   event_callbacks=qos.subscription_events()))
-        self.subs.append(serve_diagnostics(self, self.live))
         self.log = ThrottledLog(self)
         self.get_logger().info(f"Foxglove WebSocket server at {self.live.url}")
 
@@ -68,18 +67,6 @@ class HeliFoxgloveBridge(Node):
     def destroy_node(self) -> None:
         self.live.stop()
         super().destroy_node()
-
-
-def serve_diagnostics(node: Node, live: LiveView):
-    """Subscribe ``node`` to ``/diagnostics`` (raw) and hand each array to ``live``."""
-    def on_diagnostics(data: bytes) -> None:
-        try:
-            live.log(DIAGNOSTICS, data, stamp_ns(data))
-        except CdrError:
-            pass  # a foreign publisher's garbage: nothing to show
-
-    return node.create_subscription(message_class(LIVE_TYPES[DIAGNOSTICS]), DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS, raw=True,
-                                    event_callbacks=qos.subscription_events())
 
 
 def main(args=None) -> int:

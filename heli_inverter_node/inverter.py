@@ -173,15 +173,6 @@ def forward(ua: Sequence[float], params: HeliParams = NOMINAL) -> tuple[float, f
     return tm, q1, q2, q3
 
 
-def qa_determinant(params: HeliParams, tm: float) -> float:
-    """det QA(Tm, Qm(Tm)) of eq (2.13)."""
-    p = params
-    qm = rotor_torque(p.Cqm, p.Dqm, tm)
-    a = ((p.ht, qm, tm * p.hm + p.Lb), (0.0, tm * p.hm + p.Ma, -qm), (-p.lt, 0.0, -tm * p.lm))
-    return (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
-
-
 def hover_trim(params: HeliParams = NOMINAL) -> tuple[float, float, float, float]:
     """Ua that holds the simplified model in level hover: ``Tm = m g``, ``Q = 0``."""
     return invert((params.m * params.g, 0.0, 0.0, 0.0), params)

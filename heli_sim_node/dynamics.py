@@ -1,7 +1,7 @@
 """The full nonlinear helicopter model, eqs (2.1)-(2.9) with rotor maps (2.15)-(2.16), compiled.
 
 This is the plant's one implementation: the simulator integrates it (:func:`rk4_steps`), the
-trim and the switching-gain analysis evaluate it (:func:`derivative`, :func:`rotor_forces`).
+trim and the switching-gain analysis evaluate it (:func:`derivative`, :func:`forces_into`).
 The arithmetic is scalar numba with no fast-math, so no reassociation or fused multiply-add;
 ``tests/reference_plant.py`` is a readable Python oracle the tests compare it with, bit for bit.
 
@@ -13,7 +13,6 @@ Disturbance: a world-frame acceleration d (m/s^2), the wind of :mod:`.wind`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -137,36 +136,52 @@ def rk4_steps(s, ua, n, step0, rate, p, wind_code, out, extra, act, act_state, d
     (n, 3), m/s^2, is added to it at every stage of step i (held over the step; a (0, 3) array
     adds nothing, not even zeros). Row i of ``out`` (n, 12) gets the state after step i (pass a
     (0, 12) array to skip)."""
-    if act[PROFILE] != IDEAL:
-        _rk4_servo(s, ua, n, step0, rate, p, wind_code, out, extra, act, act_state, delay_buf)
-        return
+    servo = act[PROFILE] != IDEAL
+    na = ACT_STATE_SIZE if servo else 0  # ideal actuators have no state: its loops below run empty
+    xs = act_state
     h = 1.0 / rate
     f = np.empty(10)
-    forces_into(p, ua, f)
+    if not servo:
+        forces_into(p, ua, f)
+    ua_applied = np.empty(4)
+    u_d = np.empty(4)
     d0 = np.empty(3)
     dm = np.empty(3)
     d1 = np.empty(3)
-    k1 = np.empty(12)
-    k2 = np.empty(12)
-    k3 = np.empty(12)
-    k4 = np.empty(12)
-    tmp = np.empty(12)
+    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
+    a1, a2, a3, a4, atmp = np.empty(na), np.empty(na), np.empty(na), np.empty(na), np.empty(na)
     keep = out.shape[0] > 0
+    slots = int(act[DELAY_STEPS]) + 1
     for i in range(n):
-        _disturbance(step0 + i, rate, wind_code, extra, i, d0, dm, d1)
-        derivative_into(s, f, p, d0, k1)
+        step = step0 + i
+        if servo:
+            for j in range(4):
+                delay_buf[step % slots, j] = ua[j]
+            delayed_command(act, ua, delay_buf, step, u_d)
+        _disturbance(step, rate, wind_code, extra, i, d0, dm, d1)
+        _stage(servo, s, xs, u_d, p, act, d0, f, ua_applied, k1, a1)
         for j in range(12):
             tmp[j] = s[j] + 0.5 * h * k1[j]
-        derivative_into(tmp, f, p, dm, k2)
+        for j in range(na):
+            atmp[j] = xs[j] + 0.5 * h * a1[j]
+        _stage(servo, tmp, atmp, u_d, p, act, dm, f, ua_applied, k2, a2)
         for j in range(12):
             tmp[j] = s[j] + 0.5 * h * k2[j]
-        derivative_into(tmp, f, p, dm, k3)
+        for j in range(na):
+            atmp[j] = xs[j] + 0.5 * h * a2[j]
+        _stage(servo, tmp, atmp, u_d, p, act, dm, f, ua_applied, k3, a3)
         for j in range(12):
             tmp[j] = s[j] + h * k3[j]
-        derivative_into(tmp, f, p, d1, k4)
+        for j in range(na):
+            atmp[j] = xs[j] + h * a3[j]
+        _stage(servo, tmp, atmp, u_d, p, act, d1, f, ua_applied, k4, a4)
         c = h / 6.0
         for j in range(12):
             s[j] = s[j] + c * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+        for j in range(na):
+            xs[j] = xs[j] + c * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j])
+        if servo:
+            settle_algebraic(act, xs, u_d)
         if keep:
             for j in range(12):
                 out[i, j] = s[j]
@@ -187,83 +202,19 @@ def _disturbance(step, rate, wind_code, extra, i, d0, dm, d1):
             d1[j] += extra[i, j]
 
 
-@njit(cache=True)
-def _stage(s, xs, u_d, p, act, d, f, ua_applied, k, kd):
-    """One RK4 stage of the body and actuators: ``k`` (12,), ``kd`` (6,) at ``(s, xs)``."""
-    applied_into(act, xs, u_d, ua_applied)
-    forces_into(p, ua_applied, f)
+@njit(cache=True, inline="always")
+def _stage(servo, s, xs, u_d, p, act, d, f, ua_applied, k, kd):
+    """One RK4 stage: ``k`` (12,) at ``s``; with servos also ``kd`` (6,) at ``xs``, and the force
+    ``f`` from the Ua they apply (ideal actuators keep ``f``, evaluated once per call)."""
+    if servo:
+        applied_into(act, xs, u_d, ua_applied)
+        forces_into(p, ua_applied, f)
     derivative_into(s, f, p, d, k)
-    actuator_derivative_into(act, xs, u_d, kd)
-
-
-@njit(cache=True)
-def _rk4_servo(s, ua, n, step0, rate, p, wind_code, out, extra, act, xs, delay_buf):
-    """:func:`rk4_steps` with the servo and flapping states integrated beside the body's."""
-    h = 1.0 / rate
-    na = ACT_STATE_SIZE
-    f = np.empty(10)
-    ua_applied = np.empty(4)
-    u_d = np.empty(4)
-    d0 = np.empty(3)
-    dm = np.empty(3)
-    d1 = np.empty(3)
-    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
-    a1, a2, a3, a4, atmp = np.empty(na), np.empty(na), np.empty(na), np.empty(na), np.empty(na)
-    keep = out.shape[0] > 0
-    slots = int(act[DELAY_STEPS]) + 1
-    for i in range(n):
-        step = step0 + i
-        for j in range(4):
-            delay_buf[step % slots, j] = ua[j]
-        delayed_command(act, ua, delay_buf, step, u_d)
-        _disturbance(step, rate, wind_code, extra, i, d0, dm, d1)
-        _stage(s, xs, u_d, p, act, d0, f, ua_applied, k1, a1)
-        for j in range(12):
-            tmp[j] = s[j] + 0.5 * h * k1[j]
-        for j in range(na):
-            atmp[j] = xs[j] + 0.5 * h * a1[j]
-        _stage(tmp, atmp, u_d, p, act, dm, f, ua_applied, k2, a2)
-        for j in range(12):
-            tmp[j] = s[j] + 0.5 * h * k2[j]
-        for j in range(na):
-            atmp[j] = xs[j] + 0.5 * h * a2[j]
-        _stage(tmp, atmp, u_d, p, act, dm, f, ua_applied, k3, a3)
-        for j in range(12):
-            tmp[j] = s[j] + h * k3[j]
-        for j in range(na):
-            atmp[j] = xs[j] + h * a3[j]
-        _stage(tmp, atmp, u_d, p, act, d1, f, ua_applied, k4, a4)
-        c = h / 6.0
-        for j in range(12):
-            s[j] = s[j] + c * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
-        for j in range(na):
-            xs[j] = xs[j] + c * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j])
-        settle_algebraic(act, xs, u_d)
-        if keep:
-            for j in range(12):
-                out[i, j] = s[j]
+    if servo:
+        actuator_derivative_into(act, xs, u_d, kd)
 
 
 # -- readable entry points for Python callers (trim, analysis, tests) ----------------------------
-
-
-@dataclass(frozen=True)
-class RotorForces:
-    """Body-frame force F (2.8) (3,) N and torque Q (2.9) (3,) N m, with the rotor outputs."""
-
-    force: np.ndarray
-    torque: np.ndarray
-    Tm: float
-    Tt: float
-    Qm: float
-    Qt: float
-
-
-def rotor_forces(params: HeliParams, ua) -> RotorForces:
-    """The full model's force and torque for actuator commands ``ua`` (4,)."""
-    f = np.empty(10)
-    forces_into(pack(params), np.asarray(ua, dtype=float), f)
-    return RotorForces(f[0:3].copy(), f[3:6].copy(), float(f[6]), float(f[7]), float(f[8]), float(f[9]))
 
 
 def derivative(params: HeliParams, s, ua, d=(0.0, 0.0, 0.0), packed: np.ndarray | None = None) -> np.ndarray:

@@ -1,14 +1,12 @@
 """heli_sim_node: the plant, and the owner of simulated time.
 
-Publishes ``/clock``, the measured state (``/heli/pose``, ``/heli/twist``: the simulator's
-sensor model, the true state when the scenario has no ``sensors``), the true state
-(``/heli/ground_truth/pose``, ``/heli/ground_truth/twist``) and the total disturbance
-(``/heli/wind``) at every control tick; subscribes to ``/heli/actuators`` (Ua, held between
-ticks) and publishes what its actuators apply of it (``/heli/actuators_applied``, stamped with the
-tick the command is for; the command itself with ideal actuators). Lockstep (``pace`` = 0): the plant integrates from ``t_k`` to ``t_k+1`` only once the
-actuator command stamped ``t_k`` has arrived, so a flight runs as fast as the graph allows and
-is deterministic. Paced (``pace`` > 0): a wall-clock timer advances the plant with the latest
-command, ``pace`` sim seconds per wall second.
+At every control tick it publishes ``/clock``, the measured state (``/heli/pose``,
+``/heli/twist``: the scenario's sensor model, the true state without one), the true state
+(``/heli/ground_truth/...``) and the total disturbance (``/heli/wind``); it takes Ua on
+``/heli/actuators`` (held between ticks) and publishes what its actuators apply of it on
+``/heli/actuators_applied``. Lockstep (``pace`` = 0): tick ``k`` is integrated once the command
+stamped ``t_k`` has arrived, so a flight is deterministic and as fast as the graph. Paced
+(``pace`` > 0): a steady-clock timer steps the plant with the latest command.
 """
 
 from __future__ import annotations
@@ -29,7 +27,7 @@ from std_msgs.msg import Bool
 from heli_common.paramspec import ParamSpec
 from heli_common.ros import messages, qos, topics
 from heli_common.ros.diagnostics import InputGuard
-from heli_common.ros.matching import MatchTable
+from heli_common.ros.matching import MatchTable, parse_required
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
 from heli_common.scenario import scenario_from_parameters, scenario_specs
@@ -84,24 +82,23 @@ class HeliSimNode(Node):
         self.finished = False
         self.error: str | None = None
         self._waiting: list[tuple[int, Future]] = []
-        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK, event_callbacks=qos.publisher_events())
-        self.pub_pose = self.create_publisher(PoseStamped, topics.POSE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
-        self.pub_twist = self.create_publisher(TwistStamped, topics.TWIST, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
-        self.pub_truth_pose = self.create_publisher(PoseStamped, topics.GROUND_TRUTH_POSE, qos.FLIGHT_DATA,
-                                                    event_callbacks=qos.publisher_events())
-        self.pub_truth_twist = self.create_publisher(TwistStamped, topics.GROUND_TRUTH_TWIST, qos.FLIGHT_DATA,
-                                                     event_callbacks=qos.publisher_events())
-        self.pub_wind = self.create_publisher(Vector3Stamped, topics.WIND, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
-        self.pub_applied = self.create_publisher(JointState, topics.ACTUATORS_APPLIED, qos.FLIGHT_DATA,
-                                                 event_callbacks=qos.publisher_events())
+        def publisher(msg_type, topic, profile=qos.FLIGHT_DATA):
+            return self.create_publisher(msg_type, topic, profile, event_callbacks=qos.publisher_events())
+
+        self.pub_clock = publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
+        self.pub_pose, self.pub_truth_pose = (publisher(PoseStamped, t) for t in (topics.POSE, topics.GROUND_TRUTH_POSE))
+        self.pub_twist, self.pub_truth_twist = (publisher(TwistStamped, t) for t in (topics.TWIST, topics.GROUND_TRUTH_TWIST))
+        self.pub_wind = publisher(Vector3Stamped, topics.WIND)
+        self.pub_applied = publisher(JointState, topics.ACTUATORS_APPLIED)
         self.matches = MatchTable()
+        self.required = parse_required(self.params["require_subscribers"])
         self.recorder_ready = False
-        if self.params["require_subscribers"]:
+        if self.required:
             self.create_subscription(DiagnosticStatus, topics.PUBLISHER_MATCHES, self.matches.update, qos.LATCHED_HISTORY)
         if self.params["wait_for_recorder"]:
             self.create_subscription(Bool, topics.RECORDER_READY, self._on_recorder_ready, qos.LATCHED)
         self.sub_actuators = self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, raw=True,
-                                 event_callbacks=qos.subscription_events())
+                                                      event_callbacks=qos.subscription_events())
         messages.load_compiled()
         self.guard = InputGuard(self, stamp_ns=self.stamp_ns, extra=self.timekeeping)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -143,26 +140,14 @@ class HeliSimNode(Node):
     def _on_recorder_ready(self, msg: Bool) -> None:
         self.recorder_ready = bool(msg.data)
 
-    def _matched(self, topic: str) -> int:
-        """Readers matched by the writers of ``topic``, on the writer side (what delivery needs):
-        the plant's own publishers asked directly, the others as their nodes announce them."""
-        for pub in self.publishers:
-            if pub.topic_name == topic:
-                return pub.get_subscription_count()
-        return self.matches.readers_matched(topic)
-
     def _graph_ready(self) -> bool:
         if self.params["wait_for_recorder"] and not self.recorder_ready:
             return False
         if self.pub_pose.get_subscription_count() < self.params["min_state_subscribers"] or self.sub_actuators.get_publisher_count() < 1:
             return False
-        if self.params["require_subscribers"] and not self.matches.every_reader_matched():
-            return False
-        for item in filter(None, (x.strip() for x in self.params["require_subscribers"].split(","))):
-            topic, _, n = item.partition("=")
-            if self._matched(topic) < int(n or 1):
-                return False
-        return True
+        # Writer-side counts (what delivery needs): the plant's own publishers asked directly, the others as their nodes announce them.
+        own = {pub.topic_name: pub.get_subscription_count() for pub in self.publishers}
+        return not self.required or self.matches.satisfied(self.required, own)
 
     def _advance(self) -> None:
         self.pub_applied.publish(messages.joint(self.stamp_ns(), self.sim.applied()))
@@ -191,13 +176,10 @@ class HeliSimNode(Node):
                 self._waiting.remove(item)
                 item[1].set_result(self.tick)
 
-    def latency_summary(self) -> str:
-        """State -> actuator-command latency over the flight (wall clock), one log line."""
-        return self.latency.summary()
-
     def flush_outputs(self, timeout_s: float = 2.0) -> None:
         """Before exiting: wait until subscribers acknowledged the last step (reliable QoS)."""
-        for pub in (self.pub_clock, self.pub_pose, self.pub_twist, self.pub_truth_pose, self.pub_truth_twist, self.pub_wind, self.pub_applied, self.guard.pub):
+        for pub in (self.pub_clock, self.pub_pose, self.pub_twist, self.pub_truth_pose, self.pub_truth_twist, self.pub_wind,
+                    self.pub_applied, self.guard.pub):
             pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
     def timekeeping(self) -> dict:
@@ -296,7 +278,7 @@ def _fly(node: HeliSimNode, executor) -> int:
     while rclpy.ok() and not node.finished:
         executor.spin_once(timeout_sec=0.1)
     node.flush_outputs()
-    node.get_logger().info(node.latency_summary())
+    node.get_logger().info(node.latency.summary())
     return 1 if node.error else 0
 
 

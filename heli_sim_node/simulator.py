@@ -67,10 +67,6 @@ class Simulator:
     def t(self) -> float:
         return self.step_index / self.rates.physics_hz
 
-    @property
-    def stamp_ns(self) -> int:
-        return self.step_index * (1_000_000_000 // self.rates.physics_hz)
-
     def wind(self, t: float | None = None) -> tuple[float, float, float]:
         """The disturbance acceleration (3,) m/s^2: eq 5.50 at ``t`` (default: now), plus the
         turbulence of the next physics step (the one held from now)."""
@@ -88,11 +84,6 @@ class Simulator:
         if rest:
             raise ValueError(f"sensors: read between control ticks (physics step {self.step_index})")
         return self.sensors.reading(tick, self.state)
-
-    @property
-    def command(self) -> tuple[float, ...]:
-        """The held actuator command ``(theta_m, theta_t, a_s, b_s)``, rad."""
-        return tuple(self._ua.tolist())
 
     def set_command(self, ua: Sequence[float]) -> None:
         """Hold ``ua`` (4,) from now on. Non-finite commands are refused."""

@@ -8,7 +8,7 @@ speed ``V``, time constant ``T = L / V``), one per world axis:
 * y and z (lateral, vertical): ``H(s) = (1 + sqrt(3) T s) / (1 + T s)^2``,
   ``S(f) = sigma^2 (2 L / V) (1 + 3 (2 pi f T)^2) / (1 + (2 pi f T)^2)^2``.
 
-(:func:`dryden_psd`; each integrates to ``sigma^2`` over 0 <= f < inf.) RotorPy's
+(Each integrates to ``sigma^2`` over 0 <= f < inf; tests/test_imperfections.py checks the samples against them.) RotorPy's
 ``rotorpy/wind/dryden_winds.py`` (after goromal/wind-dynamics) runs the same transfer functions
 through a Tustin recursion driven by uniform noise, whose variance then depends on the step.
 Here each filter is a state-space model discretised exactly for white-noise input: with the
@@ -35,14 +35,6 @@ from heli_common.imperfections import Turbulence
 
 CHUNK_STEPS = 1000
 """Physics steps drawn at a time: the stream depends on the seed only, not on how callers advance."""
-
-
-def dryden_psd(f_hz: np.ndarray, sigma_mps: float, length_m: float, airspeed_mps: float, longitudinal: bool) -> np.ndarray:
-    """Analytic one-sided Dryden PSD (m/s)^2/Hz at frequencies ``f_hz`` (n,) Hz."""
-    x = (2.0 * math.pi * np.asarray(f_hz, dtype=float) * length_m / airspeed_mps) ** 2
-    if longitudinal:
-        return sigma_mps**2 * (4.0 * length_m / airspeed_mps) / (1.0 + x)
-    return sigma_mps**2 * (2.0 * length_m / airspeed_mps) * (1.0 + 3.0 * x) / (1.0 + x) ** 2
 
 
 def _continuous(tc: float, longitudinal: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -142,3 +142,48 @@ class HelicopterPlant:
 def initial_state(position: Sequence[float], yaw: float = 0.0) -> list[float]:
     """A state at rest at ``position`` (m, world) with level attitude and yaw ``yaw`` (rad)."""
     return [float(position[0]), float(position[1]), float(position[2]), 0.0, 0.0, 0.0, 0.0, 0.0, float(yaw), 0.0, 0.0, 0.0]
+
+
+# -- kinematics (2.5), (2.25): readable forms the tests check the compiled code's inline ones against --
+
+
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Body -> world rotation R(gamma) of eq (2.5), shape (3, 3)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return np.array(
+        [
+            [ct * cp, cp * st * sf - cf * sp, cf * cp * st + sf * sp],
+            [ct * sp, sp * st * sf + cf * cp, cf * sp * st - sf * cp],
+            [-st, ct * sf, ct * cf],
+        ]
+    )
+
+
+def euler_rate_matrix_inverse(phi: float, theta: float) -> np.ndarray:
+    """H(gamma)^-1: ``omega = H^-1 gamma_dot``, shape (3, 3)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    return np.array(
+        [
+            [1.0, 0.0, -st],
+            [0.0, cf, sf * ct],
+            [0.0, -sf, cf * ct],
+        ]
+    )
+
+
+def euler_rate_matrix_dot(phi: float, theta: float, phi_dot: float, theta_dot: float) -> np.ndarray:
+    """Time derivative of H(gamma) along ``(phi_dot, theta_dot)``, shape (3, 3)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    tt = st / ct
+    sec2 = 1.0 / (ct * ct)
+    return np.array(
+        [
+            [0.0, phi_dot * tt * cf + theta_dot * sf * sec2, -phi_dot * tt * sf + theta_dot * cf * sec2],
+            [0.0, -phi_dot * sf, -phi_dot * cf],
+            [0.0, phi_dot * cf / ct + theta_dot * sf * st * sec2, -phi_dot * sf / ct + theta_dot * cf * st * sec2],
+        ]
+    )

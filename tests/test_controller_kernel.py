@@ -10,11 +10,19 @@ from heli_common.rotations import euler_from_quaternion, euler_rate_matrix, quat
 from heli_common.signals import Reference, VehicleState, measure
 from heli_controller_node import kernel
 from heli_controller_node.config import ControllerConfig
+from heli_controller_node.fuzzy import FuzzyBasis
 from heli_controller_node.sliding import AFSMC, SMC, Loops, loop_bits
 
 # exp differs by at most 1 ulp between libm (the kernel) and numpy's SIMD routine, and the
 # kernel sums 25 terms left to right where numpy sums pairwise: a few ulps relative per xi.
 ULPS = 1e-14
+
+
+def firing_strengths(fb: FuzzyBasis, e, ed) -> np.ndarray:
+    """xi (3.39) of every channel, (c, n*n), from the compiled kernel."""
+    xi = np.empty((fb.channels, fb.rules))
+    kernel.fuzzy_basis(np.array(e, dtype=float), np.array(ed, dtype=float), fb.e_centers, fb.e_inv, fb.edot_centers, fb.edot_inv, xi)
+    return xi
 
 
 def numpy_basis(e, ed, ec, es, dc, ds):
@@ -37,7 +45,7 @@ def test_fuzzy_kernel_equals_the_numpy_formula(seed):
     ctrl = AFSMC(cfg)
     expect = numpy_basis(e, ed, cfg.fuzzy_e_centers, np.asarray(cfg.fuzzy_e_sigma), cfg.fuzzy_edot_centers,
                          np.asarray(cfg.fuzzy_edot_sigma))
-    np.testing.assert_allclose(ctrl.basis(e, ed), expect, rtol=ULPS, atol=1e-300)
+    np.testing.assert_allclose(firing_strengths(ctrl.basis, e, ed), expect, rtol=ULPS, atol=1e-300)
 
 
 def random_inputs(rng):

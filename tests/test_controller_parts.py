@@ -9,6 +9,9 @@ from heli_common.scenario import ScenarioError, load_scenario, scenario_from_dic
 from heli_controller_node.command_filter import CommandFilter
 from heli_controller_node.config import CONTROLLER_SPECS, NODE_NAME, ControllerConfig
 from heli_controller_node.fuzzy import FuzzyBasis
+from heli_controller_node.kernel import filter_advance
+
+from .test_controller_kernel import firing_strengths
 
 CENTERS = np.array([[-1, -0.5, 0, 0.5, 1.0]] * 2)
 
@@ -16,7 +19,7 @@ CENTERS = np.array([[-1, -0.5, 0, 0.5, 1.0]] * 2)
 @pytest.mark.parametrize("e,ed", [((0.0, 0.0), (0.0, 0.0)), ((0.3, -2.0), (5.0, -0.1)), ((1e6, -1e6), (1e9, 3.0))])
 def test_fuzzy_basis_is_a_partition_of_unity(e, ed):
     fb = FuzzyBasis(CENTERS, [0.25, 0.25], CENTERS * 2, [0.5, 0.5])
-    xi = fb(np.array(e), np.array(ed))
+    xi = firing_strengths(fb, e, ed)
     assert xi.shape == (2, 25)
     assert np.all(np.isfinite(xi)) and np.all(xi >= 0)
     np.testing.assert_allclose(xi.sum(axis=1), 1.0, rtol=1e-14)
@@ -24,29 +27,33 @@ def test_fuzzy_basis_is_a_partition_of_unity(e, ed):
 
 def test_fuzzy_basis_peaks_at_the_rule_centre():
     fb = FuzzyBasis(CENTERS[:1], [0.25], CENTERS[:1] * 2, [0.5])
-    xi = fb(np.array([0.5]), np.array([-2.0]))
+    xi = firing_strengths(fb, [0.5], [-2.0])
     assert int(np.argmax(xi[0])) == 3 * 5 + 0  # e-set 3 (0.5), edot-set 0 (-2)
 
 
 def test_command_filter_tracks_a_ramp_with_its_derivatives():
     f = CommandFilter(30.0, 0.002, 1)
-    f.reset(np.array([0.0]))
+    value, rate, acceleration = f.x  # rows of the filter state, views
+
+    def advance(command: float) -> None:
+        filter_advance(f.transition, f.input_gain, f.x, np.array([command]))
+
     t = 0.0
     for _ in range(2000):
         t += 0.002
-        f.advance(np.array([0.5 * t]))  # ZOH samples of a ramp of slope 0.5
+        advance(0.5 * t)  # ZOH samples of a ramp of slope 0.5
     # After 4 s (120 time constants) the type-1 lag is 3/omega * slope plus half a sample.
-    assert f.rate[0] == pytest.approx(0.5, rel=1e-6)
+    assert rate[0] == pytest.approx(0.5, rel=1e-6)
     # The staircase input steps by 1 mrad per sample; its periodic ripple in the second
     # derivative is of order step * omega^2 / (3 omega dt)^-1 ~ 5e-3.
-    assert abs(f.acceleration[0]) < 1e-2
+    assert abs(acceleration[0]) < 1e-2
     # Each sample 0.5 t_k is held over [t_k - dt, t_k], half a sample ahead of the ramp.
-    assert f.value[0] == pytest.approx(0.5 * t - 0.5 * (3 / 30.0) + 0.5 * 0.001, abs=1e-6)
-    f.reset(np.array([0.0]))
+    assert value[0] == pytest.approx(0.5 * t - 0.5 * (3 / 30.0) + 0.5 * 0.001, abs=1e-6)
+    f.x[:] = 0.0
     for _ in range(2000):
-        f.advance(np.array([1.0]))  # a held step settles exactly: DC gain 1, derivatives 0
-    assert f.value[0] == pytest.approx(1.0, abs=1e-12)
-    assert abs(f.rate[0]) < 1e-12 and abs(f.acceleration[0]) < 1e-10
+        advance(1.0)  # a held step settles exactly: DC gain 1, derivatives 0
+    assert value[0] == pytest.approx(1.0, abs=1e-12)
+    assert abs(rate[0]) < 1e-12 and abs(acceleration[0]) < 1e-10
 
 
 def test_parameter_file_equals_the_declared_defaults():

@@ -15,7 +15,7 @@ from heli_sim_node.actuators import ideal_arguments
 from heli_sim_node.dynamics import pack, rk4_steps
 from heli_sim_node.sensors import SensorModel
 from heli_sim_node.simulator import Simulator
-from heli_sim_node.turbulence import DrydenGenerator, dryden_psd
+from heli_sim_node.turbulence import DrydenGenerator
 from heli_sim_node.wind import WIND_CODES, wind_acceleration
 from tests.reference_plant import HelicopterPlant
 
@@ -25,6 +25,14 @@ FS = 200  # Hz: the discretisation is exact at any step, and a low rate keeps th
 PSD_T = Turbulence(sigma_mps=(1.5, 0.8, 0.8), length_m=(2.5, 2.5, 1.0), airspeed_mps=5.0, seed=7)
 NPERSEG = 10_000  # 50 s segments: 0.02 Hz bins, the corner frequencies V / (2 pi L) are 0.32 and 0.8 Hz
 SEGMENTS = 200
+
+
+def dryden_psd(f_hz: np.ndarray, sigma_mps: float, length_m: float, airspeed_mps: float, longitudinal: bool) -> np.ndarray:
+    """Analytic one-sided Dryden PSD (m/s)^2/Hz at frequencies ``f_hz`` (n,) Hz."""
+    x = (2.0 * math.pi * np.asarray(f_hz, dtype=float) * length_m / airspeed_mps) ** 2
+    if longitudinal:
+        return sigma_mps**2 * (4.0 * length_m / airspeed_mps) / (1.0 + x)
+    return sigma_mps**2 * (2.0 * length_m / airspeed_mps) * (1.0 + 3.0 * x) / (1.0 + x) ** 2
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from heli_common.params import NOMINAL
-from heli_common.rotor import rotor_pitch, rotor_thrust
-from heli_inverter_node.inverter import InverterError, forward, hover_trim, invert, qa_determinant
+from heli_common.rotor import rotor_pitch, rotor_thrust, rotor_torque
+from heli_inverter_node.inverter import InverterError, forward, hover_trim, invert
 
 # Operating envelope: collective pitches covering 0 .. 3x hover thrust, tail pitch both ways,
 # flapping up to +-0.5 rad (the paper's flights stay well inside it).
@@ -52,6 +52,15 @@ def test_hover_trim_matches_the_papers_model():
     assert th_m == pytest.approx(0.93, abs=0.005)
     assert th_t == pytest.approx(2.95, abs=0.01)
     assert forward((th_m, th_t, a_s, b_s))[0] == pytest.approx(NOMINAL.m * NOMINAL.g, rel=1e-12)
+
+
+def qa_determinant(params, tm: float) -> float:
+    """det QA(Tm, Qm(Tm)) of eq (2.13)."""
+    p = params
+    qm = rotor_torque(p.Cqm, p.Dqm, tm)
+    a = ((p.ht, qm, tm * p.hm + p.Lb), (0.0, tm * p.hm + p.Ma, -qm), (-p.lt, 0.0, -tm * p.lm))
+    return (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
 
 
 def test_qa_determinant_positive_over_thrust_range():

@@ -76,13 +76,12 @@ def _connect(url: str):
 
 
 def _check_advertised(client: Client) -> None:
-    from heli_foxglove_bridge.live import LIVE_TYPES
 
     by_topic = {c["topic"]: c for c in client.channels.values()}
-    assert set(by_topic) == set(LIVE_TYPES) == set(topics.BAG_TYPES) | {"/diagnostics"}
+    assert set(by_topic) == set(topics.BAG_TYPES) and "/diagnostics" in by_topic
     for topic, ch in by_topic.items():
-        assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == ("cdr", "ros2msg", LIVE_TYPES[topic])
-        assert ch["schema"] == message_definition(LIVE_TYPES[topic])  # what the recorder writes in the bag
+        assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == ("cdr", "ros2msg", topics.BAG_TYPES[topic])
+        assert ch["schema"] == message_definition(topics.BAG_TYPES[topic])  # what the recorder writes in the bag
     assert "time" in client.server_info["capabilities"]
 
 
@@ -155,7 +154,7 @@ def test_a_client_receives_a_live_graph_flight_whose_poses_equal_the_bag(tmp_pat
     for ts, d in poses:
         assert bag[(topics.POSE, ts)] == d
     got = {t for t, _, _ in received}
-    assert got >= set(topics.BAG_TYPES)  # the scene and the latched path included (and /diagnostics, not in the bag)
+    assert got >= set(topics.BAG_TYPES)  # the scene and the latched path included (/diagnostics among them)
     at_stamp: dict = {}
     with open(g.bag_path, "rb") as f:
         for _, ch, m in make_reader(f).iter_messages():
@@ -218,7 +217,6 @@ def test_bridge_node_serves_a_hand_started_graph(domain_id):
 
 def test_the_shipped_layout_is_the_built_one_and_names_served_topics():
     from heli_foxglove_bridge.layout import ERROR_TOPIC, LAYOUT_FILE, layout_json
-    from heli_foxglove_bridge.live import LIVE_TYPES
 
     assert LAYOUT_FILE.read_text() == layout_json()  # regenerate: python -m heli_foxglove_bridge.layout
     doc = json.loads(LAYOUT_FILE.read_text())
@@ -231,4 +229,4 @@ def test_the_shipped_layout_is_the_built_one_and_names_served_topics():
     assert set(plotted) == {ERROR_TOPIC, topics.ACTUATORS}
     script = doc["userScripts"]["position_error"]["sourceCode"]
     assert f'"{topics.POSE}"' in script and f'"{topics.REF_POSE}"' in script and ERROR_TOPIC in script
-    assert "/diagnostics" in text and all(t in LIVE_TYPES for t in (topics.MARKERS, topics.PATH, topics.ACTUATORS, "/diagnostics"))
+    assert "/diagnostics" in text and all(t in topics.BAG_TYPES for t in (topics.MARKERS, topics.PATH, topics.ACTUATORS, "/diagnostics"))

@@ -80,9 +80,9 @@ def test_controller_timers_fire_at_their_rates_on_sim_time(ctx, executor):
 
     node = HeliControllerNode(context=ctx, cli_args=CLI)
     clock_node = rclpy.create_node("test_clock", context=ctx)
-    from heli_afsmc.engines.graph import _make_executor
+    from heli_common.ros.node_main import make_executor
 
-    ex = _make_executor(executor, ctx)
+    ex = make_executor(executor, ctx)
     ex.add_node(node)
     ex.add_node(clock_node)
     counts = {"control": 0, "approximation": 0, "adaptation": 0}
@@ -189,6 +189,24 @@ def test_match_table_takes_the_fewest_matched_readers_and_every_reader():
     assert table.readers_matched("/a") == 2 and table.every_reader_matched()  # a node's newest report replaces its last
     table.update(DiagnosticStatus(name="/n3", values=[KeyValue(key=WRITER + "/a", value="many")]))  # not a count: ignored
     assert table.readers_matched("/a") == 2
+    assert table.satisfied({"/a": 2}, own={}) and not table.satisfied({"/a": 3}, own={})
+    assert table.satisfied({"/a": 3}, own={"/a": 3})  # the asking node's own writer is asked, not the reports
+    assert not table.satisfied({"/d": 1}, own={})  # a topic nobody reported has no readers yet
+
+
+@pytest.mark.parametrize("text, required", [("", {}), (" /a=2, /b ,", {"/a": 2, "/b": 1}), ("/clock=3", {"/clock": 3})])
+def test_require_subscribers_parses_topic_counts(text, required):
+    from heli_common.ros.matching import parse_required
+
+    assert parse_required(text) == required
+
+
+@pytest.mark.parametrize("text", ["/a=two", "a=1", "/a=-1", "/a=1.5"])
+def test_require_subscribers_refuses_what_is_not_a_topic_count(text):
+    from heli_common.ros.matching import parse_required
+
+    with pytest.raises(ValueError, match="require_subscribers: .* is not /topic=count"):
+        parse_required(text)
 
 
 def test_match_reporter_announces_both_sides_of_each_match_and_stops_with_sim_time(ctx):

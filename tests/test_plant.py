@@ -6,21 +6,14 @@ import numpy as np
 import pytest
 
 from heli_common.params import NOMINAL
-from heli_common.rotations import (
-    euler_from_quaternion,
-    euler_rate_matrix,
-    euler_rate_matrix_dot,
-    euler_rate_matrix_inverse,
-    quaternion_from_euler,
-    rotation_matrix,
-)
+from heli_common.rotations import euler_from_quaternion, euler_rate_matrix, quaternion_from_euler
 from heli_common.signals import initial_state
 from heli_inverter_node.inverter import hover_trim
 from heli_sim_node.actuators import ideal_arguments
-from heli_sim_node.dynamics import derivative, pack, rk4_steps, rotor_forces
+from heli_sim_node.dynamics import derivative, pack, rk4_steps
 from heli_sim_node.wind import WIND_CODES, wind_acceleration
 
-from .reference_plant import HelicopterPlant
+from .reference_plant import HelicopterPlant, euler_rate_matrix_dot, euler_rate_matrix_inverse, rotation_matrix, rotor_forces
 
 ANGLES = [(0.0, 0.0, 0.0), (0.3, -0.2, 1.0), (-1.0, 1.2, -2.5), (0.7, 0.4, 3.0)]
 

@@ -6,7 +6,7 @@ until the plant reports the end of the flight and the recorder has the last stat
 
 Executor: ``rclpy.experimental.EventsExecutor`` by default (three times as fast as
 ``SingleThreadedExecutor`` here), in this process and in every node process
-(:data:`heli_common.ros.node_main.EXECUTOR_ENV`). ROS_NOTES records that its ``spin()`` is
+(:data:`heli_common.ros.rosenv.EXECUTOR_ENV`). ROS_NOTES records that its ``spin()`` is
 broken and that it fires sim-time timers wrongly: we never call ``spin()``; in lockstep the clock
 waits for every step (tests: exactly the due timer fires on a hand-driven clock, and flights are
 bit-identical to the offline engine and to ``SingleThreadedExecutor``); paced, a timer fire read
@@ -160,28 +160,13 @@ def node_process_env(env: dict, name: str, fifo_priority: int) -> dict:
     return env | {FIFO_ENV: str(fifo_priority if name in FIFO_NODES else 0)}
 
 
-EXECUTORS = ("events", "single")
-
-
 def resolve_executor(executor: str | None) -> str:
     """The in-process executor for a flight: the default, or the one asked for."""
     if executor is None:
         return "events"
-    if executor not in EXECUTORS:
-        raise ValueError(f"executor: unknown {executor!r}; choose one of {', '.join(EXECUTORS)}")
+    if executor not in rosenv.EXECUTORS:
+        raise ValueError(f"executor: unknown {executor!r}; choose one of {', '.join(rosenv.EXECUTORS)}")
     return executor
-
-
-def _make_executor(kind: str, ctx):
-    if kind == "single":
-        from rclpy.executors import SingleThreadedExecutor
-
-        return SingleThreadedExecutor(context=ctx)
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor(context=ctx)
-    raise ValueError(f"executor: unknown {kind!r}; choose one of {', '.join(EXECUTORS)}")
 
 
 @contextmanager
@@ -224,7 +209,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
     import rclpy
     from rclpy.context import Context
 
-    from heli_common.ros.node_main import load_logging
+    from heli_common.ros.node_main import load_logging, make_executor
 
     ctx = Context()
     dom = rosenv.domain_id() if domain_id is None else domain_id
@@ -241,15 +226,13 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             sim, recorder = nodes[0], nodes[-1]
             if live_port is not None:
                 from heli_foxglove_bridge.live import LiveView
-                from heli_foxglove_bridge.node import serve_diagnostics
 
                 live = _start_live(LiveView, live_port)
                 recorder.listeners.append(live.log)
-                serve_diagnostics(recorder, live)  # 1 Hz wall: not on the control path
                 if on_live is not None:
                     on_live(live)
             load_logging()
-            ex = _make_executor(executor, ctx)
+            ex = make_executor(executor, ctx)
             for n in nodes:
                 ex.add_node(n)
             final_ns = sim.n_ticks * sim.period_ns

@@ -42,7 +42,6 @@ class OfflineResult:
     record: FlightRecord
     status: ExitStatus
     wall_time_s: float
-    controller: SlidingController
     interrupt: KeyboardInterrupt | None = None  # Ctrl-C or SIGTERM stopped the flight here: the caller re-raises it
 
 
@@ -134,7 +133,7 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
         sliding=sliding_log[:ticks_done].copy(), measured=measured_log[:ticks_done].copy(),
         turbulence=turbulence_log[:ticks_done].copy() if sim.turbulence is not None else None,
     )
-    return OfflineResult(rec, status, wall, controller, interrupt)
+    return OfflineResult(rec, status, wall, interrupt)
 
 
 def fly_scenario(scenario: Scenario, config: ControllerConfig, controller_name: str | None = None, progress=None,

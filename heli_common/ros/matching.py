@@ -22,6 +22,18 @@ POLL_S = 0.02  # wall seconds between looks at the match counts, until sim time 
 WRITER, READER = "writer ", "reader "  # key prefixes: a writer's matched readers, a reader's matched writers
 
 
+def parse_required(text: str) -> dict[str, int]:
+    """``"/topic=count,/topic"`` (the plant's ``require_subscribers``) -> ``{topic: count}``, a
+    missing count meaning 1; ValueError naming the item that is not of that form."""
+    required = {}
+    for item in filter(None, (x.strip() for x in text.split(","))):
+        topic, _, count = item.partition("=")
+        if not topic.startswith("/") or not (count or "1").isdigit():
+            raise ValueError(f"require_subscribers: {item!r} is not /topic=count (e.g. /heli/pose=2)")
+        required[topic] = int(count or 1)
+    return required
+
+
 class MatchReporter:
     """Polls the node's publishers and subscriptions of the flight's topics on the steady clock
     and publishes what each has matched (a writer's readers, a reader's writers) whenever a count
@@ -70,3 +82,8 @@ class MatchTable:
     def every_reader_matched(self) -> bool:
         """Every subscription of every reporting node has matched at least one writer."""
         return all(n >= 1 for c in self._by_node.values() for k, n in c.items() if k.startswith(READER))
+
+    def satisfied(self, required: dict[str, int], own: dict[str, int]) -> bool:
+        """Every reporting reader has a writer and every ``required`` topic's writers have matched
+        that many readers; ``own`` holds the asking node's writers' counts, asked directly."""
+        return self.every_reader_matched() and all(own.get(t, self.readers_matched(t)) >= n for t, n in required.items())

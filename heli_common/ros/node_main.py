@@ -10,7 +10,7 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-from heli_common.ros.rosenv import apply_network_defaults
+from heli_common.ros.rosenv import EXECUTOR_ENV, EXECUTORS, apply_network_defaults
 from heli_common.scheduling import FIFO_ENV, parse_priority, set_fifo
 
 
@@ -19,21 +19,18 @@ class FatalNodeError(RuntimeError):
     the one-line reason and exits with status 1."""
 
 
-EXECUTOR_ENV = "HELI_AFSMC_EXECUTOR"
-"""``single`` spins the node on rclpy's SingleThreadedExecutor; unset (or anything else), on
-its EventsExecutor (the in-process graph flies 3.6x faster on it, BENCHMARKS.md). ROS_NOTES records that
-the EventsExecutor fires sim-time timers wrongly; what it does here under a running 500 Hz clock
-is fire late now and then (README, "Time"), which the controller's tick assembly takes
-(:mod:`heli_controller_node.ticks`)."""
+def make_executor(kind: str | None = None, context=None):
+    """rclpy's EventsExecutor (``events``) or SingleThreadedExecutor (``single``) on ``context``;
+    ``kind`` None: the one :data:`EXECUTOR_ENV` asks for."""
+    if kind is None:
+        kind = "single" if os.environ.get(EXECUTOR_ENV) == "single" else "events"
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
 
-
-def make_executor():
-    """The executor :data:`EXECUTOR_ENV` asks for."""
-    if os.environ.get(EXECUTOR_ENV) == "single":
-        return SingleThreadedExecutor()
-    from rclpy.experimental import EventsExecutor
-
-    return EventsExecutor()
+        return EventsExecutor(context=context)
+    raise ValueError(f"executor: unknown {kind!r}; choose one of {', '.join(EXECUTORS)}")
 
 
 def load_logging() -> None:

@@ -1,4 +1,4 @@
-"""Network defaults applied by every heli-afsmc process before it touches DDS.
+"""Network defaults applied by every heli-afsmc process before it touches DDS, and the executor choice.
 
 DDS must never leave this machine: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps discovery
 and traffic on loopback. A value already set in the environment wins, except that an empty
@@ -10,6 +10,14 @@ from __future__ import annotations
 import os
 
 DEFAULTS = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+EXECUTOR_ENV = "HELI_AFSMC_EXECUTOR"
+"""``single`` spins the node on rclpy's SingleThreadedExecutor; unset (or anything else), on
+its EventsExecutor (the in-process graph flies 3.6x faster on it, BENCHMARKS.md). ROS_NOTES records that
+the EventsExecutor fires sim-time timers wrongly; what it does here under a running 500 Hz clock
+is fire late now and then (README, "Time"), which the controller's tick assembly takes
+(:mod:`heli_controller_node.ticks`)."""
+EXECUTORS = ("events", "single")  # rclpy executors a node or an in-process graph can spin on
 
 
 def apply_network_defaults(environ: dict | None = None) -> dict:

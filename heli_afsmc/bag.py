@@ -451,7 +451,7 @@ def timekeeping(path: Path | str) -> dict | None:
 
 
 def load_flight(path: Path | str) -> tuple[FlightRecord, dict]:
-    """The record of a bag and its ``heli_afsmc`` metadata (one read of the bag)."""
+    """The record of a bag and its ``heli_afsmc`` metadata (the summary, then one pass over the messages)."""
     info = flight_info(path)
     return read_record(path, (info.get("scenario") or {}).get("duration_s")), info
 

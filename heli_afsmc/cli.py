@@ -19,6 +19,8 @@ import threading
 from pathlib import Path
 
 from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, sibling_domain_id
+from heli_controller_node.config import CONTROLLERS
+from heli_foxglove_bridge.live import DEFAULT_PORT as LIVE_PORT
 
 ENGINES = ("offline", "graph", "processes")
 
@@ -572,18 +574,21 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--duration", type=float, default=None, help="flight length, s (overrides the scenario)")
         p.add_argument("--params", type=Path, default=None, help="parameter file (default: config/heli_afsmc.yaml)")
 
+    def graph_engine(p):
+        p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (graph engines; 1 = real time; 0 = lockstep)")
+        p.add_argument("--executor", choices=EXECUTORS, default=None,
+                       help="in-process graph executor: EventsExecutor (default) or SingleThreadedExecutor")
+        p.add_argument("--fifo-priority", type=int, default=None, metavar="N",
+                       help="paced graph flights: SCHED_FIFO priority of the tick's nodes (default 10; 0: the default scheduler)")
+
     p = sub.add_parser("fly", help="fly one flight and write OUT/metrics.json")
     p.add_argument("--engine", choices=ENGINES, default="offline")
-    p.add_argument("--controller", choices=("afsmc", "smc"), default="afsmc")
-    p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
+    p.add_argument("--controller", choices=CONTROLLERS, default="afsmc")
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--executor", choices=EXECUTORS, default=None,
-                   help="in-process graph executor: EventsExecutor (default) or SingleThreadedExecutor")
-    p.add_argument("--fifo-priority", type=int, default=None, metavar="N",
-                   help="paced graph flights: SCHED_FIFO priority of the tick's nodes (default 10; 0: the default scheduler)")
+    graph_engine(p)
     p.add_argument("--progress-file", type=Path, default=None, help=argparse.SUPPRESS)
-    p.add_argument("--live", type=int, nargs="?", const=8765, default=None, metavar="PORT",
-                   help="graph engines: serve the flight to Foxglove at ws://127.0.0.1:PORT (default 8765)")
+    p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, default=None, metavar="PORT",
+                   help=f"graph engines: serve the flight to Foxglove at ws://127.0.0.1:PORT (default {LIVE_PORT})")
     p.add_argument("--bag", action="store_true",
                    help="offline engine: also write OUT/flight.mcap, the graph's topics at the control rate (for metrics, plot, export)")
     common(p)
@@ -591,11 +596,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="fly SMC and AFSMC, write OUT/comparison.md, figures, bags and metrics")
     p.add_argument("--engine", choices=ENGINES, default="graph")
-    p.add_argument("--executor", choices=EXECUTORS, default=None,
-                   help="in-process graph executor (default: events)")
-    p.add_argument("--fifo-priority", type=int, default=None, metavar="N",
-                   help="paced graph flights: SCHED_FIFO priority of the tick's nodes (default 10; 0: the default scheduler)")
-    p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (graph engines; 0 = lockstep)")
+    graph_engine(p)
     p.add_argument("--out", type=Path, required=True)
     common(p)
     p.set_defaults(func=compare)
@@ -637,7 +638,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("up", help="start the whole graph as processes (the launch file), logs prefixed by node name, until Ctrl-C")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
     p.add_argument("--record", type=Path, default=None, help="also start heli_bag_recorder, writing this bag")
-    p.add_argument("--controller", choices=("afsmc", "smc"), default=None, help="override the parameter file's controller")
+    p.add_argument("--controller", choices=CONTROLLERS, default=None, help="override the parameter file's controller")
     common(p)
     p.set_defaults(func=up_cmd)
 
@@ -664,7 +665,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bounds", help="check each switching gain against its mismatch bound over the design class")
     p.add_argument("--json", type=Path, default=None, help="write bound, D, eta, margin and pass per controller and channel here")
-    p.add_argument("--controller", choices=("afsmc", "smc"), default=None, help="only this controller (default: both)")
+    p.add_argument("--controller", choices=CONTROLLERS, default=None, help="only this controller (default: both)")
     p.add_argument("--design", action="store_true", help="run the fixed-point design of eta instead of checking the configured one")
     p.add_argument("--verbose", action="store_true", help="print each flight's bound to stderr")
     common(p)

@@ -21,7 +21,7 @@ import yaml
 from heli_afsmc.analysis.metrics import FlightRecord
 from heli_bag_recorder.writer import McapBagWriter
 from heli_common.ros import messages, topics
-from heli_common.ros.scene import SceneDeriver, path_message, path_stamps_ns
+from heli_common.ros.scene import SceneDeriver, reference_path
 from heli_common.scenario import Scenario
 from heli_sim_node.wind import wind_acceleration
 from trajectory_node.reference import make_trajectory
@@ -29,9 +29,6 @@ from trajectory_node.reference import make_trajectory
 FLUSH_EVERY_S = 1.0
 """Sim seconds between chunk flushes, as the recorder's default ``flush_interval_s``."""
 
-
-OFFLINE_TOPICS = tuple(t for t in topics.RECORDED if t not in (topics.DIAGNOSTICS, topics.NODE_CONFIG))
-"""What an offline flight's bag holds of the graph's topics: no nodes ran, so no diagnostics nor node configurations."""
 
 
 def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, controller: str) -> Path:
@@ -55,13 +52,10 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
     try:
         writer.add_flight_info(yaml.safe_dump({"controller": controller, "engine": "offline", "pace": 0.0,
                                                "scenario": scenario.to_dict()}, sort_keys=False))
-        for topic in OFFLINE_TOPICS:
+        for topic in topics.FLIGHT_TOPICS:  # no nodes ran: no diagnostics nor node configurations
             writer.add_topic(topic, topics.TYPES[topic])
-        for topic in (topics.TF, topics.MARKERS):
-            writer.add_topic(topic, topics.SCENE_TYPES[topic])
-        writer.add_topic(topics.PATH, topics.SCENE_TYPES[topics.PATH], depth=1, latched=True)
-        stamps = path_stamps_ns(scenario.duration_s)
-        writer.write(topics.PATH, path_message(trajectory(stamps / 1e9).position.T, stamps), 0)
+        writer.add_scene_topics()
+        writer.write(topics.PATH, reference_path(trajectory, scenario.duration_s), 0)
         scene = SceneDeriver()
         flush_ticks = max(1, int(round(FLUSH_EVERY_S * rates.control_hz)))
         zero = (0.0, 0.0, 0.0)

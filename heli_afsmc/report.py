@@ -160,14 +160,12 @@ def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None
     lines += [f"Engine: {', '.join(sorted(str(e) for e in eng))}; flight length: {', '.join(_f(x) for x in sim)} s; "
               + ("figures recomputed from the bags (`heli-afsmc metrics BAG`)." if bags else "figures from the flights' metrics.json."), ""]
     if paper:
-        lines += ["## Table 3, paper vs measured (whole flight)", "",
-                  "| controller | source | MSE (m^2) | MAE (m) | IAE paper (sum over 1 ms) | IAE (m s) | rise time (s) | max overshoot |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += ["## Table 3, paper vs measured (whole flight)", ""]
     else:
         lines += ["The paper reports figures for its own scenario only (section 5); this one differs from it, so Table 3 is not "
-                  "shown beside these.", "", "## Whole flight", "",
-                  "| controller | source | MSE (m^2) | MAE (m) | IAE paper (sum over 1 ms) | IAE (m s) | rise time (s) | max overshoot |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "shown beside these.", "", "## Whole flight", ""]
+    lines += ["| controller | source | MSE (m^2) | MAE (m) | IAE paper (sum over 1 ms) | IAE (m s) | rise time (s) | max overshoot |",
+              "|---|---|---|---|---|---|---|---|"]
     for name, m in (("smc", s), ("afsmc", a)):
         p = PAPER[name]
         label = name.upper()

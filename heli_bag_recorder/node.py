@@ -61,9 +61,7 @@ class HeliBagRecorder(Node):
             self.subs.append(self.create_subscription(message_class(typ), topic, lambda data, t=topic: self._on_raw(t, data), qos.for_topic(topic),
                                                       raw=True, event_callbacks=qos.subscription_events()))
         self.scene = SceneDeriver()
-        for topic in (topics.TF, topics.MARKERS):
-            self.bag.add_topic(topic, topics.SCENE_TYPES[topic])
-        self.bag.add_topic(topics.PATH, topics.SCENE_TYPES[topics.PATH], depth=1, latched=True)
+        self.bag.add_scene_topics()
         # Not part of readiness: latched, so it arrives whenever its publisher and we match.
         self.sub_path = self.create_subscription(message_class(topics.SCENE_TYPES[topics.PATH]), topics.PATH,
                                                  lambda data: self._on_raw(topics.PATH, data), qos.REFERENCE_PATH, raw=True,

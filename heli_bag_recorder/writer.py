@@ -56,6 +56,11 @@ class McapBagWriter:
         )
         self.counts[topic] = 0
 
+    def add_scene_topics(self) -> None:
+        """Register the 3D view's topics (:data:`heli_common.ros.topics.SCENE_TYPES`), the path latched."""
+        for topic, type_name in topics.SCENE_TYPES.items():
+            self.add_topic(topic, type_name, **({"depth": 1, "latched": True} if topic == topics.PATH else {}))
+
     def write(self, topic: str, data: bytes, ns: int) -> None:
         try:
             self._w.add_message(self.channels[topic], log_time=ns, data=data, publish_time=ns, sequence=self.counts[topic])

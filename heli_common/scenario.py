@@ -292,7 +292,7 @@ def scenario_specs():
         ParamSpec("scenario.initial_yaw", "float", 0.0, "Initial yaw, rad", -10.0, 10.0, read_only=True),
         ParamSpec("scenario.duration_s", "float", 120.0, "Flight length, s of sim time", 1e-3, 1e7, read_only=True),
         ParamSpec("scenario.wind", "str", "paper", "Wind model: paper (eq 5.50) or none", choices=WINDS, read_only=True),
-        ParamSpec("scenario.trajectory", "str", "figure8", "Reference: figure8 (eq 5.49) or hover", choices=TRAJECTORIES, read_only=True),
+        ParamSpec("scenario.trajectory", "str", "figure8", "Reference: figure8 (eq 5.49), hover or soak", choices=TRAJECTORIES, read_only=True),
     ]
     specs += [ParamSpec(f"plant_scale.{n}", "float", 1.0, f"Plant factor on Table 2 parameter {n}", 1e-3, 1e3, read_only=True) for n in SCALABLE]
     big = NO_LIMIT_PARAM

@@ -136,55 +136,75 @@ def rk4_steps(s, ua, n, step0, rate, p, wind_code, out, extra, act, act_state, d
     (n, 3), m/s^2, is added to it at every stage of step i (held over the step; a (0, 3) array
     adds nothing, not even zeros). Row i of ``out`` (n, 12) gets the state after step i (pass a
     (0, 12) array to skip)."""
-    servo = act[PROFILE] != IDEAL
-    na = ACT_STATE_SIZE if servo else 0  # ideal actuators have no state: its loops below run empty
-    xs = act_state
+    if act[PROFILE] != IDEAL:
+        _rk4_servo(s, ua, n, step0, rate, p, wind_code, out, extra, act, act_state, delay_buf)
+        return
     h = 1.0 / rate
     f = np.empty(10)
-    if not servo:
-        forces_into(p, ua, f)
-    ua_applied = np.empty(4)
-    u_d = np.empty(4)
-    d0 = np.empty(3)
-    dm = np.empty(3)
-    d1 = np.empty(3)
+    forces_into(p, ua, f)
+    d0, dm, d1 = np.empty(3), np.empty(3), np.empty(3)
+    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
+    for i in range(n):
+        _disturbance(step0 + i, rate, wind_code, extra, i, d0, dm, d1)
+        derivative_into(s, f, p, d0, k1)
+        _along(tmp, s, 0.5 * h, k1)
+        derivative_into(tmp, f, p, dm, k2)
+        _along(tmp, s, 0.5 * h, k2)
+        derivative_into(tmp, f, p, dm, k3)
+        _along(tmp, s, h, k3)
+        derivative_into(tmp, f, p, d1, k4)
+        _rk4_update(s, h / 6.0, k1, k2, k3, k4)
+        if out.shape[0] > 0:
+            out[i, :] = s
+
+
+# Separate from rk4_steps's ideal loop, which the offline engine runs at the physics rate: a
+# shared loop branching on the profile at every stage flew the 120 s ideal-actuator flight about 14 %
+# slower (median of 7, three times each).
+@njit(cache=True)
+def _rk4_servo(s, ua, n, step0, rate, p, wind_code, out, extra, act, xs, delay_buf):
+    """:func:`rk4_steps` with the servo and flapping states integrated beside the body's."""
+    h = 1.0 / rate
+    na = ACT_STATE_SIZE
+    f, ua_applied, u_d = np.empty(10), np.empty(4), np.empty(4)
+    d0, dm, d1 = np.empty(3), np.empty(3), np.empty(3)
     k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
     a1, a2, a3, a4, atmp = np.empty(na), np.empty(na), np.empty(na), np.empty(na), np.empty(na)
-    keep = out.shape[0] > 0
     slots = int(act[DELAY_STEPS]) + 1
     for i in range(n):
         step = step0 + i
-        if servo:
-            for j in range(4):
-                delay_buf[step % slots, j] = ua[j]
-            delayed_command(act, ua, delay_buf, step, u_d)
+        delay_buf[step % slots, :] = ua
+        delayed_command(act, ua, delay_buf, step, u_d)
         _disturbance(step, rate, wind_code, extra, i, d0, dm, d1)
-        _stage(servo, s, xs, u_d, p, act, d0, f, ua_applied, k1, a1)
-        for j in range(12):
-            tmp[j] = s[j] + 0.5 * h * k1[j]
-        for j in range(na):
-            atmp[j] = xs[j] + 0.5 * h * a1[j]
-        _stage(servo, tmp, atmp, u_d, p, act, dm, f, ua_applied, k2, a2)
-        for j in range(12):
-            tmp[j] = s[j] + 0.5 * h * k2[j]
-        for j in range(na):
-            atmp[j] = xs[j] + 0.5 * h * a2[j]
-        _stage(servo, tmp, atmp, u_d, p, act, dm, f, ua_applied, k3, a3)
-        for j in range(12):
-            tmp[j] = s[j] + h * k3[j]
-        for j in range(na):
-            atmp[j] = xs[j] + h * a3[j]
-        _stage(servo, tmp, atmp, u_d, p, act, d1, f, ua_applied, k4, a4)
-        c = h / 6.0
-        for j in range(12):
-            s[j] = s[j] + c * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
-        for j in range(na):
-            xs[j] = xs[j] + c * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j])
-        if servo:
-            settle_algebraic(act, xs, u_d)
-        if keep:
-            for j in range(12):
-                out[i, j] = s[j]
+        _stage(s, xs, u_d, p, act, d0, f, ua_applied, k1, a1)
+        _along(tmp, s, 0.5 * h, k1)
+        _along(atmp, xs, 0.5 * h, a1)
+        _stage(tmp, atmp, u_d, p, act, dm, f, ua_applied, k2, a2)
+        _along(tmp, s, 0.5 * h, k2)
+        _along(atmp, xs, 0.5 * h, a2)
+        _stage(tmp, atmp, u_d, p, act, dm, f, ua_applied, k3, a3)
+        _along(tmp, s, h, k3)
+        _along(atmp, xs, h, a3)
+        _stage(tmp, atmp, u_d, p, act, d1, f, ua_applied, k4, a4)
+        _rk4_update(s, h / 6.0, k1, k2, k3, k4)
+        _rk4_update(xs, h / 6.0, a1, a2, a3, a4)
+        settle_algebraic(act, xs, u_d)
+        if out.shape[0] > 0:
+            out[i, :] = s
+
+
+@njit(cache=True, inline="always")
+def _along(into, x, step, k):
+    """``into = x + step k``: the state at which an RK4 stage is evaluated."""
+    for j in range(x.shape[0]):
+        into[j] = x[j] + step * k[j]
+
+
+@njit(cache=True, inline="always")
+def _rk4_update(x, c, k1, k2, k3, k4):
+    """``x += c (k1 + 2 (k2 + k3) + k4)`` with ``c = h / 6``: the RK4 step."""
+    for j in range(x.shape[0]):
+        x[j] = x[j] + c * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
 
 
 @njit(cache=True)
@@ -202,16 +222,13 @@ def _disturbance(step, rate, wind_code, extra, i, d0, dm, d1):
             d1[j] += extra[i, j]
 
 
-@njit(cache=True, inline="always")
-def _stage(servo, s, xs, u_d, p, act, d, f, ua_applied, k, kd):
-    """One RK4 stage: ``k`` (12,) at ``s``; with servos also ``kd`` (6,) at ``xs``, and the force
-    ``f`` from the Ua they apply (ideal actuators keep ``f``, evaluated once per call)."""
-    if servo:
-        applied_into(act, xs, u_d, ua_applied)
-        forces_into(p, ua_applied, f)
+@njit(cache=True)
+def _stage(s, xs, u_d, p, act, d, f, ua_applied, k, kd):
+    """One RK4 stage of the body and actuators: ``k`` (12,), ``kd`` (6,) at ``(s, xs)``."""
+    applied_into(act, xs, u_d, ua_applied)
+    forces_into(p, ua_applied, f)
     derivative_into(s, f, p, d, k)
-    if servo:
-        actuator_derivative_into(act, xs, u_d, kd)
+    actuator_derivative_into(act, xs, u_d, kd)
 
 
 # -- readable entry points for Python callers (trim, analysis, tests) ----------------------------

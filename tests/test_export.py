@@ -38,9 +38,8 @@ def test_export_round_trips_the_bag(bag, tmp_path, fmt, capsys):
     out = tmp_path / fmt
     assert main(["export", str(bag), "--format", fmt, "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    from heli_afsmc.offline_bag import OFFLINE_TOPICS
 
-    assert sorted(p.name for p in out.iterdir()) == sorted(f"{table_name(t)}.{fmt}" for t in (*OFFLINE_TOPICS, *topics.SCENE_TYPES))
+    assert sorted(p.name for p in out.iterdir()) == sorted(f"{table_name(t)}.{fmt}" for t in (*topics.FLIGHT_TOPICS, *topics.SCENE_TYPES))
     pose = _read(out / f"heli_pose.{fmt}")
     msgs = _independent(bag, topics.POSE)
     assert f"{topics.POSE}: {len(msgs)} rows" in printed

@@ -107,10 +107,9 @@ def test_offline_bag_carries_the_graph_bags_payloads(graph_flights, tmp_path):
     off = fly_scenario(SHORT, ControllerConfig.from_file(), "afsmc")
     bag = write_offline_bag(tmp_path / "offline.mcap", off.record, SHORT, "afsmc")
     graph, offline = _raw(graph_flights[0].bag_path), _raw(bag)
-    from heli_afsmc.offline_bag import OFFLINE_TOPICS
 
     # No nodes ran offline: no diagnostics, no node configurations; every other topic byte for byte.
-    assert set(offline) == set(OFFLINE_TOPICS) | set(topics.SCENE_TYPES) == set(graph) - {topics.DIAGNOSTICS, topics.NODE_CONFIG}
+    assert set(offline) == set(topics.FLIGHT_TOPICS) | set(topics.SCENE_TYPES) == set(graph) - {topics.DIAGNOSTICS, topics.NODE_CONFIG}
     for topic in offline:
         assert offline[topic] == graph[topic], topic
 

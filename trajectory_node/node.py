@@ -14,23 +14,20 @@ from nav_msgs.msg import Path as PathMsg
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from heli_common.paramspec import ParamSpec
 from heli_common.rates import RATE_SPECS, Rates
 from heli_common.ros import messages, qos, topics
 from heli_common.ros.diagnostics import ThrottledLog
 from heli_common.ros.matching import MatchReporter
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
-from heli_common.ros.scene import path_message, path_stamps_ns
-from heli_common.scenario import TRAJECTORIES
+from heli_common.ros.scene import reference_path
+from heli_common.scenario import scenario_specs
 from heli_common.validation import BadMessageError
 from trajectory_node.reference import make_trajectory
 
 NODE_NAME = "trajectory_node"
-TRAJECTORY_SPECS = list(RATE_SPECS) + [
-    ParamSpec("scenario.trajectory", "str", "figure8", "Reference: figure8 (eq 5.49) or hover", choices=TRAJECTORIES, read_only=True),
-    ParamSpec("scenario.duration_s", "float", 120.0, "Flight length, s: the span of the published /trajectory/path", 1e-3, 1e6, read_only=True),
-]
+# The plant's specs of the same names: /trajectory/path spans scenario.duration_s.
+TRAJECTORY_SPECS = list(RATE_SPECS) + [s for s in scenario_specs() if s.name in ("scenario.trajectory", "scenario.duration_s")]
 
 
 class TrajectoryNode(Node):
@@ -45,8 +42,7 @@ class TrajectoryNode(Node):
         self.pub_twist = self.create_publisher(TwistStamped, topics.REF_TWIST, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.pub_accel = self.create_publisher(AccelStamped, topics.REF_ACCEL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.pub_path = self.create_publisher(PathMsg, topics.PATH, qos.REFERENCE_PATH, event_callbacks=qos.publisher_events())
-        stamps = path_stamps_ns(self.params["scenario.duration_s"])
-        self.pub_path.publish(path_message(self.trajectory(stamps / 1e9).position.T, stamps))
+        self.pub_path.publish(reference_path(self.trajectory, self.params["scenario.duration_s"]))
         self.create_subscription(ClockMsg, topics.CLOCK, self._on_clock, qos.CLOCK, raw=True, event_callbacks=qos.subscription_events())
         messages.load_compiled()
         self.log = ThrottledLog(self)

@@ -11,7 +11,7 @@ Foxglove bridge), not published on the graph. The graph's tick is bound by messa
 about 500 of 600 us per tick), and a tenth topic at the control rate would add a publish and one
 delivery per subscriber to every tick; deriving it costs the recorder one decode and one encode
 (a few us) and the control loop nothing. The path is published by trajectory_node once, latched
-(``qos.LATCHED_PATH``): one message per flight.
+(``qos.REFERENCE_PATH``): one message per flight.
 """
 
 from __future__ import annotations
@@ -88,3 +88,9 @@ def path_stamps_ns(duration_s: float) -> np.ndarray:
     step_ns = int(round(max(PATH_STEP_S, duration_s / MAX_PATH_POSES) * 1e9))
     n = int(duration_s * 1e9) // step_ns
     return np.arange(n + 1, dtype=np.int64) * step_ns
+
+
+def reference_path(trajectory, duration_s: float) -> bytes:
+    """The latched ``/trajectory/path`` of a flight of ``duration_s``: ``trajectory``'s positions at :func:`path_stamps_ns`."""
+    stamps = path_stamps_ns(duration_s)
+    return path_message(trajectory(stamps / 1e9).position.T, stamps)

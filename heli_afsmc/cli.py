@@ -16,6 +16,7 @@ import json
 import signal
 import sys
 import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, sibling_domain_id
@@ -27,6 +28,15 @@ ENGINES = ("offline", "graph", "processes")
 
 class CliError(Exception):
     """A user-facing error: printed as one line, exit status 2."""
+
+
+@contextmanager
+def _as_cli_error(*types: type[BaseException]):
+    """Any of ``types`` raised inside becomes a :class:`CliError` with its message."""
+    try:
+        yield
+    except types as exc:
+        raise CliError(str(exc)) from exc
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -107,12 +117,9 @@ def _load(args):
     from heli_common.scenario import ScenarioError, load_scenario
     from heli_controller_node.config import ControllerConfig
 
-    try:
+    with _as_cli_error(ScenarioError, ValueError):
         config = ControllerConfig.from_file(args.params)
-        scenario = load_scenario(args.scenario, config.rates).with_duration(args.duration)
-    except (ScenarioError, ValueError) as exc:
-        raise CliError(str(exc)) from exc
-    return config, scenario
+        return config, load_scenario(args.scenario, config.rates).with_duration(args.duration)
 
 
 def _check_executor(args) -> None:
@@ -138,6 +145,7 @@ def _fifo_priority(args) -> int:
 def fly(args) -> dict:
     """Fly one scenario and write ``OUT/metrics.json`` (and, for graph engines, the bag)."""
     from heli_afsmc.analysis.metrics import compute_metrics
+    from heli_afsmc.progress import Progress
 
     config, scenario = _load(args)
     _check_executor(args)
@@ -150,8 +158,6 @@ def fly(args) -> dict:
         raise CliError("--bag applies to the offline engine (the graph engines always write OUT/flight.mcap)")
     out = _prepare_out(Path(args.out))
     _check_resources(scenario, args.engine, out)
-    from heli_afsmc.progress import Progress
-
     progress = Progress(f"{args.controller}/{args.engine}", scenario.duration_s, file=args.progress_file, pace=args.pace)
     if args.engine == "offline":
         from heli_afsmc.engines.offline import fly_scenario
@@ -159,11 +165,8 @@ def fly(args) -> dict:
 
         if args.pace:
             raise CliError("--pace applies to the graph engines only")
-
-        try:
+        with _as_cli_error(ValueError):
             limits = load_limits(args.params)
-        except ValueError as exc:
-            raise CliError(str(exc)) from exc
         res = fly_scenario(scenario, config, args.controller, progress=progress.update, limits=limits)
         record, wall = res.record, res.wall_time_s
         if res.interrupt is not None:
@@ -172,19 +175,16 @@ def fly(args) -> dict:
             from heli_afsmc.offline_bag import write_offline_bag
             from heli_bag_recorder.writer import BagWriteError
 
-            try:
+            with _as_cli_error(ValueError, BagWriteError):
                 write_offline_bag(out / "flight.mcap", record, scenario, args.controller)
-            except (ValueError, BagWriteError) as exc:
-                raise CliError(str(exc)) from exc
     else:
         from heli_afsmc.engines.graph import fly_graph
 
         try:
-            res = fly_graph(scenario, args.controller, out, params_file=args.params, pace=args.pace,
-                            processes=args.engine == "processes", progress=progress.update, executor=args.executor,
-                            live_port=args.live, fifo_priority=fifo_priority)
-        except (RuntimeError, OSError, ValueError) as exc:
-            raise CliError(str(exc)) from exc
+            with _as_cli_error(RuntimeError, OSError, ValueError):
+                res = fly_graph(scenario, args.controller, out, params_file=args.params, pace=args.pace,
+                                processes=args.engine == "processes", progress=progress.update, executor=args.executor,
+                                live_port=args.live, fifo_priority=fifo_priority)
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the bag was finalised; keep what was flown
             progress.done()
             _metrics_of_interrupted(out)
@@ -300,25 +300,17 @@ def compare(args) -> dict:
 
 def report(out: Path, engine: str, params: Path | None = None) -> dict:
     """comparison.md (and the figures, from the bags) for out/smc and out/afsmc."""
+    from heli_afsmc.bag import load_flight, metrics_from_bag
     from heli_afsmc.report import write_comparison
 
-    metrics = {}
-    records = {}
+    metrics, records = {}, {}
     for name in ("smc", "afsmc"):
-        bag = out / name / "flight.mcap"
-        if engine != "offline":
-            from heli_afsmc.bag import load_flight, metrics_from_bag
-
+        bag, m = out / name / "flight.mcap", json.loads((out / name / "metrics.json").read_text())
+        if engine != "offline" or bag.exists():
             loaded = load_flight(bag)
-            m = metrics_from_bag(bag, loaded)
-            m["wall_time_s"] = json.loads((out / name / "metrics.json").read_text()).get("wall_time_s")
             records[name] = loaded[0]
-        else:
-            m = json.loads((out / name / "metrics.json").read_text())
-            if bag.exists():
-                from heli_afsmc.bag import load_flight
-
-                records[name] = load_flight(bag)[0]
+            if engine != "offline":  # recomputed from the bag, as `heli-afsmc metrics BAG` does
+                m = metrics_from_bag(bag, loaded) | {"wall_time_s": m.get("wall_time_s")}
         metrics[name] = m
     adaptation = metrics["afsmc"].get("adaptation") or _offline_adaptation(metrics["afsmc"].get("scenario"), params)
     write_comparison(metrics, out, adaptation)
@@ -337,9 +329,8 @@ def sweep_cmd(args):
 
     progress = TaskProgress("sweep")
     try:
-        run = sweep(args.spec, args.out, scheduler=args.scheduler, workers=args.workers, resume=args.resume, progress=progress.update)
-    except SweepError as exc:
-        raise CliError(str(exc)) from exc
+        with _as_cli_error(SweepError):
+            run = sweep(args.spec, args.out, scheduler=args.scheduler, workers=args.workers, resume=args.resume, progress=progress.update)
     finally:
         progress.done()
     print(f"wrote {Path(args.out) / 'sweep.md'}, sweep.parquet, sweep.csv and figures ({len(run.rows)} rows, {run.flown} flown now)")
@@ -360,10 +351,8 @@ def metrics_cmd(args) -> dict:
     """Recompute metrics.json from a bag alone."""
     from heli_afsmc.bag import BagError, metrics_from_bag
 
-    try:
+    with _as_cli_error(BagError):
         m = metrics_from_bag(args.bag)
-    except BagError as exc:
-        raise CliError(str(exc)) from None
     if args.out:
         _write_json(Path(args.out), m)
     else:
@@ -389,10 +378,8 @@ def plot_cmd(args) -> list:
         zoom = (t0, t1)
     records = {}
     for i, bag in enumerate(args.bags):
-        try:
+        with _as_cli_error(BagError):
             record, info = load_flight(bag)
-        except BagError as exc:
-            raise CliError(str(exc)) from None
         label = args.label[i] if args.label else _bag_label(Path(bag), info)
         while label in records:  # never merge two bags: the second of a name gets its position
             label = f"{label} #{i + 1}"
@@ -454,10 +441,8 @@ def bounds(args) -> dict:
     from heli_inverter_node.config import load_limits
 
     config, scenario = _load(args)
-    try:
+    with _as_cli_error(ValueError):
         limits = load_limits(args.params)
-    except ValueError as exc:
-        raise CliError(str(exc)) from exc
     corners = design_corners(config.design_uncertainty)
     names = [n for n in ("smc", "afsmc") if args.controller in (None, n)]
     say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
@@ -507,11 +492,9 @@ def up_cmd(args) -> int:
         record = _prepare_out(Path(args.record).parent) / Path(args.record).name
         overrides["heli_bag_recorder"] = {"output": str(record)}
         sim |= {"min_state_subscribers": 2, "wait_for_recorder": True}
-    try:
+    with _as_cli_error(RosJobError):
         code = up(Path(args.params) if args.params else DEFAULT_PARAMS_FILE, overrides, record,
                   fifo_priority=paced_fifo_priority(DEFAULT_FIFO_PRIORITY, args.pace))
-    except RosJobError as exc:
-        raise CliError(str(exc)) from None
     if code == 130:
         raise KeyboardInterrupt
     if code:
@@ -526,10 +509,8 @@ def param_cmd(args) -> list:
         raise CliError(f"param {args.action} needs NODE and NAME")
     if args.action == "set" and args.value is None:
         raise CliError("param set needs NODE NAME VALUE")
-    try:
+    with _as_cli_error(RosJobError):
         lines = param(args.action, args.node, args.name, args.value, args.timeout)
-    except RosJobError as exc:
-        raise CliError(str(exc)) from None
     print("\n".join(lines))
     return lines
 
@@ -557,10 +538,8 @@ def study_cmd(args) -> dict:
     for flag, path in (("--params", args.params), ("--smooth-params", args.smooth_params)):
         if path is not None and not Path(path).is_file():
             raise CliError(f"{flag}: no such file {path}")
-    try:
+    with _as_cli_error(ValueError, OSError):
         summary = run_actuator_study(Path(args.out), args.params, args.smooth_params, args.duration)
-    except (ValueError, OSError) as exc:
-        raise CliError(str(exc)) from exc
     print(f"wrote {Path(args.out) / 'actuators.md'}, fig10_actuator_lag.png and fig11_control_servo.png")
     return summary
 

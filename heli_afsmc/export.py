@@ -136,10 +136,7 @@ class _Table:
 
     @staticmethod
     def _columns_of(ns, ok, fields: dict) -> dict:
-        cols = {"t": ns[ok] / 1e9}
-        for name, col in fields.items():
-            cols[name] = col[ok]
-        return cols
+        return {"t": ns[ok] / 1e9} | {name: col[ok] for name, col in fields.items()}
 
     def _joint_columns(self, datas) -> dict:
         # The columns are the first decodable message's names; a message naming others is left out.
@@ -169,10 +166,7 @@ class _Table:
             if self._decode is None:
                 raise ValueError(f"{self.type_name}: no ros2msg schema to decode it with")
         rows = [r for d in datas for r in _generic_rows(self._decode(d))]
-        names = {"t": None}
-        for r in rows:
-            names.update(dict.fromkeys(r))
-        return {n: [r.get(n) for r in rows] for n in names}
+        return {n: [r.get(n) for r in rows] for n in dict.fromkeys(["t", *(k for r in rows for k in r)])}
 
     def flush(self) -> None:
         import pyarrow as pa
@@ -184,14 +178,10 @@ class _Table:
             self.columns = list(cols)
         table = pa.table({c: cols.get(c, [None] * len(cols["t"])) for c in self.columns})
         if self.writer is None:
-            if self.fmt == "parquet":
-                import pyarrow.parquet as pq
+            import pyarrow.csv as pacsv
+            import pyarrow.parquet as pq
 
-                self.writer = pq.ParquetWriter(self.path, table.schema)
-            else:
-                import pyarrow.csv as pacsv
-
-                self.writer = pacsv.CSVWriter(self.path, table.schema)
+            self.writer = (pq.ParquetWriter if self.fmt == "parquet" else pacsv.CSVWriter)(self.path, table.schema)
             self.arrow_schema = table.schema
         self.writer.write_table(table.cast(self.arrow_schema))
         self.rows += table.num_rows

@@ -83,12 +83,16 @@ def plot_all(flights: dict[str, FlightRecord], out: Path, zoom: tuple[float, flo
         flights = {name: _until(rec, tmax) for name, rec in flights.items()}
     _COLOR_OF.clear()
     _COLOR_OF.update({name: CYCLE[i % len(CYCLE)] for i, name in enumerate(flights)})
-    if zoom is None:
-        end = min(r.t_command[-1] for r in flights.values() if len(r.t_command))
-        zoom = (60.0, 61.0) if end >= 61.0 else (max(0.0, end - 1.5), max(0.5, end - 0.5))
+    zoom = zoom or default_zoom(flights.values())
     paths = [_fig6(flights, out, fmt), _fig7(flights, out, fmt), _fig8(flights, out, fmt), _fig9(flights, out, zoom, fmt)]
     plt.close("all")
     return paths
+
+
+def default_zoom(records) -> tuple[float, float]:
+    """Fig. 9's zoom window: 60-61 s (inside the lateral wind), or the last whole second of a shorter flight."""
+    end = min(r.t_command[-1] for r in records if len(r.t_command))
+    return (60.0, 61.0) if end >= 61.0 else (max(0.0, end - 1.5), max(0.5, end - 0.5))
 
 
 def _fig6(flights, out, fmt):
@@ -103,7 +107,7 @@ def _fig6(flights, out, fmt):
     axes[0].legend(loc="upper right")
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(f"Fig. 6 - position tracking, {_title(flights)}")
-    return _save(fig, out / f"fig6_position.{fmt}")
+    return save_figure(fig, out / f"fig6_position.{fmt}")
 
 
 def _fig7(flights, out, fmt):
@@ -118,7 +122,7 @@ def _fig7(flights, out, fmt):
     ax.set_zlabel("z (m)")
     ax.legend()
     ax.set_title(f"Fig. 7 - 3D path, {_title(flights)}")
-    return _save(fig, out / f"fig7_path3d.{fmt}")
+    return save_figure(fig, out / f"fig7_path3d.{fmt}")
 
 
 def _fig8(flights, out, fmt):
@@ -136,32 +140,39 @@ def _fig8(flights, out, fmt):
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right")
     fig.suptitle(f"Fig. 8 - tracking error, {_title(flights)}")
-    return _save(fig, out / f"fig8_error.{fmt}")
+    return save_figure(fig, out / f"fig8_error.{fmt}")
 
 
 def _fig9(flights, out, zoom, fmt):
     fig, axes = plt.subplots(4, 2, figsize=(13, 10), gridspec_kw={"width_ratios": [3, 1]})
-    for i, act in enumerate(ACTUATORS):
-        full, z = axes[i]
+    for i, (full, z) in enumerate(axes):
         for name, rec in flights.items():
             full.plot(*_thin(rec.t_command, rec.actuators[:, i]), color=_color(name), lw=0.5, label=_label(name), alpha=0.8)
             m = (rec.t_command >= zoom[0]) & (rec.t_command <= zoom[1])
             z.step(rec.t_command[m], rec.actuators[m, i], where="post", color=_color(name), lw=0.8, label=_label(name))
+    return control_panels(fig, axes, zoom, f"Fig. 9 - control efforts Ua = [theta_m, theta_t, a_s, b_s], {_title(flights)}",
+                          out / f"fig9_control.{fmt}")
+
+
+def control_panels(fig, axes, zoom, title: str, path: Path, **legend) -> Path:
+    """Label, shade and save the (4, 2) actuator panels of Figs 9 and 11: full flight left, ``zoom`` right."""
+    for i, act in enumerate(ACTUATORS):
+        full, z = axes[i]
         full.set_ylabel(f"{act} (rad)")
         full.axvspan(*zoom, color="0.85")
         z.set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s" if i == 0 else "", fontsize=9)
         for ax in (full, z):
             ax.grid(alpha=0.3)
-    axes[0][0].legend(loc="upper right")
+    axes[0][0].legend(loc="upper right", **legend)
     axes[-1][0].set_xlabel("time (s)")
     axes[-1][1].set_xlabel("time (s)")
-    fig.suptitle(f"Fig. 9 - control efforts Ua = [theta_m, theta_t, a_s, b_s], {_title(flights)}")
+    fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, out / f"fig9_control.{fmt}")
+    return save_figure(fig, path)
 
 
-def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=110, bbox_inches="tight")
+def save_figure(fig, path: Path, dpi: int = 110, bbox_inches: str | None = "tight") -> Path:
+    fig.savefig(path, dpi=dpi, bbox_inches=bbox_inches)
     plt.close(fig)
     return path
 

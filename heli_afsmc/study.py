@@ -187,12 +187,7 @@ def _findings(summary: dict) -> list[str]:
 
 
 def _fig10(flights: list[Flight], out: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from heli_afsmc.figures import COLORS, _save
+    from heli_afsmc.figures import COLORS, plt, save_figure
 
     fig, ax = plt.subplots(figsize=(9, 5.5))
     x = np.array(LAGS_MS, dtype=float)
@@ -223,23 +218,15 @@ def _fig10(flights: list[Flight], out: Path) -> Path:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title("Fig. 10 - tracking against actuator lag (paper's figure-8)")
-    return _save(fig, out / "fig10_actuator_lag.png")
+    return save_figure(fig, out / "fig10_actuator_lag.png")
 
 
 def _fig11(flights: list[Flight], out: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from heli_afsmc.analysis.metrics import ACTUATORS
-    from heli_afsmc.figures import COLORS, _save
+    from heli_afsmc.figures import COLORS, control_panels, default_zoom, plt
 
     fig, axes = plt.subplots(4, 2, figsize=(13, 10), gridspec_kw={"width_ratios": [3, 1]})
-    end = min(f.record.t_command[-1] for f in flights if len(f.record.t_command))
-    zoom = (60.0, 61.0) if end >= 61.0 else (max(0.0, end - 1.5), max(0.5, end - 0.5))
-    for i, act in enumerate(ACTUATORS):
-        full, z = axes[i]
+    zoom = default_zoom([f.record for f in flights])
+    for i, (full, z) in enumerate(axes):
         for f in flights:
             rec, color = f.record, COLORS[f.controller]
             full.plot(rec.t_command, rec.actuators[:, i], color=color, lw=0.4, alpha=0.5, label=f"{f.controller.upper()} commanded")
@@ -247,17 +234,8 @@ def _fig11(flights: list[Flight], out: Path) -> Path:
             m = (rec.t_command >= zoom[0]) & (rec.t_command <= zoom[1])
             z.step(rec.t_command[m], rec.actuators[m, i], where="post", color=color, lw=0.5, alpha=0.6)
             z.plot(rec.t_command[m], rec.actuators_applied[m, i], color=color, lw=1.2)
-        full.set_ylabel(f"{act} (rad)")
-        full.axvspan(*zoom, color="0.85")
-        z.set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s" if i == 0 else "", fontsize=9)
-        for ax in (full, z):
-            ax.grid(alpha=0.3)
-    axes[0][0].legend(loc="upper right", fontsize=8)
-    axes[-1][0].set_xlabel("time (s)")
-    axes[-1][1].set_xlabel("time (s)")
-    fig.suptitle("Fig. 11 - control efforts on the servo profile (smooth laws): commanded (thin) and applied (thick) Ua")
-    fig.tight_layout()
-    return _save(fig, out / "fig11_control_servo.png")
+    return control_panels(fig, axes, zoom, "Fig. 11 - control efforts on the servo profile (smooth laws): commanded (thin) and applied (thick) Ua",
+                          out / "fig11_control_servo.png", fontsize=8)
 
 
 def _sig2(x: float) -> float:

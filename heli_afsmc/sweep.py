@@ -680,11 +680,8 @@ def rows_table(rows: list[dict[str, Any]]):
     """The rows as a pyarrow Table: columns in first-seen order, a missing value null, numbers float64 or int64."""
     import pyarrow as pa
 
-    names: dict[str, None] = {}
-    for r in rows:
-        names.update(dict.fromkeys(r))
     arrays, fields_ = [], []
-    for n in names:
+    for n in dict.fromkeys(k for r in rows for k in r):
         typ, vals = _column_type([r.get(n) for r in rows])
         arrays.append(pa.array(vals, type=typ))
         fields_.append(pa.field(n, typ))

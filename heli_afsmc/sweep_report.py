@@ -45,9 +45,7 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 def chattering_keys(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """The chattering columns the report uses: the first group of :data:`CHATTER_GROUPS` the rows have."""
-    names: dict[str, None] = {}
-    for r in rows:
-        names.update(dict.fromkeys(r))
+    names = dict.fromkeys(k for r in rows for k in r)
     for prefix in CHATTER_GROUPS:
         keys = [k for k in names if k.startswith(prefix)]
         if keys:
@@ -57,15 +55,9 @@ def chattering_keys(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 def numeric_dimensions(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """Sampled columns (``sample.*``) that hold numbers and vary."""
-    names: dict[str, None] = {}
-    for r in rows:
-        names.update(dict.fromkeys(k for k in r if k.startswith("sample.")))
-    out = []
-    for k in names:
-        vals = [r.get(k) for r in rows]
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals) and len(set(vals)) > 1:
-            out.append(k)
-    return out
+    names = dict.fromkeys(k for r in rows for k in r if k.startswith("sample."))
+    return [k for k in names if all(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool) for r in rows)
+            and len({r.get(k) for r in rows}) > 1]  # numbers checked first: a list value is unhashable
 
 
 def _values(rows, key) -> np.ndarray:
@@ -220,10 +212,7 @@ def _pct(v: float) -> str:
 
 
 def plot_cdf(rows, labels, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from heli_afsmc.figures import plt, save_figure
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for label in labels:
@@ -240,16 +229,11 @@ def plot_cdf(rows, labels, path: Path) -> Path:
     ax.legend()
     ax.set_title("Tracking error after 15 s over the sweep")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120, bbox_inches=None)
 
 
 def plot_sensitivity(rows, labels, path: Path, n_bars: int = 12) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from heli_afsmc.figures import plt, save_figure
 
     rho = spearman(rows, labels)
     ranked = ranked_dimensions(rho)
@@ -285,9 +269,7 @@ def plot_sensitivity(rows, labels, path: Path, n_bars: int = 12) -> Path:
         else:
             axs.set_axis_off()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120, bbox_inches=None)
 
 
 def write_report(rows: Sequence[Mapping[str, Any]], spec, out: Path, run=None) -> list[Path]:

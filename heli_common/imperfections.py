@@ -153,15 +153,16 @@ def _seed(key: str, v: Any) -> int:
     return v
 
 
-def _keys(key: str, data: Mapping, known: set[str]) -> None:
-    bad = sorted(set(data) - known)
+def checked_keys(key: str, data: Mapping, known) -> None:
+    """Refuse a key of ``data`` not in ``known`` (listed in its order, or sorted if a set)."""
+    bad = sorted(set(data) - set(known))
     if bad:
-        raise ScenarioError(f"scenario key '{key}.{bad[0]}': unknown; known: {', '.join(sorted(known))}")
+        raise ScenarioError(f"scenario key '{key}.{bad[0]}': unknown; known: {', '.join(sorted(known) if isinstance(known, set) else known)}")
 
 
 def turbulence_from_dict(data: Mapping[str, Any]) -> tuple[Turbulence, bool]:
     """``wind:`` as a mapping -> (turbulence, whether eq 5.50's wind is added, ``paper`` default true)."""
-    _keys("wind", data, {"model", "intensity", "sigma_mps", "length_m", "mean_mps", "airspeed_mps", "altitude_m",
+    checked_keys("wind", data, {"model", "intensity", "sigma_mps", "length_m", "mean_mps", "airspeed_mps", "altitude_m",
                          "drag_per_s", "seed", "paper"})
     if data.get("model") != "dryden":
         raise ScenarioError(f"scenario key 'wind.model': expected dryden, got {data.get('model')!r}")
@@ -196,12 +197,12 @@ def sensors_from_dict(data: Any, control_hz: int) -> Sensors:
     """``sensors:`` -> :class:`Sensors`; ``rate_hz`` and ``latency_s`` are checked against ``control_hz``."""
     if not isinstance(data, Mapping):
         raise ScenarioError(f"scenario key 'sensors': expected a map, got {data!r}")
-    _keys("sensors", data, set(Sensors.SIGMAS) | {"bias", "rate_hz", "latency_s", "seed"})
+    checked_keys("sensors", data, set(Sensors.SIGMAS) | {"bias", "rate_hz", "latency_s", "seed"})
     kw: dict[str, Any] = {k: checked_number(f"sensors.{k}", data[k], 0.0) for k in Sensors.SIGMAS if k in data}
     bias = data.get("bias", {})
     if not isinstance(bias, Mapping):
         raise ScenarioError(f"scenario key 'sensors.bias': expected a map, got {bias!r}")
-    _keys("sensors.bias", bias, set(Sensors.BIASES))
+    checked_keys("sensors.bias", bias, set(Sensors.BIASES))
     for k, f in Sensors.BIASES.items():
         if k in bias:
             kw[f] = _vector(f"sensors.bias.{k}", bias[k])

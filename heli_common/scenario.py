@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +18,7 @@ from heli_common.imperfections import (
     ScenarioError,
     Sensors,
     Turbulence,
+    checked_keys,
     checked_number,
     imperfection_specs,
     imperfections_from_parameters,
@@ -116,15 +117,13 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data, as in a scenario file."""
-        r = self.rates
         return {
             "initial_position": list(self.initial_position),
             "initial_yaw": self.initial_yaw,
             "duration_s": self.duration_s,
             "wind": self.wind if self.turbulence is None else self.turbulence.to_dict(paper=self.wind == "paper"),
             "plant_scale": dict(self.plant_scale),
-            "rates": {"physics_hz": r.physics_hz, "control_hz": r.control_hz,
-                      "approximation_hz": r.approximation_hz, "adaptation_hz": r.adaptation_hz},
+            "rates": asdict(self.rates),
             "trajectory": self.trajectory,
             "actuators": self.actuators.to_dict(),
         } | ({} if self.sensors is None else {"sensors": self.sensors.to_dict()})
@@ -144,10 +143,7 @@ def actuators_from_dict(data: Any) -> Actuators:
     applies to every actuator; ``.inf`` (YAML) or null means no limit."""
     if not isinstance(data, Mapping):
         raise ScenarioError(f"scenario key 'actuators': expected a map, got {data!r}")
-    known = ("profile", "delay_s", "tau_s", "rate_limit", "range", "flapping_tau_s")
-    bad = sorted(set(data) - set(known))
-    if bad:
-        raise ScenarioError(f"scenario key 'actuators.{bad[0]}': unknown; known: {', '.join(known)}")
+    checked_keys("actuators", data, ("profile", "delay_s", "tau_s", "rate_limit", "range", "flapping_tau_s"))
     profile = data.get("profile", "ideal")
     if profile not in ACTUATOR_PROFILES:
         raise ScenarioError(f"scenario key 'actuators.profile': expected one of {', '.join(ACTUATOR_PROFILES)}, got {profile!r}")
@@ -156,11 +152,7 @@ def actuators_from_dict(data: Any) -> Actuators:
         if extra:
             raise ScenarioError(f"scenario key 'actuators.{extra[0]}': only with profile servo (ideal actuators have no dynamics)")
         return Actuators()
-    kw: dict[str, Any] = {}
-    if "delay_s" in data:
-        kw["delay_s"] = checked_number("actuators.delay_s", data["delay_s"], 0.0)
-    if "flapping_tau_s" in data:
-        kw["flapping_tau_s"] = checked_number("actuators.flapping_tau_s", data["flapping_tau_s"], 0.0)
+    kw: dict[str, Any] = {k: checked_number(f"actuators.{k}", data[k], 0.0) for k in ("delay_s", "flapping_tau_s") if k in data}
     if "tau_s" in data:
         kw["tau_s"] = tuple(checked_number("actuators.tau_s", v, 0.0) for v in _per_actuator("actuators.tau_s", data["tau_s"]))
     if "rate_limit" in data:
@@ -242,11 +234,8 @@ def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None) -> Sc
         r = data["rates"]
         if not isinstance(r, Mapping):
             raise ScenarioError(f"scenario key 'rates': expected a map, got {r!r}")
-        fields_ = ("physics_hz", "control_hz", "approximation_hz", "adaptation_hz")
-        bad = sorted(set(r) - set(fields_))
-        if bad:
-            raise ScenarioError(f"scenario key 'rates.{bad[0]}': unknown; known: {', '.join(fields_)}")
-        vals = {f: getattr(rates, f) for f in fields_}
+        vals = asdict(rates)
+        checked_keys("rates", r, tuple(vals))
         for f, v in r.items():
             if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
                 raise ScenarioError(f"scenario key 'rates.{f}': expected a positive integer, got {v!r}")
@@ -327,16 +316,13 @@ def _from_param(x: float, zero_is_none: bool = False) -> float:
 
 
 def scenario_to_parameters(s: Scenario) -> dict[str, Any]:
-    r = s.rates
     out: dict[str, Any] = {
         "scenario.initial_position": [float(v) for v in s.initial_position],
         "scenario.initial_yaw": float(s.initial_yaw),
         "scenario.duration_s": float(s.duration_s),
         "scenario.wind": s.wind,
         "scenario.trajectory": s.trajectory,
-        "rates.physics_hz": r.physics_hz, "rates.control_hz": r.control_hz,
-        "rates.approximation_hz": r.approximation_hz, "rates.adaptation_hz": r.adaptation_hz,
-    }
+    } | {f"rates.{k}": v for k, v in asdict(s.rates).items()}
     out.update({f"plant_scale.{n}": float(s.plant_scale.get(n, 1.0)) for n in SCALABLE})
     out.update(imperfections_to_parameters(s.turbulence, s.sensors))
     a = s.actuators
@@ -358,7 +344,7 @@ def scenario_from_parameters(v: Mapping[str, Any]) -> Scenario:
         initial_yaw=float(v["scenario.initial_yaw"]),
         duration_s=float(v["scenario.duration_s"]),
         wind=v["scenario.wind"], plant_scale=scale, trajectory=v["scenario.trajectory"],
-        rates=Rates(**{k: int(v[f"rates.{k}"]) for k in ("physics_hz", "control_hz", "approximation_hz", "adaptation_hz")}),
+        rates=Rates.from_parameters(v),
         actuators=_actuators_from_parameters(v),
     )
 

@@ -110,14 +110,8 @@ class SlidingController:
         """Load the compiled tick (numba's disk cache, ~0.2 s once per process) now, on scratch
         copies of the state, so that the first real tick is not late (in a paced flight a late
         first command would trip the plant's failsafe)."""
-        self._tick(np.zeros(STATE_SIZE), np.zeros(REFERENCE_SIZE), kernel.RESTART | kernel.ADAPT | kernel.APPROX | kernel.CONTROL,
-                   self.filter.x.copy(), self.theta.copy(), self.f_hat.copy(), self.xi.copy(), self.outputs.copy())
-
-    def _tick(self, meas, ref, loops, filter_state, theta, f_hat, xi, outputs) -> None:
-        """:func:`kernel.step` on this controller's gains, filter matrices and fuzzy sets, with the given state."""
-        b, f = self.basis, self.filter
-        kernel.step(meas, ref, loops, self.law_params, filter_state, f.transition, f.input_gain, theta, f_hat, b.e_centers, b.e_inv,
-                    b.edot_centers, b.edot_inv, xi, outputs)
+        kernel.step(np.zeros(STATE_SIZE), np.zeros(REFERENCE_SIZE), kernel.RESTART | kernel.ADAPT | kernel.APPROX | kernel.CONTROL,
+                    *(a.copy() for a in self.kernel_arguments()))
 
     def kernel_arguments(self) -> tuple:
         """:func:`kernel.step`'s arguments after ``loops``: this controller's gains, filter state and
@@ -137,15 +131,12 @@ class SlidingController:
         self.theta = np.zeros((6, 1))
         self.xi = np.zeros((6, 1))
 
-    def _gains_of(self, config: ControllerConfig) -> SwitchingGains:
-        raise NotImplementedError
-
     def retune(self, config: ControllerConfig) -> None:
         """Take new gains (same rates), keeping the filter state and what was learned.
 
         The command filter's pole is fixed at construction: changing it needs a new controller."""
         self.config = config
-        self.gains = self._gains_of(config)
+        self.gains: SwitchingGains = getattr(config, self.name)  # config.smc or config.afsmc
         self.c = np.concatenate([config.c_position, config.c_attitude])
         self.k = np.concatenate([config.k_position, config.k_attitude])
         self.eta = np.concatenate([self.gains.eta_position, self.gains.eta_attitude])
@@ -181,7 +172,7 @@ class SlidingController:
         if self._restart:
             loops |= kernel.RESTART
             self._restart = False
-        self._tick(meas, ref, loops, self.filter.x, self.theta, self.f_hat, self.xi, self.outputs)
+        kernel.step(meas, ref, loops, *self.kernel_arguments())
         return self.outputs
 
     def step(self, x: VehicleState, ref: Reference, loops: Loops = ALL_LOOPS) -> ControlOutput | None:
@@ -197,9 +188,6 @@ class SMC(SlidingController):
     """Traditional sliding-mode control (3.34) on the nominal model, hierarchical."""
 
     name = "smc"
-
-    def _gains_of(self, config: ControllerConfig) -> SwitchingGains:
-        return config.smc
 
 
 class AFSMC(SlidingController):
@@ -238,9 +226,6 @@ class AFSMC(SlidingController):
         self.theta = np.zeros((6, self.basis.rules))
         self.xi = np.zeros((6, self.basis.rules))
 
-    def _gains_of(self, config: ControllerConfig) -> SwitchingGains:
-        return config.afsmc
-
     def fuzzy_domain_s(self) -> np.ndarray:
         """``|S|`` (6,) at the edge of each channel's fuzzy domain: ``max |e_dot centre| + c max |e centre|``."""
         b = self.basis
@@ -262,9 +247,7 @@ class AFSMC(SlidingController):
 
 def make_controller(config: ControllerConfig, name: str | None = None, params: HeliParams = NOMINAL) -> SlidingController:
     """The controller called ``name`` (default: ``config.controller``)."""
-    name = name or config.controller
-    if name == "afsmc":
-        return AFSMC(config, params)
-    if name == "smc":
-        return SMC(config, params)
-    raise ValueError(f"controller: unknown {name!r}; choose afsmc or smc")
+    cls = {"afsmc": AFSMC, "smc": SMC}.get(name or config.controller)
+    if cls is None:
+        raise ValueError(f"controller: unknown {name or config.controller!r}; choose afsmc or smc")
+    return cls(config, params)

@@ -94,10 +94,7 @@ def _mismatch_into(states, uas, u_nominal, plant, nominal, out):
         derivative_into(states[i], f, plant, calm, k)
         # The nominal model (2.10-2.14): the thrust Tm along body z and the torques Q of the
         # simplified rotor map, through the same rigid body with the nominal mass and inertia.
-        fn[2] = u_nominal[i, 0]
-        fn[3] = u_nominal[i, 1]
-        fn[4] = u_nominal[i, 2]
-        fn[5] = u_nominal[i, 3]
+        fn[2:6] = u_nominal[i]
         derivative_into(states[i], fn, nominal, calm, kn)
         for j in range(3):
             out[i, j] = k[3 + j] - kn[3 + j]
@@ -147,10 +144,7 @@ def design_corners(delta: float) -> dict[str, dict[str, float]]:
             corners[f"{group}{label}"] = dict.fromkeys(names, 1.0 + sign * delta)
     for signs in product((1.0, -1.0), repeat=len(GROUPS)):
         label = " ".join(f"{g}{'+' if s > 0 else '-'}" for g, s in zip(GROUPS, signs))
-        scale: dict[str, float] = {}
-        for names, s in zip(GROUPS.values(), signs):
-            scale |= dict.fromkeys(names, 1.0 + s * delta)
-        corners[label] = scale
+        corners[label] = {n: 1.0 + s * delta for names, s in zip(GROUPS.values(), signs) for n in names}
     return corners
 
 

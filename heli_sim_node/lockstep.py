@@ -209,3 +209,141 @@ def behind(figures: dict, tolerance: float = 0.99) -> str | None:
     return (f"the flight did not keep time: {figures['realtime_factor']:.2f}x real time at pace {figures['pace']:g}, "
             f"{missing} of {figures['ticks']} ticks without a command, failsafe hold {figures['failsafe_hold_events']} / "
             f"trim {figures['failsafe_trim_events']} time(s), latency p99 " + ("n/a" if p99 is None else f"{p99:.1f} ms"))
+
+
+class CommandOutcome(Enum):
+    """What an actuator command does to the flight (:meth:`PlantFlight.command`)."""
+
+    STEP = "step"  # lockstep: the command of the current tick: integrate the tick now
+    HELD = "held"  # paced: applied from the next timer step on
+    RESUMED = "resumed"  # paced: applied, and it ends the failsafe that was on (:attr:`PlantFlight.ended_failsafe`)
+    STALE = "stale"  # paced: out of order, or older than max_command_age_s: dropped
+    IGNORED = "ignored"  # lockstep: a duplicate or a stale command (lockstep moved on), or no flight under way
+
+
+@dataclass(frozen=True)
+class FlightTiming:
+    """The plant node's timing parameters (:data:`heli_sim_node.config.SIM_SPECS`): wall seconds
+    for the start and lockstep, sim seconds for the paced failsafe."""
+
+    start_settle_s: float
+    start_timeout_s: float
+    retry_s: float
+    lockstep_timeout_s: float
+    stale_hold_s: float
+    stale_trim_s: float
+    max_command_age_s: float
+
+    @classmethod
+    def from_parameters(cls, params: dict) -> FlightTiming:
+        return cls(**{name: float(params[name]) for name in cls.__dataclass_fields__})
+
+
+class PlantFlight:
+    """One flight of the plant in control ticks, without ROS: the start, lockstep or paced
+    stepping of ``sim`` (a :class:`heli_sim_node.simulator.Simulator`), the failsafe, latency and
+    the end. The node feeds it events and wall times (steady clock) and publishes the state of
+    :attr:`tick` whenever a method says a step happened.
+
+    ``pace`` 0 is lockstep: tick k is integrated once the command stamped ``t_k`` arrives. ``pace``
+    > 0: a timer steps the plant with the newest command (:meth:`paced_step`)."""
+
+    def __init__(self, sim, duration_s: float, pace: float, timing: FlightTiming, now_wall: float) -> None:
+        rates = sim.rates
+        self.sim, self.pace, self.timing = sim, pace, timing
+        self.control_hz, self.period_ns = rates.control_hz, rates.control_period_ns
+        self.n_ticks = int(round(duration_s * rates.control_hz))
+        self.tick = 0
+        self.started = self.finished = False
+        self.error: str | None = None
+        self.ended_failsafe: FailsafeMode | None = None  # the failsafe the last RESUMED command ended
+        self.gate = StartGate(timing.start_settle_s, timing.start_timeout_s, now_wall)
+        self.watchdog = LockstepWatchdog(timing.retry_s, timing.lockstep_timeout_s, now_wall)
+        self.failsafe = PacedFailsafe(rates.control_hz, timing.stale_hold_s, timing.stale_trim_s, timing.max_command_age_s)
+        self.latency = LatencyLog(self.n_ticks)
+        self._wall_span: list[float] = []  # wall time of the first step, and of the last once the flight ends
+
+    def stamp_ns(self) -> int:
+        """Sim time of the current tick, ns."""
+        return self.tick * self.period_ns
+
+    def published(self, wall_ns: int) -> None:
+        """The state of the current tick went out at ``wall_ns``."""
+        self.watchdog.published(wall_ns / 1e9)
+        self.latency.sent(self.tick, wall_ns)
+
+    def try_start(self, graph_ready: bool, now_wall: float) -> StartDecision:
+        """Before the first step: START (publish the first state) once the graph is ready and
+        settled; TIMEOUT ends the flight with :attr:`error`."""
+        decision = self.gate.poll(graph_ready, now_wall)
+        if decision is StartDecision.START:
+            self.started = True
+            self._wall_span = [now_wall]
+            self.watchdog.progressed(now_wall)
+            self.failsafe.restart(self.tick)
+        elif decision is StartDecision.TIMEOUT:
+            self.fail(f"no controller/inverter appeared within {self.timing.start_timeout_s:g} s; is the graph running?", now_wall)
+        return decision
+
+    def check_lockstep(self, now_wall: float) -> WatchdogDecision:
+        """Lockstep, under way: RETRY (publish the same state again) or DEAD (ended, :attr:`error`)."""
+        decision = self.watchdog.poll(now_wall)
+        if decision is WatchdogDecision.DEAD:
+            self.fail(f"lockstep: no actuator command for t = {self.stamp_ns() / 1e9:.3f} s within "
+                      f"{self.timing.lockstep_timeout_s:g} s; a node of the graph is missing or dead", now_wall)
+        return decision
+
+    def command(self, ns: int, ua, wall_ns: int) -> CommandOutcome:
+        """An actuator command ``ua`` (4,) stamped ``ns`` arrived at ``wall_ns``."""
+        if ns % self.period_ns == 0:
+            self.latency.received(ns // self.period_ns, wall_ns)
+        if self.pace > 0.0:
+            was = self.failsafe.mode
+            if not self.failsafe.accept(ns, self.stamp_ns(), self.tick):
+                return CommandOutcome.STALE
+            self.sim.set_command(ua)
+            self.ended_failsafe = None if was is FailsafeMode.NONE else was
+            return CommandOutcome.HELD if was is FailsafeMode.NONE else CommandOutcome.RESUMED
+        if self.finished or not self.started or ns != self.stamp_ns():
+            return CommandOutcome.IGNORED
+        self.sim.set_command(ua)
+        self.watchdog.progressed(wall_ns / 1e9)
+        return CommandOutcome.STEP
+
+    def paced_failsafe(self) -> FailsafeMode | None:
+        """Paced, before a timer step: the failsafe mode that begins now (TRIM has applied the hover trim)."""
+        began = self.failsafe.step(self.tick)
+        if began is FailsafeMode.TRIM:
+            self.sim.set_command(self.sim.trim)
+        return began
+
+    def advance(self, now_wall: float) -> None:
+        """Integrate one control tick with the held command; the flight ends at its last tick, or
+        with :attr:`error` when the state becomes non-finite."""
+        self.sim.advance(self.sim.rates.substeps)
+        self.tick += 1
+        if self.sim.diverged():
+            self.fail("the plant state became non-finite", now_wall)
+        elif self.tick >= self.n_ticks:
+            self._finish(now_wall)
+
+    def fail(self, reason: str, now_wall: float) -> None:
+        self.error = reason
+        self._finish(now_wall)
+
+    def _finish(self, now_wall: float) -> None:
+        self.finished = True
+        if len(self._wall_span) == 1:
+            self._wall_span.append(now_wall)
+
+    def timekeeping(self, now_wall: float) -> dict:
+        """How the flight keeps (kept) time so far: :func:`timekeeping`."""
+        span = self._wall_span
+        wall_s = 0.0 if not span else (span[1] if len(span) > 1 else now_wall) - span[0]
+        return timekeeping(self.pace, self.tick, self.control_hz, wall_s, self.latency, self.failsafe.counts)
+
+    def summary(self, now_wall: float) -> str:
+        """The flight's end, one log line: how it kept time."""
+        figures = self.timekeeping(now_wall)
+        rate = f"{figures['realtime_factor'] or 0:.2f}x real time"
+        return behind(figures) or (f"kept time: {rate} at pace {self.pace:g}" if self.pace else f"lockstep: {rate}")

@@ -33,37 +33,25 @@ from heli_common.scenario import scenario_from_parameters
 from heli_common.signals import ATTITUDE, BODY_RATES, POSITION, VELOCITY
 from heli_common.validation import BadMessageError
 from heli_sim_node.config import NODE_NAME, SIM_SPECS
-from heli_sim_node.lockstep import (
-    FailsafeMode,
-    LatencyLog,
-    LockstepWatchdog,
-    PacedFailsafe,
-    StartDecision,
-    StartGate,
-    WatchdogDecision,
-    behind,
-    timekeeping,
-)
+from heli_sim_node.lockstep import CommandOutcome, FailsafeMode, FlightTiming, PlantFlight, StartDecision, WatchdogDecision
 from heli_sim_node.simulator import Simulator
 
 
 class HeliSimNode(Node):
-    """The full nonlinear plant (:mod:`heli_sim_node.dynamics`) behind ROS topics; the decisions of
-    :mod:`heli_sim_node.lockstep` (start, retry, failsafe, latency) carried out on them."""
+    """The full nonlinear plant (:mod:`heli_sim_node.dynamics`) behind ROS topics: the events of
+    the graph go to a :class:`~heli_sim_node.lockstep.PlantFlight`, its steps go out as messages."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.params = declare(self, SIM_SPECS)
         self.scenario = scenario_from_parameters(self.params)
         self.sim = Simulator(self.scenario)
-        rates = self.scenario.rates
-        self.period_ns = rates.control_period_ns
-        self.n_ticks = int(round(self.scenario.duration_s * rates.control_hz))
-        self.tick = 0
-        self.started = False
-        self.finished = False
-        self.error: str | None = None
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.flight = PlantFlight(self.sim, self.scenario.duration_s, self.params["pace"], FlightTiming.from_parameters(self.params),
+                                  self._wall())
         self._waiting: list[tuple[int, Future]] = []
+        self._reported = False  # the end of the flight logged and published
+
         def publisher(msg_type, topic, profile=qos.FLIGHT_DATA):
             return self.create_publisher(msg_type, topic, profile, event_callbacks=qos.publisher_events())
 
@@ -82,31 +70,17 @@ class HeliSimNode(Node):
         self.sub_actuators = self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, raw=True,
                                                       event_callbacks=qos.subscription_events())
         messages.load_compiled()
-        self.guard = InputGuard(self, stamp_ns=self.stamp_ns, extra=self.timekeeping)
-        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        now = self._wall()
-        self.gate = StartGate(self.params["start_settle_s"], self.params["start_timeout_s"], now)
-        self.watchdog = LockstepWatchdog(self.params["retry_s"], self.params["lockstep_timeout_s"], now)
-        self.failsafe = PacedFailsafe(rates.control_hz, self.params["stale_hold_s"], self.params["stale_trim_s"],
-                                      self.params["max_command_age_s"])
-        self.latency = LatencyLog(self.n_ticks)
-        self._wall_span: list[float] = []  # wall time of the first step, and of the last once the flight ends
-        self.pace = self.params["pace"]
-        if self.pace > 0.0:
-            self.create_timer(1.0 / (rates.control_hz * self.pace), self._paced_step, clock=self.steady)
+        self.guard = InputGuard(self, stamp_ns=self.flight.stamp_ns, extra=lambda: self.flight.timekeeping(self._wall()))
+        if self.flight.pace > 0.0:
+            self.create_timer(1.0 / (self.scenario.rates.control_hz * self.flight.pace), self._paced_step, clock=self.steady)
         else:
-            self.create_timer(min(0.05, self.params["retry_s"]), self._watchdog, clock=self.steady)
+            self.create_timer(min(0.05, self.params["retry_s"]), self._lockstep_watch, clock=self.steady)
 
     def _wall(self) -> float:
         return self.steady.now().nanoseconds / 1e9
 
-    # -- publishing -------------------------------------------------------------------------
-
-    def stamp_ns(self) -> int:
-        return self.tick * self.period_ns
-
     def _publish_state(self) -> None:
-        ns = self.stamp_ns()
+        ns = self.flight.stamp_ns()
         s = self.sim.state
         m = self.sim.sensed_state()
         self.pub_clock.publish(messages.clock(ns))
@@ -115,9 +89,7 @@ class HeliSimNode(Node):
         self.pub_truth_pose.publish(messages.pose(ns, s[POSITION], s[ATTITUDE]))
         self.pub_truth_twist.publish(messages.twist(ns, s[VELOCITY], s[BODY_RATES]))
         self.pub_wind.publish(messages.vector(ns, self.sim.wind(ns / 1e9)))
-        wall_ns = self.steady.now().nanoseconds
-        self.watchdog.published(wall_ns / 1e9)
-        self.latency.sent(self.tick, wall_ns)
+        self.flight.published(self.steady.now().nanoseconds)
 
     def _on_recorder_ready(self, msg: Bool) -> None:
         self.recorder_ready = bool(msg.data)
@@ -132,31 +104,33 @@ class HeliSimNode(Node):
         return not self.required or self.matches.satisfied(self.required, own)
 
     def _advance(self) -> None:
-        self.pub_applied.publish(messages.joint(self.stamp_ns(), self.sim.applied()))
-        self.sim.advance(self.scenario.rates.substeps)
-        self.tick += 1
-        if self.sim.diverged():
-            self._fail("the plant state became non-finite")
-            return
-        self._publish_state()
-        if self.tick >= self.n_ticks:
-            self._finish()
-        self._notify()
+        self.pub_applied.publish(messages.joint(self.flight.stamp_ns(), self.sim.applied()))
+        self.flight.advance(self._wall())
+        if not self.flight.error:
+            self._publish_state()
+        self._ended()
+
+    def _ended(self) -> None:
+        """Once the flight has ended: its timekeeping goes out on /diagnostics (the recorder keeps
+        it) and to the log; whoever waits for a tick is told."""
+        if self.flight.finished and not self._reported:
+            self._reported = True
+            if self.flight.error:
+                self.get_logger().error(self.flight.error)
+            self.guard.publish()
+            self.get_logger().info(self.flight.summary(self._wall()))
+        done = [(t, f) for t, f in self._waiting if self.flight.finished or self.flight.tick >= t]
+        for item in done:
+            self._waiting.remove(item)
+            item[1].set_result(self.flight.tick)
 
     def future_at_tick(self, tick: int) -> Future:
         """A future that is done once the plant has reached ``tick`` or the flight has ended (an
         in-process engine spins its executor until it: ``spin_until_future_complete``)."""
         f = Future()
         self._waiting.append((tick, f))
-        self._notify()
+        self._ended()
         return f
-
-    def _notify(self) -> None:
-        if self._waiting:
-            done = [(t, f) for t, f in self._waiting if self.finished or self.tick >= t]
-            for item in done:
-                self._waiting.remove(item)
-                item[1].set_result(self.tick)
 
     def flush_outputs(self, timeout_s: float = 2.0) -> None:
         """Before exiting: wait until subscribers acknowledged the last step (reliable QoS)."""
@@ -164,53 +138,21 @@ class HeliSimNode(Node):
                     self.pub_applied, self.guard.pub):
             pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
-    def timekeeping(self) -> dict:
-        """How the flight keeps (kept) time so far: :func:`heli_sim_node.lockstep.timekeeping`."""
-        span = self._wall_span
-        wall_s = 0.0 if not span else (span[1] if len(span) > 1 else self._wall()) - span[0]
-        return timekeeping(self.pace, self.tick, self.scenario.rates.control_hz, wall_s, self.latency, self.failsafe.counts)
-
-    def _finish(self) -> None:
-        """The flight ends: its timekeeping goes out on /diagnostics (the recorder keeps it) and to the log."""
-        self.finished = True
-        if len(self._wall_span) == 1:
-            self._wall_span.append(self._wall())
-        self.guard.publish()
-        figures = self.timekeeping()
-        rate = f"{figures['realtime_factor'] or 0:.2f}x real time"
-        self.get_logger().info(behind(figures) or (f"kept time: {rate} at pace {self.pace:g}" if self.pace else f"lockstep: {rate}"))
-
-    def _fail(self, reason: str) -> None:
-        self.error = reason
-        self.get_logger().error(reason)
-        self._finish()
-        self._notify()
-
-    # -- start and lockstep -------------------------------------------------------------------
-
-    def _try_start(self) -> None:
-        decision = self.gate.poll(self._graph_ready(), self._wall())
+    def _start(self) -> None:
+        decision = self.flight.try_start(self._graph_ready(), self._wall())
         if decision is StartDecision.START:
-            self.started = True
-            self._wall_span = [self._wall()]
-            self.watchdog.progressed(self._wall())
-            self.get_logger().info(f"flight started: {self.n_ticks} ticks, pace {self.pace:g}")
+            self.get_logger().info(f"flight started: {self.flight.n_ticks} ticks, pace {self.flight.pace:g}")
             self._publish_state()
-        elif decision is StartDecision.TIMEOUT:
-            self._fail(f"no controller/inverter appeared within {self.params['start_timeout_s']} s; is the graph running?")
+        self._ended()
 
-    def _watchdog(self) -> None:
-        if self.finished:
+    def _lockstep_watch(self) -> None:
+        if self.flight.finished:
             return
-        if not self.started:
-            self._try_start()
-            return
-        decision = self.watchdog.poll(self._wall())
-        if decision is WatchdogDecision.DEAD:
-            self._fail(f"lockstep: no actuator command for t = {self.stamp_ns() / 1e9:.3f} s within "
-                       f"{self.params['lockstep_timeout_s']} s; a node of the graph is missing or dead")
-        elif decision is WatchdogDecision.RETRY:
+        if not self.flight.started:
+            self._start()
+        elif self.flight.check_lockstep(self._wall()) is WatchdogDecision.RETRY:
             self._publish_state()
+        self._ended()
 
     def _on_actuators(self, data: bytes) -> None:
         try:
@@ -218,50 +160,38 @@ class HeliSimNode(Node):
         except BadMessageError as exc:
             self.guard.refused(topics.ACTUATORS, exc)
             return
-        if ns % self.period_ns == 0:
-            self.latency.received(ns // self.period_ns, self.steady.now().nanoseconds)
-        if self.pace > 0.0:
-            was = self.failsafe.mode
-            if not self.failsafe.accept(ns, self.stamp_ns(), self.tick):
-                self.guard.event("stale command dropped")  # out of order, or older than max_command_age_s
-                return
-            if was is not FailsafeMode.NONE:
-                self.get_logger().info(f"actuator commands are back at t = {self.stamp_ns() / 1e9:.3f} s: failsafe {was.value} ends")
-            self.sim.set_command(ua)
-            return
-        if self.finished or not self.started or ns != self.stamp_ns():
-            return  # a duplicate or a stale command: lockstep already moved on
-        self.sim.set_command(ua)
-        self.watchdog.progressed(self._wall())
-        self._advance()
-
-    # -- paced ------------------------------------------------------------------------------
+        outcome = self.flight.command(ns, ua, self.steady.now().nanoseconds)
+        if outcome is CommandOutcome.STEP:
+            self._advance()
+        elif outcome is CommandOutcome.STALE:
+            self.guard.event("stale command dropped")  # out of order, or older than max_command_age_s
+        elif outcome is CommandOutcome.RESUMED:
+            self.get_logger().info(f"actuator commands are back at t = {self.flight.stamp_ns() / 1e9:.3f} s: "
+                                   f"failsafe {self.flight.ended_failsafe.value} ends")
 
     def _paced_step(self) -> None:
-        if self.finished:
+        if self.flight.finished:
             return
-        if not self.started:
-            self._try_start()
-            self.failsafe.restart(self.tick)
+        if not self.flight.started:
+            self._start()
             return
-        began = self.failsafe.step(self.tick)
-        if began is FailsafeMode.TRIM:
-            self.sim.set_command(self.sim.trim)
-            self.guard.event("failsafe trim", f"no actuator command for {self.failsafe.age_s(self.tick):.2f} s of sim time: "
-                             "applying hover trim", "error")
-        elif began is FailsafeMode.HOLD:
-            self.guard.event("failsafe hold", f"no actuator command for {self.failsafe.age_s(self.tick):.2f} s of sim time: "
-                             "holding the last one")
+        began = self.flight.paced_failsafe()
+        if began is not None:
+            age = f"no actuator command for {self.flight.failsafe.age_s(self.flight.tick):.2f} s of sim time"
+            if began is FailsafeMode.TRIM:
+                self.guard.event("failsafe trim", f"{age}: applying hover trim", "error")
+            else:
+                self.guard.event("failsafe hold", f"{age}: holding the last one")
         self._advance()
 
 
 def _fly(node: HeliSimNode, executor) -> int:
     """Spin until the flight ends, make sure its last step went out, report the latency."""
-    while rclpy.ok() and not node.finished:
+    while rclpy.ok() and not node.flight.finished:
         executor.spin_once(timeout_sec=0.1)
     node.flush_outputs()
-    node.get_logger().info(node.latency.summary())
-    return 1 if node.error else 0
+    node.get_logger().info(node.flight.latency.summary())
+    return 1 if node.flight.error else 0
 
 
 def main(args=None) -> int:

@@ -3,15 +3,20 @@
 import numpy as np
 import pytest
 
+from heli_common.scenario import load_scenario
 from heli_sim_node.lockstep import (
+    CommandOutcome,
     FailsafeMode,
+    FlightTiming,
     LatencyLog,
     LockstepWatchdog,
     PacedFailsafe,
+    PlantFlight,
     StartDecision,
     StartGate,
     WatchdogDecision,
 )
+from heli_sim_node.simulator import Simulator
 
 
 def test_start_waits_for_the_graph_then_settles():
@@ -72,3 +77,70 @@ def test_latency_log_counts_each_tick_once_and_keeps_the_first_send():
     assert log.count == 1 and log.latencies_ns[0] == 2_000
     assert "median 0.002 ms" in log.summary()
     assert np.all(log.latencies_ns[1:] == 0)
+
+
+# -- PlantFlight: the whole flight's rules on a real (pure) simulator, wall times given by hand --
+
+TIMING = FlightTiming(start_settle_s=0.3, start_timeout_s=5.0, retry_s=1.0, lockstep_timeout_s=10.0, stale_hold_s=0.02,
+                      stale_trim_s=0.05, max_command_age_s=0.1)
+UA = (0.9, 2.9, 0.01, -0.01)
+
+
+def plant_flight(pace: float, duration_s: float = 0.01) -> PlantFlight:
+    sim = Simulator(load_scenario(None).with_duration(duration_s))
+    flight = PlantFlight(sim, duration_s, pace, TIMING, now_wall=0.0)
+    assert flight.try_start(True, 0.0) is StartDecision.WAIT and flight.try_start(True, 0.4) is StartDecision.START
+    return flight
+
+
+def test_lockstep_integrates_a_tick_only_for_its_own_command_and_ends_at_the_last():
+    flight = plant_flight(pace=0.0)  # 5 ticks at 500 Hz
+    period = flight.period_ns
+    assert flight.command(period, UA, 0) is CommandOutcome.IGNORED  # for a later tick
+    for k in range(flight.n_ticks):
+        assert flight.command(k * period, UA, 0) is CommandOutcome.STEP
+        flight.advance(1.0)
+        assert flight.command(k * period, UA, 0) is CommandOutcome.IGNORED  # a duplicate: lockstep moved on
+    assert flight.finished and flight.error is None and flight.tick == 5
+    np.testing.assert_array_equal(flight.sim.applied(), UA)
+
+
+def test_lockstep_fails_the_flight_when_no_command_comes():
+    flight = plant_flight(pace=0.0)
+    assert flight.check_lockstep(1.5) is WatchdogDecision.RETRY
+    assert flight.check_lockstep(10.5) is WatchdogDecision.DEAD
+    assert flight.finished and "no actuator command for t = 0.000 s within 10 s" in flight.error
+
+
+def test_a_flight_that_never_sees_its_graph_fails_at_the_start_timeout():
+    flight = PlantFlight(Simulator(load_scenario(None).with_duration(0.01)), 0.01, 0.0, TIMING, now_wall=0.0)
+    assert flight.try_start(False, 5.1) is StartDecision.TIMEOUT
+    assert flight.finished and not flight.started and "within 5 s" in flight.error
+
+
+def test_paced_commands_are_held_stale_ones_dropped_and_missing_ones_replaced_by_hold_then_trim():
+    flight = plant_flight(pace=1.0, duration_s=1.0)
+    assert flight.command(0, UA, 0) is CommandOutcome.HELD
+    for _ in range(10):  # 20 ms without a command: hold
+        assert flight.paced_failsafe() is None
+        flight.advance(1.0)
+    assert flight.paced_failsafe() is FailsafeMode.HOLD
+    for _ in range(15):
+        flight.advance(1.0)
+        began = flight.paced_failsafe()
+    assert began is FailsafeMode.TRIM  # 50 ms: the hover trim replaces the held command
+    np.testing.assert_array_equal(flight.sim.applied(), flight.sim.trim)
+    now = flight.stamp_ns()
+    assert flight.command(now - 101_000_000, UA, 0) is CommandOutcome.STALE  # older than max_command_age_s
+    assert flight.command(now, UA, 0) is CommandOutcome.RESUMED and flight.ended_failsafe is FailsafeMode.TRIM
+    assert flight.command(now - 2_000_000, UA, 0) is CommandOutcome.STALE  # out of order
+    assert flight.command(now, UA, 0) is CommandOutcome.HELD
+
+
+def test_a_non_finite_plant_state_ends_the_flight_with_an_error():
+    flight = plant_flight(pace=0.0)
+    flight.sim.state[0] = np.nan
+    flight.command(0, UA, 0)
+    flight.advance(1.0)
+    assert flight.finished and flight.error == "the plant state became non-finite"
+    assert flight.timekeeping(1.0)["ticks"] == 1

@@ -22,7 +22,7 @@ FAST = {"heli_sim_node": {"lockstep_timeout_s": 1.0, "retry_s": 0.3}}
 
 def test_lockstep_stops_with_a_clear_error_when_a_node_dies(tmp_path, domain_id):
     def kill_controller(nodes, ex):
-        if nodes["heli_sim_node"].tick >= 200 and nodes["heli_controller_node"] in ex.get_nodes():
+        if nodes["heli_sim_node"].flight.tick >= 200 and nodes["heli_controller_node"] in ex.get_nodes():
             ex.remove_node(nodes["heli_controller_node"])  # no longer spun: as dead as a crashed process
 
     with pytest.raises(RuntimeError, match="missing or dead"):
@@ -34,9 +34,9 @@ def test_paced_failsafe_holds_then_trims_and_recovers(tmp_path, domain_id):
 
     def outage(nodes, ex):
         sim, ctrl = nodes["heli_sim_node"], nodes["heli_controller_node"]
-        if 500 <= sim.tick < 1000 and ctrl in ex.get_nodes():
+        if 500 <= sim.flight.tick < 1000 and ctrl in ex.get_nodes():
             ex.remove_node(ctrl)
-        elif sim.tick >= 1000 and ctrl not in ex.get_nodes():
+        elif sim.flight.tick >= 1000 and ctrl not in ex.get_nodes():
             ex.add_node(ctrl)
         state["sim"] = sim
 
@@ -46,7 +46,7 @@ def test_paced_failsafe_holds_then_trims_and_recovers(tmp_path, domain_id):
     res = fly_graph(hover, "afsmc", tmp_path, pace=0.5, domain_id=domain_id, fault=outage)
     sim = state["sim"]
     assert sim.guard.events["failsafe hold"] >= 1 and sim.guard.events["failsafe trim"] >= 1
-    assert sim.failsafe.mode is FailsafeMode.NONE  # commands came back
+    assert sim.flight.failsafe.mode is FailsafeMode.NONE  # commands came back
     # What the flight reports (from its bag) is what the plant logged: one hold, one trim, and commands for the rest.
     rt = metrics_from_bag(res.bag_path)["realtime"]
     assert rt["failsafe_hold_events"] == sim.guard.events["failsafe hold"]
@@ -77,9 +77,9 @@ def test_hostile_publisher_is_dropped_counted_and_the_flight_goes_on(tmp_path, d
             ex.add_node(n)
             seen["nodes"] = nodes
         sim = nodes["heli_sim_node"]
-        if sim.tick - seen.get("last", -100) >= 50:  # every 50 ticks or so (this hook runs about every 0.1 s)
-            seen["last"] = sim.tick
-            stamp = to_time(sim.stamp_ns())
+        if sim.flight.tick - seen.get("last", -100) >= 50:  # every 50 ticks or so (this hook runs about every 0.1 s)
+            seen["last"] = sim.flight.tick
+            stamp = to_time(sim.flight.stamp_ns())
             pose = PoseStamped()
             pose.header.stamp = stamp
             pose.pose.position.x = math.nan

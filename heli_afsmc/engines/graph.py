@@ -224,6 +224,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             for name in NODES:
                 nodes.append(classes[name](context=ctx, cli_args=cli))
             sim, recorder = nodes[0], nodes[-1]
+            plant_flight = sim.flight  # the plant's ticks, start and end
             if live_port is not None:
                 from heli_foxglove_bridge.live import LiveView
 
@@ -235,7 +236,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             ex = make_executor(executor, ctx)
             for n in nodes:
                 ex.add_node(n)
-            final_ns = sim.n_ticks * sim.period_ns
+            final_ns = plant_flight.n_ticks * plant_flight.period_ns
             wall0 = time.perf_counter()
             last_report = 0
             proc = psutil.Process()
@@ -243,27 +244,27 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             by_name = dict(zip(NODES, nodes))
             milestone = None  # one pending future at a time (a paced second takes several 0.1 s spins)
             while ctx.ok():
-                if sim.finished:
+                if plant_flight.finished:
                     ex.spin_once(timeout_sec=0.1)  # the recorder takes the last step's messages
                 else:  # spin without returning to Python until the next sim second (or 0.1 s of wall time)
                     if milestone is None or milestone.done():
-                        milestone = sim.future_at_tick(min(sim.tick + scenario.rates.control_hz, sim.n_ticks))
+                        milestone = sim.future_at_tick(min(plant_flight.tick + scenario.rates.control_hz, plant_flight.n_ticks))
                     ex.spin_until_future_complete(milestone, timeout_sec=0.1)
                 while pending:
                     _deliver(pending.pop(0), before)
                 if fault is not None:
                     fault(by_name, ex)
                 last_topics = (topics.POSE, topics.GROUND_TRUTH_POSE, topics.REF_POSE, topics.DIAGNOSTICS)
-                if sim.finished and (sim.error or all(recorder.last_stamp.get(t) == final_ns for t in last_topics)):
+                if plant_flight.finished and (plant_flight.error or all(recorder.last_stamp.get(t) == final_ns for t in last_topics)):
                     break
-                if sim.tick - last_report >= scenario.rates.control_hz:  # once a sim second
-                    last_report = sim.tick
+                if plant_flight.tick - last_report >= scenario.rates.control_hz:  # once a sim second
+                    last_report = plant_flight.tick
                     rss.append(proc.memory_info().rss)
                     if progress is not None:
-                        progress(sim.tick / scenario.rates.control_hz, time.perf_counter() - wall0)
-            if sim.error:
-                raise RuntimeError(f"flight stopped: {sim.error}")
-            if not sim.finished:
+                        progress(plant_flight.tick / scenario.rates.control_hz, time.perf_counter() - wall0)
+            if plant_flight.error:
+                raise RuntimeError(f"flight stopped: {plant_flight.error}")
+            if not plant_flight.finished:
                 raise RuntimeError("flight stopped: the ROS context was shut down before the end of the flight")
             if recorder.error:
                 raise RuntimeError(recorder.error)

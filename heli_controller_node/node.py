@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
 from rclpy.node import Node
 
@@ -23,7 +22,7 @@ from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
 from heli_common.validation import BadMessageError
 from heli_controller_node.config import CONTROLLER_SPECS, ControllerConfig
-from heli_controller_node.sliding import Loops, make_controller
+from heli_controller_node.sliding import Loops, make_controller, reconfigured
 from heli_controller_node.ticks import LOOPS, DueTick, Repeat, TickAssembly
 
 NODE_NAME = "heli_controller_node"
@@ -36,9 +35,8 @@ class HeliControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.params = declare(self, CONTROLLER_SPECS, on_change=self._reconfigure, check=ControllerConfig.from_parameters)
-        self.config = ControllerConfig.from_parameters(self.params)
-        self.controller = make_controller(self.config)
-        rates = self.config.rates
+        self.controller = make_controller(ControllerConfig.from_parameters(self.params))
+        rates = self.controller.config.rates
         self.period_ns = rates.control_period_ns
         self.ticks = TickAssembly(rates)
         self.last_command: bytes | None = None
@@ -52,23 +50,9 @@ class HeliControllerNode(Node):
         load_compiled()
         self.matches = MatchReporter(self)
 
-    # -- parameters ---------------------------------------------------------------------------
-
     def _reconfigure(self, values: dict) -> None:
-        """Accepted run-time changes take effect at the next tick. New gains keep the learned
-        weights; a new controller type, command filter or fuzzy sets start a fresh controller."""
-        config = ControllerConfig.from_parameters(values)
-        old = self.config
-        fresh = (config.controller != old.controller or config.filter_omega != old.filter_omega
-                 or not np.array_equal(config.fuzzy_e_centers, old.fuzzy_e_centers)
-                 or not np.array_equal(config.fuzzy_edot_centers, old.fuzzy_edot_centers)
-                 or not np.array_equal(config.fuzzy_e_sigma, old.fuzzy_e_sigma)
-                 or not np.array_equal(config.fuzzy_edot_sigma, old.fuzzy_edot_sigma))
-        if fresh:
-            self.controller = make_controller(config)
-        else:
-            self.controller.retune(config)
-        self.config = config
+        """Accepted run-time changes take effect at the next tick (:func:`.sliding.reconfigured`)."""
+        self.controller = reconfigured(self.controller, ControllerConfig.from_parameters(values))
 
     # -- stamps -------------------------------------------------------------------------------
 

@@ -251,3 +251,17 @@ def make_controller(config: ControllerConfig, name: str | None = None, params: H
     if cls is None:
         raise ValueError(f"controller: unknown {name or config.controller!r}; choose afsmc or smc")
     return cls(config, params)
+
+
+def reconfigured(controller: SlidingController, config: ControllerConfig) -> SlidingController:
+    """``controller`` under ``config``, changed at run time (the node's parameters): new gains keep
+    the filter state and the learned weights (:meth:`SlidingController.retune`); a new controller
+    type, command-filter pole or fuzzy sets need a fresh controller, which is returned instead."""
+    old = controller.config
+    fresh = (config.controller != old.controller or config.filter_omega != old.filter_omega
+             or any(not np.array_equal(getattr(config, n), getattr(old, n))
+                    for n in ("fuzzy_e_centers", "fuzzy_edot_centers", "fuzzy_e_sigma", "fuzzy_edot_sigma")))
+    if fresh:
+        return make_controller(config)
+    controller.retune(config)
+    return controller

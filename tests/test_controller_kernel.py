@@ -134,3 +134,24 @@ def test_robust_adaptation_sigma_modification_and_dead_zone(sigma, dead):
     if dead > 0:
         frozen = np.broadcast_to(~learn, theta0.shape)
         np.testing.assert_array_equal(ctrl.theta[frozen], np.clip(theta0 - dt * sigma * theta0, -bound, bound)[frozen])
+
+
+def test_run_time_gains_keep_what_was_learned_and_new_fuzzy_sets_start_afresh():
+    from dataclasses import replace
+
+    from heli_controller_node.sliding import reconfigured
+
+    cfg = ControllerConfig.from_file()
+    ctrl = AFSMC(cfg)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        ctrl.step(*random_inputs(rng))
+    learned = ctrl.theta.copy()
+    assert np.any(learned != 0.0)
+    eta = replace(cfg.afsmc, eta_attitude=np.array([0.2, 0.2, 0.2]))
+    same = reconfigured(ctrl, replace(cfg, afsmc=eta))
+    assert same is ctrl and list(same.eta[3:]) == [0.2, 0.2, 0.2]
+    np.testing.assert_array_equal(same.theta, learned)  # the projection bound is unchanged: nothing is clipped
+    fresh = reconfigured(ctrl, replace(cfg, fuzzy_e_sigma=np.asarray(cfg.fuzzy_e_sigma) * 2.0))
+    assert fresh is not ctrl and not np.any(fresh.theta)
+    assert isinstance(reconfigured(ctrl, replace(cfg, controller="smc")), SMC)

@@ -41,6 +41,8 @@ RECORDER_SPECS = [
     ParamSpec("flight_info", "str", "", "YAML describing the flight (controller, scenario), stored in the bag's heli_afsmc metadata",
               read_only=True),
 ]
+
+
 class HeliBagRecorder(Node):
     def __init__(self, **kwargs) -> None:
         # Read-only parameters only: no parameter services (fewer wait-set entities per spin).

@@ -92,7 +92,7 @@ def _tail_side_acceleration() -> float:
     return float(rotor_thrust(NOMINAL.Ct1, NOMINAL.Ct3, hover_trim(NOMINAL)[1]) / NOMINAL.m)
 
 
-def _what_is_reproduced(s: dict, a: dict, ad: dict | None) -> list[str]:
+def _what_is_reproduced(s: dict, a: dict, adaptation: dict | None) -> list[str]:
     """Which of the paper's claims hold in this run and by how much; every number from the metrics."""
     if not (s and a) or s.get("mae_after_15s_m") is None or a.get("mae_after_15s_m") is None:
         return []
@@ -123,21 +123,21 @@ def _what_is_reproduced(s: dict, a: dict, ad: dict | None) -> list[str]:
                      + (f", and the inverter clamped {s['actuator_clamps']} (SMC) and {a['actuator_clamps']} (AFSMC) commands "
                         "at the parameter file's limits." if s.get("actuator_clamps") is not None and a.get("actuator_clamps") is not None
                         else " (a bag does not record the inverter's clamps: see its /diagnostics)."))
-    if ad:
+    if adaptation:
         rs, ra = s.get("rise_time_s"), a.get("rise_time_s")
-        if ad.get("first_at_bound_s") is not None and rs is not None and ra is not None:
+        if adaptation.get("first_at_bound_s") is not None and rs is not None and ra is not None:
             lines.append(f"- Rise time {_f(ra, '{:.2f}')} s (AFSMC) against {_f(rs, '{:.2f}')} s (SMC). AFSMC's fuzzy estimate "
-                         f"reaches {100 * 0.95:.0f} % of its projection bound theta_max = {ad['theta_max_position']:g} m/s^2 on a "
-                         f"position axis at t = {ad['first_at_bound_s']:.2f} s and stays there {_f(ad['at_bound_before_rise_s'], '{:.2f}')} s "
+                         f"reaches {100 * 0.95:.0f} % of its projection bound theta_max = {adaptation['theta_max_position']:g} m/s^2 on a "
+                         f"position axis at t = {adaptation['first_at_bound_s']:.2f} s and stays there {_f(adaptation['at_bound_before_rise_s'], '{:.2f}')} s "
                          "before the rise: during the climb it adds up to theta_max of commanded acceleration with its weights "
                          "at the projection bound, an extra gain set by theta_max, not a learned model of the plant.")
-        mean, std = ad.get("mean_after_15s") or {}, ad.get("std_after_15s") or {}
+        mean, std = adaptation.get("mean_after_15s") or {}, adaptation.get("std_after_15s") or {}
         if mean:
             lines.append("- What the fuzzy system learns: after 15 s f_hat acts as a bias estimator, mean (std) "
                          + ", ".join(f"{c} {mean[c]:+.2f} ({std[c]:.2f})" for c in ("x", "y", "z")) + " m/s^2; "
                          "for scale, the tail rotor's side force that the nominal model leaves out is Tt / m = "
                          f"{_tail_side_acceleration():+.2f} m/s^2 at the nominal hover trim.")
-        wg = ad.get("wind_gain") or {}
+        wg = adaptation.get("wind_gain") or {}
         if wg and all(wg.get(c) is not None for c in ("x", "y", "z")):
             lines.append("- It does not learn the wind: the amplitude of f_hat at the wind's frequency is "
                          + ", ".join(f"{wg[c]:.2f}" for c in ("x", "y", "z")) + " m/s^2 per m/s^2 of wind on x, y, z "

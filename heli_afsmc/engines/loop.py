@@ -114,10 +114,10 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         total = 0.0
         for i in range(12):
             total += now[i]
-        far = 0.0
+        distance = 0.0  # from the reference, the largest axis
         for i in range(3):
-            far = max(far, abs(now[i] - ref_rows[k, i]))
-        if not math.isfinite(total) or far > stop_distance:
+            distance = max(distance, abs(now[i] - ref_rows[k, i]))
+        if not math.isfinite(total) or distance > stop_distance:
             return STOP_DIVERGED
     return RUNNING
 

@@ -23,6 +23,7 @@ from heli_bag_recorder.writer import McapBagWriter
 from heli_common.ros import messages, topics
 from heli_common.ros.scene import SceneDeriver, reference_path
 from heli_common.scenario import Scenario
+from heli_common.signals import ATTITUDE, BODY_RATES, POSITION, VELOCITY
 from heli_sim_node.wind import wind_acceleration
 from trajectory_node.reference import make_trajectory
 
@@ -63,12 +64,12 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
             ns = k * period
             s = states[k]
             m = measured[k] if measured is not None and k < len(measured) else s  # the last state was never read
-            pose = messages.pose(ns, s[0:3], s[6:9])  # the truth: the 3D scene shows where the vehicle is
+            pose = messages.pose(ns, s[POSITION], s[ATTITUDE])  # the truth: the 3D scene shows where the vehicle is
             writer.write(topics.CLOCK, messages.clock(ns), ns)
-            writer.write(topics.POSE, messages.pose(ns, m[0:3], m[6:9]), ns)
-            writer.write(topics.TWIST, messages.twist(ns, m[3:6], m[9:12]), ns)
+            writer.write(topics.POSE, messages.pose(ns, m[POSITION], m[ATTITUDE]), ns)
+            writer.write(topics.TWIST, messages.twist(ns, m[VELOCITY], m[BODY_RATES]), ns)
             writer.write(topics.GROUND_TRUTH_POSE, pose, ns)
-            writer.write(topics.GROUND_TRUTH_TWIST, messages.twist(ns, s[3:6], s[9:12]), ns)
+            writer.write(topics.GROUND_TRUTH_TWIST, messages.twist(ns, s[VELOCITY], s[BODY_RATES]), ns)
             d = np.add(wind_acceleration(ns / 1e9, scenario.wind), record.turbulence[k] if record.turbulence is not None and k < n_cmd else 0.0)
             writer.write(topics.WIND, messages.vector(ns, d), ns)
             for scene_topic, data, scene_ns in scene.from_pose(pose):

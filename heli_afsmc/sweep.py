@@ -60,8 +60,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from heli_common.files import read_yaml
 from heli_common.scenario import Scenario, ScenarioError, scenario_from_dict
 
 DISTRIBUTIONS = ("uniform", "normal", "choice", "grid")
@@ -245,9 +245,9 @@ def spec_from_dict(data: Any, where: Path | str = ".", source: str = "<spec>") -
     if isinstance(base, str):
         p = Path(base) if Path(base).is_absolute() else where / base
         try:
-            base = yaml.safe_load(p.read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise SpecError(f"SPEC key 'scenario': cannot read scenario file {p}: {exc}") from exc
+            base = read_yaml(p, "scenario file", SpecError) or {}
+        except SpecError as exc:
+            raise SpecError(f"SPEC key 'scenario': {exc}") from None
     if not isinstance(base, Mapping):
         raise SpecError(f"SPEC key 'scenario': expected a scenario mapping or a scenario file's path, got {base!r}")
     dims = data.get("dimensions") or {}
@@ -277,13 +277,7 @@ def spec_from_dict(data: Any, where: Path | str = ".", source: str = "<spec>") -
 def load_spec(path: Path | str) -> SweepSpec:
     """Read a SPEC file (see the module doc); raises :class:`SpecError` naming the bad key."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise SpecError(f"cannot read SPEC {path}: {exc.strerror or exc}") from exc
-    except yaml.YAMLError as exc:
-        raise SpecError(f"SPEC {path} is not valid YAML: {str(exc).splitlines()[0]}") from exc
-    return spec_from_dict(data, path.parent, str(path))
+    return spec_from_dict(read_yaml(path, "SPEC", SpecError), path.parent, str(path))
 
 
 # -- samples -----------------------------------------------------------------------------------

@@ -14,7 +14,7 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-import yaml
+from heli_common.files import read_yaml
 
 DEFAULT_PARAMS_FILE = Path(str(files("heli_common").joinpath("config", "heli_afsmc.yaml")))
 """The one parameter file, as package data: found the same way in a pip, an editable and a colcon
@@ -98,14 +98,7 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 def load_node_parameters(node_name: str, path: Path | str | None = None) -> dict[str, Any]:
     """Flat parameters a node named ``node_name`` gets from a params file (``/**`` then its own section)."""
     path = Path(path) if path is not None else DEFAULT_PARAMS_FILE
-    try:
-        doc = yaml.safe_load(path.read_text()) or {}
-    except OSError as exc:
-        raise ValueError(f"cannot read parameter file {path}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"parameter file {path} is not a text (UTF-8) file") from None
-    except yaml.YAMLError as exc:
-        raise ValueError(f"parameter file {path} is not valid YAML: {getattr(exc, 'problem', None) or type(exc).__name__}") from None
+    doc = read_yaml(path, "parameter file") or {}
     if not isinstance(doc, Mapping):
         raise ValueError(f"parameter file {path}: expected node names mapped to ros__parameters, got {type(doc).__name__}")
     out: dict[str, Any] = {}

@@ -12,8 +12,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from heli_common.files import read_yaml
 from heli_common.imperfections import (
     ScenarioError,
     Sensors,
@@ -254,19 +253,7 @@ def load_scenario(path: Path | str | None, base: Rates | None = None) -> Scenari
     """Read a scenario file (None: the paper's scenario)."""
     if path is None:
         return Scenario(rates=base or Rates())
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ScenarioError(f"cannot read scenario file {path}: {exc.strerror}") from exc
-    except UnicodeDecodeError:
-        raise ScenarioError(f"scenario file {path} is not a text (UTF-8) file") from None
-    except yaml.YAMLError as exc:
-        where = getattr(exc, "problem_mark", None)
-        at = f" (line {where.line + 1}, column {where.column + 1})" if where is not None else ""
-        why = getattr(exc, "problem", None) or type(exc).__name__
-        raise ScenarioError(f"scenario file {path} is not valid YAML{at}: {why}") from None
-    return scenario_from_dict(data or {}, base)
+    return scenario_from_dict(read_yaml(path, "scenario file", ScenarioError) or {}, base)
 
 
 # -- the scenario as flat ROS parameters (for the sim and trajectory nodes) ------------------

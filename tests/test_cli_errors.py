@@ -104,3 +104,13 @@ def test_bad_parameter_files_get_one_clear_line(tmp_path, capsys, content):
     params.write_bytes(content.encode("latin-1"))
     assert main(["fly", "--params", str(params), "--duration", "0.05", "--out", str(tmp_path / "o")]) == 2
     _one_clear_line(capsys)
+
+
+@pytest.mark.parametrize("content", ["", "::: not yaml", "[1, 2]\n", "\xff\xfe\x00", "samples: 2\nseed: 1\nscenario: nofile.yaml\ncontrollers: [afsmc]\n",
+                                     "samples: 2\nseed: 1\nscenario: binary.yaml\ncontrollers: [afsmc]\n"])
+def test_bad_sweep_specs_get_one_clear_line(tmp_path, capsys, content):
+    (tmp_path / "binary.yaml").write_bytes(b"\xff\xfe\x00\x01")
+    spec = tmp_path / "spec.yaml"
+    spec.write_bytes(content.encode("latin-1"))
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1"]) == 2
+    _one_clear_line(capsys)

@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, sibling_domain_id
-from heli_controller_node.config import CONTROLLERS
+from heli_controller_node import CONTROLLERS
 from heli_foxglove_bridge.live import DEFAULT_PORT as LIVE_PORT
 
 ENGINES = ("offline", "graph", "processes")

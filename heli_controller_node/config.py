@@ -11,8 +11,8 @@ import numpy as np
 
 from heli_common.paramspec import ParamSpec, load_node_parameters, validate
 from heli_common.rates import RATE_SPECS, Rates
+from heli_controller_node import CONTROLLERS
 
-CONTROLLERS: tuple[str, ...] = ("afsmc", "smc")
 NODE_NAME = "heli_controller_node"
 
 _BIG = 1e6

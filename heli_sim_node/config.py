@@ -13,7 +13,7 @@ SIM_SPECS = scenario_specs() + [
     ParamSpec("lockstep_timeout_s", "float", 10.0, "Wall seconds without an actuator command before a lockstep flight stops", 0.1, 3600.0),
     ParamSpec("start_timeout_s", "float", 30.0, "Wall seconds to wait for subscribers before the first step", 0.1, 3600.0),
     ParamSpec("min_state_subscribers", "int", 1, "Subscribers of /heli/pose required before the first step", 0, 100),
-    ParamSpec("require_subscribers", "str", "", "Further start condition: comma-separated topic=count (readers matched by the topic's writers)",
+    ParamSpec("require_subscribers", "str", "", "Further start condition: comma-separated /topic=count (readers matched by the topic's writers)",
               read_only=True),
     ParamSpec("wait_for_recorder", "bool", False, "Start only after heli_bag_recorder announces that it has every topic", read_only=True),
     ParamSpec("start_settle_s", "float", 0.3, "Wall seconds to wait after the start condition holds (endpoint matching)", 0.0, 60.0),

@@ -1,9 +1,11 @@
-"""The plant node's decisions, as pure state machines: when to start, when to re-publish or give
-up a lockstep step, what to apply when paced commands stop coming, and how late commands were.
+"""The plant node's rules, pure: when to start, when to re-publish or give up a lockstep step,
+what to apply when paced commands stop coming, how late commands were, and (:class:`PlantFlight`)
+the whole flight made of them.
 
-:class:`~heli_sim_node.node.HeliSimNode` feeds them times and events and carries out what they
-decide; they hold no ROS objects, so every rule is testable without a graph. Times are seconds:
-``wall`` ones from a steady clock, ``sim`` ones from the plant's tick count.
+:class:`~heli_sim_node.node.HeliSimNode` feeds a :class:`PlantFlight` the graph's events and wall
+times and publishes the steps it takes; nothing here holds a ROS object, so every rule is testable
+without a graph. Times are seconds: ``wall`` ones from a steady clock, ``sim`` ones from the
+plant's tick count.
 """
 
 from __future__ import annotations
@@ -282,7 +284,7 @@ class PlantFlight:
             self.watchdog.progressed(now_wall)
             self.failsafe.restart(self.tick)
         elif decision is StartDecision.TIMEOUT:
-            self.fail(f"no controller/inverter appeared within {self.timing.start_timeout_s:g} s; is the graph running?", now_wall)
+            self.fail(f"no controller/inverter appeared within {self.timing.start_timeout_s} s; is the graph running?")
         return decision
 
     def check_lockstep(self, now_wall: float) -> WatchdogDecision:
@@ -290,7 +292,7 @@ class PlantFlight:
         decision = self.watchdog.poll(now_wall)
         if decision is WatchdogDecision.DEAD:
             self.fail(f"lockstep: no actuator command for t = {self.stamp_ns() / 1e9:.3f} s within "
-                      f"{self.timing.lockstep_timeout_s:g} s; a node of the graph is missing or dead", now_wall)
+                      f"{self.timing.lockstep_timeout_s} s; a node of the graph is missing or dead")
         return decision
 
     def command(self, ns: int, ua, wall_ns: int) -> CommandOutcome:
@@ -317,23 +319,23 @@ class PlantFlight:
             self.sim.set_command(self.sim.trim)
         return began
 
-    def advance(self, now_wall: float) -> None:
+    def advance(self) -> None:
         """Integrate one control tick with the held command; the flight ends at its last tick, or
         with :attr:`error` when the state becomes non-finite."""
         self.sim.advance(self.sim.rates.substeps)
         self.tick += 1
         if self.sim.diverged():
-            self.fail("the plant state became non-finite", now_wall)
+            self.fail("the plant state became non-finite")
         elif self.tick >= self.n_ticks:
-            self._finish(now_wall)
+            self.finished = True
 
-    def fail(self, reason: str, now_wall: float) -> None:
+    def fail(self, reason: str) -> None:
         self.error = reason
-        self._finish(now_wall)
-
-    def _finish(self, now_wall: float) -> None:
         self.finished = True
-        if len(self._wall_span) == 1:
+
+    def close_wall_span(self, now_wall: float) -> None:
+        """The flight has ended and its last messages are out: the wall time it took ends now."""
+        if self.finished and len(self._wall_span) == 1:
             self._wall_span.append(now_wall)
 
     def timekeeping(self, now_wall: float) -> dict:

@@ -105,7 +105,7 @@ class HeliSimNode(Node):
 
     def _advance(self) -> None:
         self.pub_applied.publish(messages.joint(self.flight.stamp_ns(), self.sim.applied()))
-        self.flight.advance(self._wall())
+        self.flight.advance()
         if not self.flight.error:
             self._publish_state()
         self._ended()
@@ -115,6 +115,7 @@ class HeliSimNode(Node):
         it) and to the log; whoever waits for a tick is told."""
         if self.flight.finished and not self._reported:
             self._reported = True
+            self.flight.close_wall_span(self._wall())
             if self.flight.error:
                 self.get_logger().error(self.flight.error)
             self.guard.publish()

@@ -74,3 +74,14 @@ def test_pure_modules_do_not_load_rclpy_at_run_time():
     code = "import sys\n" + "".join(f"import {m}\n" for m in mods) + f"print(sorted(m for m in sys.modules if m.split('.')[0] in {ROS_ROOTS!r}))"
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_the_cli_parser_loads_no_numpy():
+    """``heli-afsmc --help``, ``param``, ``up`` and ``graph`` start without the numerical stack
+    (about 0.2 s here): its modules load inside the commands that use them."""
+    import subprocess
+    import sys
+
+    code = "import sys, heli_afsmc.cli; heli_afsmc.cli.build_parser(); print(sorted(m for m in ('numpy', 'yaml', 'rclpy') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -99,23 +99,27 @@ def test_lockstep_integrates_a_tick_only_for_its_own_command_and_ends_at_the_las
     assert flight.command(period, UA, 0) is CommandOutcome.IGNORED  # for a later tick
     for k in range(flight.n_ticks):
         assert flight.command(k * period, UA, 0) is CommandOutcome.STEP
-        flight.advance(1.0)
+        flight.advance()
         assert flight.command(k * period, UA, 0) is CommandOutcome.IGNORED  # a duplicate: lockstep moved on
     assert flight.finished and flight.error is None and flight.tick == 5
     np.testing.assert_array_equal(flight.sim.applied(), UA)
+    assert flight.timekeeping(1.0)["wall_time_s"] == pytest.approx(0.6)  # started at 0.4 s, still open
+    flight.close_wall_span(2.0)  # the node closes it once the last messages are out
+    figures = flight.timekeeping(9.0)
+    assert figures["wall_time_s"] == pytest.approx(1.6) and figures["realtime_factor"] == pytest.approx(0.01 / 1.6)
 
 
 def test_lockstep_fails_the_flight_when_no_command_comes():
     flight = plant_flight(pace=0.0)
     assert flight.check_lockstep(1.5) is WatchdogDecision.RETRY
     assert flight.check_lockstep(10.5) is WatchdogDecision.DEAD
-    assert flight.finished and "no actuator command for t = 0.000 s within 10 s" in flight.error
+    assert flight.finished and "no actuator command for t = 0.000 s within 10.0 s" in flight.error
 
 
 def test_a_flight_that_never_sees_its_graph_fails_at_the_start_timeout():
     flight = PlantFlight(Simulator(load_scenario(None).with_duration(0.01)), 0.01, 0.0, TIMING, now_wall=0.0)
     assert flight.try_start(False, 5.1) is StartDecision.TIMEOUT
-    assert flight.finished and not flight.started and "within 5 s" in flight.error
+    assert flight.finished and not flight.started and "within 5.0 s" in flight.error
 
 
 def test_paced_commands_are_held_stale_ones_dropped_and_missing_ones_replaced_by_hold_then_trim():
@@ -123,10 +127,10 @@ def test_paced_commands_are_held_stale_ones_dropped_and_missing_ones_replaced_by
     assert flight.command(0, UA, 0) is CommandOutcome.HELD
     for _ in range(10):  # 20 ms without a command: hold
         assert flight.paced_failsafe() is None
-        flight.advance(1.0)
+        flight.advance()
     assert flight.paced_failsafe() is FailsafeMode.HOLD
     for _ in range(15):
-        flight.advance(1.0)
+        flight.advance()
         began = flight.paced_failsafe()
     assert began is FailsafeMode.TRIM  # 50 ms: the hover trim replaces the held command
     np.testing.assert_array_equal(flight.sim.applied(), flight.sim.trim)
@@ -141,6 +145,6 @@ def test_a_non_finite_plant_state_ends_the_flight_with_an_error():
     flight = plant_flight(pace=0.0)
     flight.sim.state[0] = np.nan
     flight.command(0, UA, 0)
-    flight.advance(1.0)
+    flight.advance()
     assert flight.finished and flight.error == "the plant state became non-finite"
     assert flight.timekeeping(1.0)["ticks"] == 1

@@ -10,10 +10,10 @@ from heli_common.rotations import euler_from_quaternion, euler_rate_matrix, quat
 from heli_common.signals import initial_state
 from heli_inverter_node.inverter import hover_trim
 from heli_sim_node.actuators import ideal_arguments
-from heli_sim_node.dynamics import derivative, pack, rk4_steps
+from heli_sim_node.dynamics import derivative, forces_into, pack, rk4_steps
 from heli_sim_node.wind import WIND_CODES, wind_acceleration
 
-from .reference_plant import HelicopterPlant, euler_rate_matrix_dot, euler_rate_matrix_inverse, rotation_matrix, rotor_forces
+from .reference_plant import HelicopterPlant, euler_rate_matrix_dot, euler_rate_matrix_inverse, rotation_matrix
 
 ANGLES = [(0.0, 0.0, 0.0), (0.3, -0.2, 1.0), (-1.0, 1.2, -2.5), (0.7, 0.4, 3.0)]
 
@@ -47,10 +47,11 @@ def test_euler_rate_matrix_matches_rotation_derivative(phi, theta, psi):
 
 def test_hover_trim_leaves_the_unmodelled_lateral_force():
     # ERRATA: at the simplified model's hover trim the full plant sees ~5 N sideways (Tt).
-    f = rotor_forces(NOMINAL, hover_trim())
-    assert f.Tm == pytest.approx(NOMINAL.m * NOMINAL.g, rel=1e-9)
-    assert 3.0 < abs(f.force[1]) < 6.0
-    assert f.force[2] == pytest.approx(f.Tm, rel=1e-3)
+    f = np.empty(10)  # the compiled model's [F (3) N, Q (3) N m, Tm, Tt, Qm, Qt]
+    forces_into(pack(NOMINAL), np.array(hover_trim()), f)
+    assert f[6] == pytest.approx(NOMINAL.m * NOMINAL.g, rel=1e-9)
+    assert 3.0 < abs(f[1]) < 6.0
+    assert f[2] == pytest.approx(f[6], rel=1e-3)
 
 
 def test_free_fall_without_thrust():

@@ -81,7 +81,7 @@ heli_sim_node:
     lockstep_timeout_s: 10.0     # wall seconds without an actuator command before a lockstep flight stops with an error
     start_timeout_s: 30.0        # wall seconds to wait for the graph's subscribers before the first step
     min_state_subscribers: 1     # subscribers of /heli/pose required before the first step (controller [+ recorder])
-    require_subscribers: ""      # further start condition, "topic=count,topic=count": readers matched by the topic's writers, as each node announces them (the graph engines fill it in)
+    require_subscribers: ""      # further start condition, "/topic=count,/topic=count": readers matched by the topic's writers, as each node announces them (the graph engines fill it in)
     wait_for_recorder: false     # start only once heli_bag_recorder announces (latched) that it has every topic
     start_settle_s: 0.3          # wall seconds to wait after the start condition holds (endpoint matching)
     retry_s: 1.0                 # wall seconds before re-publishing an unanswered step (lost-message recovery)

@@ -28,7 +28,7 @@ def parse_required(text: str) -> dict[str, int]:
     required = {}
     for item in filter(None, (x.strip() for x in text.split(","))):
         topic, _, count = item.partition("=")
-        if not topic.startswith("/") or not (count or "1").isdigit():
+        if not topic.startswith("/") or not (count or "1").isdecimal():
             raise ValueError(f"require_subscribers: {item!r} is not /topic=count (e.g. /heli/pose=2)")
         required[topic] = int(count or 1)
     return required

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import struct
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -63,21 +64,28 @@ def check_bag(path: Path | str) -> Path:
     return path
 
 
-def _reading(path: Path | str, read):
-    """``read(file)`` on a checked bag, any damage inside it reported as :class:`BagError`."""
+@contextmanager
+def reading_damage(path: Path | str):
+    """Whatever reading the checked bag ``path`` inside the block finds wrong with it, raised as
+    one :class:`BagError` line."""
     from mcap.exceptions import McapError
     from zstandard import ZstdError
 
-    path = check_bag(path)
     try:
-        with open(path, "rb") as f:
-            return read(f)
+        yield
     except BagError:
         raise
     except ValueError as exc:  # what the readers below say of a bag they cannot use (no summary, not CDR, ...)
         raise BagError(f"{path}: {exc}") from None
     except (McapError, EOFError, OSError, struct.error, KeyError, IndexError, UnicodeDecodeError, yaml.YAMLError, ZstdError) as exc:
         raise BagError(f"{path} is damaged ({type(exc).__name__}: {exc}); `heli-afsmc recover {path}` may rescue what is readable") from None
+
+
+def _reading(path: Path | str, read):
+    """``read(file)`` on a checked bag, any damage inside it reported as :class:`BagError`."""
+    path = check_bag(path)
+    with reading_damage(path), open(path, "rb") as f:
+        return read(f)
 
 
 def flight_info(path: Path | str) -> dict:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from heli_afsmc.bag import _probe_clock, _probe_stamped, _summary, decode_batch, iter_raw, topic_summary
+from heli_afsmc.bag import _probe_clock, _probe_stamped, _summary, decode_batch, iter_raw, reading_damage, topic_summary
 from heli_common.ros import cdr
 
 FORMATS = ("csv", "parquet")
@@ -208,9 +208,14 @@ def export_bag(bag: Path | str, out: Path | str, fmt: str) -> dict[str, tuple[Pa
     except OSError as exc:
         raise ValueError(f"cannot create {out}: {exc.strerror or exc}") from exc
     tables = {t: _Table(out / f"{table_name(t)}.{fmt}", fmt, types[t], schemas.get(t)) for t in types if counts.get(t)}
+    messages = iter_raw(bag, tables)
     try:
-        for topic, _log_time, data in iter_raw(bag, tables):
-            tables[topic].add(data)
+        while True:
+            with reading_damage(bag):  # the bag's damage, not the tables' (their write errors are below)
+                item = next(messages, None)
+            if item is None:
+                break
+            tables[item[0]].add(item[2])
     finally:
         for table in tables.values():
             try:

@@ -71,3 +71,23 @@ def test_export_of_a_missing_bag_is_one_line(tmp_path, capsys):
     assert main(["export", str(tmp_path / "nope.mcap"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("heli-afsmc: error: cannot read") and "nope.mcap" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("command", ["export", "metrics", "plot"])
+def test_a_bag_with_a_damaged_chunk_is_one_line(bag, tmp_path, capsys, command):
+    """A byte changed inside a compressed chunk: found while streaming its messages, reported as
+    the bag's damage (one line, exit 2), not as a traceback nor as a table that cannot be written."""
+    from mcap.reader import make_reader
+
+    with open(bag, "rb") as f:
+        chunk = max(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_length)  # one with flight data
+    data = bytearray(bag.read_bytes())
+    middle = chunk.chunk_start_offset + chunk.chunk_length // 2
+    data[middle:middle + 8] = bytes(b ^ 0xFF for b in data[middle:middle + 8])
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    args = {"export": ["export", str(damaged), "--out", str(tmp_path / "o")], "metrics": ["metrics", str(damaged)],
+            "plot": ["plot", str(damaged), "--out", str(tmp_path / "p")]}[command]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is damaged" in err[0] and "heli-afsmc recover" in err[0]

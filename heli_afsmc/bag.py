@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import struct
+import zlib
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -200,13 +201,16 @@ def iter_raw(path: Path | str, wanted: Iterable[str]) -> Iterator[tuple[str, int
             opcode, length = _RECORD.unpack_from(record, 0)
             if opcode != _OP_CHUNK:
                 raise ValueError(f"no chunk at offset {index.chunk_start_offset}")
-            _start, _end, size, _crc = _CHUNK.unpack_from(record, 9)
+            _start, _end, size, crc = _CHUNK.unpack_from(record, 9)
             o = 9 + _CHUNK.size
             (n,) = struct.unpack_from("<I", record, o)
             compression = record[o + 4:o + 4 + n].decode()
             o += 4 + n + 8  # the records' byte-array length
             data = _decompress(compression, record[o:9 + length], size)
             del record
+            if crc and zlib.crc32(data) != crc:  # 0: the writer computed none (MCAP)
+                raise ValueError(f"the chunk at offset {index.chunk_start_offset} fails its CRC: the bag is damaged; "
+                                 f"`heli-afsmc recover {path}` keeps the chunks that pass")
             pos, end = 0, len(data)
             while pos < end:
                 op, rec_len = _RECORD.unpack_from(data, pos)

@@ -62,6 +62,7 @@ from typing import Any
 import numpy as np
 
 from heli_common.files import read_yaml
+from heli_common.imperfections import SEED_MAX
 from heli_common.scenario import Scenario, ScenarioError, scenario_from_dict
 
 DISTRIBUTIONS = ("uniform", "normal", "choice", "grid")
@@ -331,8 +332,9 @@ def _default_rates():
 
 
 def sample_seed(seed: int, index: int) -> int:
-    """The integer seed of sample ``index`` (for ``seed_keys``), from the SPEC's seed alone."""
-    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
+    """The integer seed of sample ``index`` (for ``seed_keys``), from the SPEC's seed alone: 31
+    bits, the range a scenario's ``wind.seed`` and ``sensors.seed`` take."""
+    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0]) & SEED_MAX
 
 
 def draw_sample(spec: SweepSpec, index: int) -> Sample:

@@ -153,3 +153,25 @@ def test_long_lines_are_drawn_as_their_envelope(n):
     kept = set(yy.tolist())
     assert set(body.max(axis=1).tolist()) <= kept and set(body.min(axis=1).tolist()) <= kept
     assert yy.max() == y.max() and yy.min() == y.min()
+
+
+def test_a_chunk_that_fails_its_crc_is_damage_not_data(tmp_path):
+    """A bit flipped inside a chunk that still reads (uncompressed here): its CRC says so, and the
+    figures are refused rather than computed from the changed bytes."""
+    from heli_afsmc.bag import BagError, iter_raw, metrics_from_bag
+
+    path = tmp_path / "flight.mcap"
+    w = McapBagWriter(path, compression=CompressionType.NONE)
+    w.add_topic(topics.POSE, topics.TYPES[topics.POSE])
+    for k in range(50):
+        w.write(topics.POSE, messages.pose(k * 2_000_000, (float(k), 0.0, 0.0), (0.0, 0.0, 0.0)), k * 2_000_000)
+    w.close()
+    assert len(list(iter_raw(path, [topics.POSE]))) == 50
+    data = bytearray(path.read_bytes())
+    at = data.index(messages.pose(40 * 2_000_000, (40.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+    data[at + 30] ^= 0x04  # a bit of the 41st pose's position
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="fails its CRC"):
+        list(iter_raw(path, [topics.POSE]))
+    with pytest.raises(BagError, match="fails its CRC"):
+        metrics_from_bag(path)

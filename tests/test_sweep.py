@@ -316,3 +316,12 @@ def test_progress_bar_on_a_terminal_only():
     text = shown.stream.getvalue()
     assert text.startswith("\rsweep: [") and "6/10" in text and "ok 5 diverged 1 error 0" in text and text.endswith("\n")
     assert quiet.stream.getvalue() == ""
+
+
+def test_seed_keys_seed_the_turbulence_and_the_sensors_of_every_sample():
+    base = {"wind": {"model": "dryden", "intensity": "light"}, "sensors": {"position_sigma_m": 0.01}}
+    dims = {k: v for k, v in SPEC["dimensions"].items() if k != "wind"}  # the wind is the turbulence here
+    spec = sw.spec_from_dict(dict(SPEC, samples=12, scenario=base, dimensions=dims, seed_keys=["wind.seed", "sensors.seed"]))
+    samples = sw.draw_samples(spec)  # each seed in the scenarios' range (a 32-bit seed was refused for half of them)
+    assert all(s.scenario.turbulence.seed == s.scenario.sensors.seed == s.seed for s in samples)
+    assert len({s.seed for s in samples}) == len(samples)

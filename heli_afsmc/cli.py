@@ -167,7 +167,8 @@ def fly(args) -> dict:
             raise CliError("--pace applies to the graph engines only")
         with _as_cli_error(ValueError):
             limits = load_limits(args.params)
-        res = fly_scenario(scenario, config, args.controller, progress=progress.update, limits=limits)
+        with _as_cli_error(ValueError, ArithmeticError):  # a plant the scenario's checks let through that cannot be built
+            res = fly_scenario(scenario, config, args.controller, progress=progress.update, limits=limits)
         record, wall = res.record, res.wall_time_s
         if res.interrupt is not None:
             record.duration_s = None  # what was flown, not a flight that stopped early by itself
@@ -181,7 +182,7 @@ def fly(args) -> dict:
         from heli_afsmc.engines.graph import fly_graph
 
         try:
-            with _as_cli_error(RuntimeError, OSError, ValueError):
+            with _as_cli_error(RuntimeError, OSError, ValueError, ArithmeticError):
                 res = fly_graph(scenario, args.controller, out, params_file=args.params, pace=args.pace,
                                 processes=args.engine == "processes", progress=progress.update, executor=args.executor,
                                 live_port=args.live, fifo_priority=fifo_priority)

@@ -139,9 +139,13 @@ class SweepSpec:
 
 
 def _finite(key: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+    try:
+        x = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) else math.nan
+    except OverflowError:  # an integer beyond any float
+        x = math.nan
+    if not math.isfinite(x):
         raise SpecError(f"SPEC key {key!r}: expected a finite number, got {v!r}")
-    return float(v)
+    return x
 
 
 def _pair(key: str, v: Any) -> tuple[float, float]:
@@ -171,8 +175,8 @@ def _dimension(path: Any, d: Any) -> Dimension:
             raise SpecError(f"SPEC key '{key}.clip': low > high")
     if kind == "uniform":
         lo, hi = _pair(f"{key}.uniform", raw)
-        if not lo < hi:
-            raise SpecError(f"SPEC key '{key}.uniform': expected [low, high] with low < high, got {raw!r}")
+        if not lo < hi or not math.isfinite(hi - lo):  # the draw scales by hi - lo
+            raise SpecError(f"SPEC key '{key}.uniform': expected [low, high] with low < high and a finite width, got {raw!r}")
         return Dimension(path, kind, (lo, hi), clip)
     if kind == "normal":
         mean, std = _pair(f"{key}.normal", raw)
@@ -214,7 +218,7 @@ def _controllers(raw: Any, where: Path) -> tuple[tuple[ControllerEntry, ...], li
                 raise SpecError(f"SPEC key '{key}.params': expected a parameter file's path, got {params!r}")
             path = Path(params) if Path(params).is_absolute() else where / params
         overrides = c.get("overrides") or {}
-        if not isinstance(overrides, Mapping):
+        if not isinstance(overrides, Mapping) or not all(isinstance(k, str) for k in overrides):
             raise SpecError(f"SPEC key '{key}.overrides': expected a map of controller parameter names to values, got {overrides!r}")
         try:
             config = ControllerConfig.from_file(path, dict(overrides))

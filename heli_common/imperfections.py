@@ -50,6 +50,13 @@ DEFAULT_ALTITUDE_M = 10.0
 DEFAULT_AIRSPEED_MPS = 5.0
 DEFAULT_DRAG_PER_S = (0.05, 0.15, 0.6)
 SEED_MAX = 2**31 - 1
+# The Dryden filters' time constant is length / airspeed: these ranges keep it and the filters
+# finite (the discretisation divides by both).
+TURBULENCE_LENGTH_M = (0.1, False, 1e5)  # low, strict, high
+TURBULENCE_AIRSPEED_MPS = (0.1, False, 1e3)
+MAX_DELAY_S = 10.0
+"""The longest servo delay and sensor latency a scenario takes: each is a buffer of its steps
+(10 s at 1 kHz: 10 000 rows), and a longer one describes no actuator or sensor worth flying."""
 
 
 class ScenarioError(ValueError):
@@ -129,22 +136,28 @@ class Sensors:
 
 # -- parsing ----------------------------------------------------------------------------------
 
-def checked_number(key: str, v: Any, low: float | None = None, strict_low: bool = False) -> float:
-    """Scenario key ``key``'s value ``v`` as a finite float, at least (``strict_low``: above) ``low``."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+def checked_number(key: str, v: Any, low: float | None = None, strict_low: bool = False, high: float | None = None) -> float:
+    """Scenario key ``key``'s value ``v`` as a finite float, at least (``strict_low``: above) ``low``
+    and at most ``high``."""
+    try:
+        x = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) else math.nan
+    except OverflowError:  # an integer beyond any float
+        x = math.nan
+    if not math.isfinite(x):
         raise ScenarioError(f"scenario key {key!r}: expected a finite number, got {v!r}")
-    x = float(v)
     if low is not None and (x < low or (strict_low and x == low)):
         raise ScenarioError(f"scenario key {key!r}: must be {'>' if strict_low else '>='} {low:g}, got {v!r}")
+    if high is not None and x > high:
+        raise ScenarioError(f"scenario key {key!r}: must be <= {high:g}, got {v!r}")
     return x
 
 
-def _vector(key: str, v: Any, low: float | None = None, strict_low: bool = False) -> tuple[float, float, float]:
+def _vector(key: str, v: Any, low: float | None = None, strict_low: bool = False, high: float | None = None) -> tuple[float, float, float]:
     if isinstance(v, (int, float)) and not isinstance(v, bool):
         v = [v, v, v]
     if not isinstance(v, (list, tuple)) or len(v) != 3:
         raise ScenarioError(f"scenario key {key!r}: expected [x, y, z] (or one number for all three), got {v!r}")
-    return tuple(checked_number(key, x, low, strict_low) for x in v)  # type: ignore[return-value]
+    return tuple(checked_number(key, x, low, strict_low, high) for x in v)  # type: ignore[return-value]
 
 
 def _seed(key: str, v: Any) -> int:
@@ -183,11 +196,11 @@ def turbulence_from_dict(data: Mapping[str, Any]) -> tuple[Turbulence, bool]:
     if "sigma_mps" in data:
         sigma = _vector("wind.sigma_mps", data["sigma_mps"], 0.0)
     if "length_m" in data:
-        length = _vector("wind.length_m", data["length_m"], 0.0, strict_low=True)
+        length = _vector("wind.length_m", data["length_m"], *TURBULENCE_LENGTH_M)
     t = Turbulence(
         sigma_mps=tuple(sigma), length_m=tuple(length),
         mean_mps=_vector("wind.mean_mps", data.get("mean_mps", 0.0)),
-        airspeed_mps=checked_number("wind.airspeed_mps", data.get("airspeed_mps", DEFAULT_AIRSPEED_MPS), 0.0, strict_low=True),
+        airspeed_mps=checked_number("wind.airspeed_mps", data.get("airspeed_mps", DEFAULT_AIRSPEED_MPS), *TURBULENCE_AIRSPEED_MPS),
         drag_per_s=_vector("wind.drag_per_s", data.get("drag_per_s", DEFAULT_DRAG_PER_S), 0.0),
         seed=_seed("wind.seed", data.get("seed", 0)), intensity=intensity, altitude_m=altitude)
     return t, paper
@@ -213,7 +226,7 @@ def sensors_from_dict(data: Any, control_hz: int) -> Sensors:
                                 f"({control_hz} Hz), got {r!r}")
         kw["rate_hz"] = r
     if "latency_s" in data:
-        lat = checked_number("sensors.latency_s", data["latency_s"], 0.0)
+        lat = checked_number("sensors.latency_s", data["latency_s"], 0.0, high=MAX_DELAY_S)
         periods = lat * control_hz
         if abs(periods - round(periods)) > 1e-9 * max(1.0, periods):
             raise ScenarioError(f"scenario key 'sensors.latency_s': must be a whole number of control periods "

@@ -73,7 +73,10 @@ class ParamSpec:
             if isinstance(value, float) and not value.is_integer():
                 raise ValueError(f"{self.name}: expected an integer, got {value!r}")
             return int(value)
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            raise ValueError(f"{self.name}: must be finite, got an integer beyond any float") from None
         if not math.isfinite(value):
             raise ValueError(f"{self.name}: must be finite, got {value!r}")
         return value

@@ -14,6 +14,7 @@ from typing import Any
 
 from heli_common.files import read_yaml
 from heli_common.imperfections import (
+    MAX_DELAY_S,
     ScenarioError,
     Sensors,
     Turbulence,
@@ -25,7 +26,7 @@ from heli_common.imperfections import (
     sensors_from_dict,
     turbulence_from_dict,
 )
-from heli_common.params import SCALABLE
+from heli_common.params import NOMINAL, SCALABLE
 from heli_common.rates import Rates
 
 WINDS = ("paper", "none")
@@ -34,6 +35,7 @@ ACTUATOR_ORDER = ("theta_m", "theta_t", "a_s", "b_s")  # heli_common.signals.ACT
 NO_LIMIT_PARAM = 1e6
 """ROS parameters are finite: a range bound at or beyond +-1e6 rad, or a rate limit of 0, means none."""
 TRAJECTORIES = ("figure8", "hover", "soak")
+PLANT_SCALE_RANGE = (1e-3, 1e3)  # factors on a Table 2 parameter a scenario (and the plant node) takes
 
 
 @dataclass(frozen=True)
@@ -151,7 +153,8 @@ def actuators_from_dict(data: Any) -> Actuators:
         if extra:
             raise ScenarioError(f"scenario key 'actuators.{extra[0]}': only with profile servo (ideal actuators have no dynamics)")
         return Actuators()
-    kw: dict[str, Any] = {k: checked_number(f"actuators.{k}", data[k], 0.0) for k in ("delay_s", "flapping_tau_s") if k in data}
+    kw: dict[str, Any] = {k: checked_number(f"actuators.{k}", data[k], 0.0, high=MAX_DELAY_S if k == "delay_s" else None)
+                          for k in ("delay_s", "flapping_tau_s") if k in data}
     if "tau_s" in data:
         kw["tau_s"] = tuple(checked_number("actuators.tau_s", v, 0.0) for v in _per_actuator("actuators.tau_s", data["tau_s"]))
     if "rate_limit" in data:
@@ -224,7 +227,11 @@ def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None) -> Sc
         for name, factor in ps.items():
             if name not in SCALABLE:
                 raise ScenarioError(f"scenario key 'plant_scale.{name}': unknown parameter; known: {', '.join(SCALABLE)}")
-            scale[name] = checked_number(f"plant_scale.{name}", factor, 0.0, strict_low=True)
+            scale[name] = checked_number(f"plant_scale.{name}", factor, PLANT_SCALE_RANGE[0], high=PLANT_SCALE_RANGE[1])
+        inertia = {n: getattr(NOMINAL, n) * scale.get(n, 1.0) for n in ("Ixx", "Izz", "Ixz")}
+        if not inertia["Ixx"] * inertia["Izz"] > inertia["Ixz"] ** 2:
+            raise ScenarioError("scenario key 'plant_scale': with these factors Ixx Izz <= Ixz^2, "
+                                "so the inertia matrix is not positive definite")
         kw["plant_scale"] = scale
     if "actuators" in data:
         kw["actuators"] = actuators_from_dict(data["actuators"])
@@ -270,7 +277,8 @@ def scenario_specs():
         ParamSpec("scenario.wind", "str", "paper", "Wind model: paper (eq 5.50) or none", choices=WINDS, read_only=True),
         ParamSpec("scenario.trajectory", "str", "figure8", "Reference: figure8 (eq 5.49), hover or soak", choices=TRAJECTORIES, read_only=True),
     ]
-    specs += [ParamSpec(f"plant_scale.{n}", "float", 1.0, f"Plant factor on Table 2 parameter {n}", 1e-3, 1e3, read_only=True) for n in SCALABLE]
+    specs += [ParamSpec(f"plant_scale.{n}", "float", 1.0, f"Plant factor on Table 2 parameter {n}", *PLANT_SCALE_RANGE, read_only=True)
+              for n in SCALABLE]
     big = NO_LIMIT_PARAM
     specs += [
         ParamSpec("actuators.profile", "str", "ideal", "Actuators: ideal (the paper) or servo (delay, lag, rate, range, flapping)",

@@ -51,8 +51,17 @@ def test_a_bag_without_footer_points_to_recover(tmp_path, capsys):
     assert "heli-afsmc recover" in _one_clear_line(capsys)
 
 
+BIG = "1" + "0" * 400  # an integer YAML reads exactly and no float holds
+
+
 @pytest.mark.parametrize("content", ["", "::: not yaml", "[1, 2]", "wind: [1]\n", "duration_s: -1\n", "rates: {control_hz: 0}\n",
-                                     "\x00\x01\x02", "\xff\xfe\x00", "plant_scale: {m: .nan}\n"])
+                                     "\x00\x01\x02", "\xff\xfe\x00", "plant_scale: {m: .nan}\n",
+                                     # plants and buffers the scenario must refuse before the simulator is built
+                                     "plant_scale: {Ixz: 5}\n", "plant_scale: {Ixx: 0.01}\n", "plant_scale: {m: 1.0e-300}\n",
+                                     "plant_scale: {m: 1.0e+300}\n", "actuators: {profile: servo, delay_s: 1.0e+6}\n",
+                                     "sensors: {latency_s: 1000000}\n", f"initial_yaw: {BIG}\n", f"duration_s: {BIG}\n",
+                                     "wind: {model: dryden, intensity: light, airspeed_mps: 1.0e-300}\n",
+                                     "wind: {model: dryden, intensity: light, length_m: 1.0e+300}\n"])
 def test_bad_scenario_files_get_one_clear_line(tmp_path, capsys, content):
     sc = tmp_path / "s.yaml"
     sc.write_bytes(content.encode("latin-1"))
@@ -97,7 +106,9 @@ def test_an_interrupted_offline_flight_keeps_what_was_flown():
     assert np.all(np.isfinite(res.record.position))
 
 
-@pytest.mark.parametrize("content", ["[1, 2]\n", "heli_controller_node: 3\n", "heli_controller_node: {ros__parameters: [1]}\n", "\xff\xfe",
+@pytest.mark.parametrize("content", ["[1, 2]\n", "heli_controller_node: 3\n",
+                                     f"heli_controller_node: {{ros__parameters: {{shared: {{filter_omega: {BIG}}}}}}}\n",
+                                     "heli_controller_node: {ros__parameters: [1]}\n", "\xff\xfe",
                                      "heli_controller_node: {ros__parameters: {controler: smc}}\n"])
 def test_bad_parameter_files_get_one_clear_line(tmp_path, capsys, content):
     params = tmp_path / "p.yaml"
@@ -107,7 +118,10 @@ def test_bad_parameter_files_get_one_clear_line(tmp_path, capsys, content):
 
 
 @pytest.mark.parametrize("content", ["", "::: not yaml", "[1, 2]\n", "\xff\xfe\x00", "samples: 2\nseed: 1\nscenario: nofile.yaml\ncontrollers: [afsmc]\n",
-                                     "samples: 2\nseed: 1\nscenario: binary.yaml\ncontrollers: [afsmc]\n"])
+                                     "samples: 2\nseed: 1\nscenario: binary.yaml\ncontrollers: [afsmc]\n",
+                                     "samples: 1\ncontrollers: [{name: smc, overrides: {1: 2}}]\n",
+                                     "samples: 1\ndimensions: {initial_yaw: {uniform: [-1.0e+308, 1.0e+308]}}\ncontrollers: [smc]\n",
+                                     f"samples: 1\ndimensions: {{initial_yaw: {{uniform: [0, {BIG}]}}}}\ncontrollers: [smc]\n"])
 def test_bad_sweep_specs_get_one_clear_line(tmp_path, capsys, content):
     (tmp_path / "binary.yaml").write_bytes(b"\xff\xfe\x00\x01")
     spec = tmp_path / "spec.yaml"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import signal
 import sys
 import threading
@@ -338,6 +339,19 @@ def sweep_cmd(args):
     return run
 
 
+def _path(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty string")
+    return Path(text)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (the usage stays behind ``--help``)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _positive_int(text: str) -> int:
     try:
         n = int(text)
@@ -374,9 +388,11 @@ def plot_cmd(args) -> list:
             t0, t1 = (float(v) for v in args.zoom.split(":"))
         except ValueError:
             raise CliError(f"--zoom: expected T0:T1 in seconds, got {args.zoom!r}") from None
-        if not t0 < t1:
-            raise CliError(f"--zoom: T0 must be before T1, got {args.zoom!r}")
+        if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
+            raise CliError(f"--zoom: expected finite T0 < T1, got {args.zoom!r}")
         zoom = (t0, t1)
+    if args.tmax is not None and not (math.isfinite(args.tmax) and args.tmax > 0):
+        raise CliError(f"--tmax: expected a positive time in seconds, got {args.tmax!r}")
     records = {}
     for i, bag in enumerate(args.bags):
         with _as_cli_error(BagError):
@@ -441,6 +457,7 @@ def bounds(args) -> dict:
     from heli_afsmc.analysis.metrics import HIGHPASS_HZ
     from heli_inverter_node.config import load_limits
 
+    _after_the_transient(args, "bounds")
     config, scenario = _load(args)
     with _as_cli_error(ValueError):
         limits = load_limits(args.params)
@@ -524,9 +541,18 @@ def graph_cmd(args) -> list:
     return lines
 
 
+def _after_the_transient(args, what: str) -> None:
+    """Refuse a ``--duration`` that leaves nothing to measure: ``what`` reports figures after 15 s."""
+    from heli_afsmc.analysis.metrics import AFTER_S
+
+    if args.duration is not None and args.duration < AFTER_S + 1.0:
+        raise CliError(f"--duration: {what} measures after t = {AFTER_S:g} s; give at least {AFTER_S + 1.0:g} s")
+
+
 def study_cmd(args) -> dict:
     """Fly a study (offline) into OUT: ``actuators`` (its figures, actuators.md, actuators.json) or
     ``robustness`` (robustness.md: turbulence and sensor noise); compare's comparison.md includes both."""
+    _after_the_transient(args, f"the {args.study} study")
     if args.study == "robustness":
         from heli_afsmc.robustness_report import write_robustness
 
@@ -546,13 +572,13 @@ def study_cmd(args) -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="heli-afsmc", description=__doc__.split("\n\n")[0])
+    parser = _Parser(prog="heli-afsmc", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p):
-        p.add_argument("--scenario", type=Path, default=None, help="scenario YAML (default: the paper's)")
+        p.add_argument("--scenario", type=_path, default=None, help="scenario YAML (default: the paper's)")
         p.add_argument("--duration", type=float, default=None, help="flight length, s (overrides the scenario)")
-        p.add_argument("--params", type=Path, default=None, help="parameter file (default: config/heli_afsmc.yaml)")
+        p.add_argument("--params", type=_path, default=None, help="parameter file (default: config/heli_afsmc.yaml)")
 
     def graph_engine(p):
         p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (graph engines; 1 = real time; 0 = lockstep)")
@@ -564,9 +590,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("fly", help="fly one flight and write OUT/metrics.json")
     p.add_argument("--engine", choices=ENGINES, default="offline")
     p.add_argument("--controller", choices=CONTROLLERS, default="afsmc")
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=_path, required=True)
     graph_engine(p)
-    p.add_argument("--progress-file", type=Path, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--progress-file", type=_path, default=None, help=argparse.SUPPRESS)
     p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, default=None, metavar="PORT",
                    help=f"graph engines: serve the flight to Foxglove at ws://127.0.0.1:PORT (default {LIVE_PORT})")
     p.add_argument("--bag", action="store_true",
@@ -577,13 +603,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="fly SMC and AFSMC, write OUT/comparison.md, figures, bags and metrics")
     p.add_argument("--engine", choices=ENGINES, default="graph")
     graph_engine(p)
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=_path, required=True)
     common(p)
     p.set_defaults(func=compare)
 
     p = sub.add_parser("sweep", help="a Monte Carlo study on Dask: every sample of SPEC flown by every controller")
-    p.add_argument("spec", type=Path, help="sweep SPEC (YAML; see config/sweeps/robustness.yaml)")
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("spec", type=_path, help="sweep SPEC (YAML; see config/sweeps/robustness.yaml)")
+    p.add_argument("--out", type=_path, required=True)
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", default=None, help="an existing Dask scheduler, tcp://HOST:PORT (default: an embedded LocalCluster)")
     where.add_argument("--workers", type=_positive_int, default=None, help="LocalCluster worker processes (default: one per core)")
@@ -591,13 +617,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=sweep_cmd)
 
     p = sub.add_parser("metrics", help="recompute metrics.json from a recorded bag")
-    p.add_argument("bag", type=Path)
-    p.add_argument("--out", type=Path, default=None, help="write here instead of printing")
+    p.add_argument("bag", type=_path)
+    p.add_argument("--out", type=_path, default=None, help="write here instead of printing")
     p.set_defaults(func=metrics_cmd)
 
     p = sub.add_parser("plot", help="draw the paper-style figures from bags, one line per bag")
-    p.add_argument("bags", type=Path, nargs="+")
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("bags", type=_path, nargs="+")
+    p.add_argument("--out", type=_path, required=True)
     p.add_argument("--label", action="append", default=None, help="a bag's label in the figures (once per bag, in order)")
     p.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
     p.add_argument("--tmax", type=float, default=None, help="draw up to this time, s")
@@ -605,19 +631,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=plot_cmd)
 
     p = sub.add_parser("export", help="write one table per topic of a bag (CSV or Parquet; t = header stamp in s)")
-    p.add_argument("bag", type=Path)
+    p.add_argument("bag", type=_path)
     p.add_argument("--format", choices=("csv", "parquet"), default="parquet")
-    p.add_argument("--out", type=Path, required=True, help="directory for the tables (TOPIC.csv / TOPIC.parquet)")
+    p.add_argument("--out", type=_path, required=True, help="directory for the tables (TOPIC.csv / TOPIC.parquet)")
     p.set_defaults(func=export_cmd)
 
     p = sub.add_parser("recover", help="rebuild a readable bag from one whose recorder was killed")
-    p.add_argument("bag", type=Path)
-    p.add_argument("--out", type=Path, default=None, help="default: BAG.recovered.mcap beside it")
+    p.add_argument("bag", type=_path)
+    p.add_argument("--out", type=_path, default=None, help="default: BAG.recovered.mcap beside it")
     p.set_defaults(func=recover_cmd)
 
     p = sub.add_parser("up", help="start the whole graph as processes (the launch file), logs prefixed by node name, until Ctrl-C")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
-    p.add_argument("--record", type=Path, default=None, help="also start heli_bag_recorder, writing this bag")
+    p.add_argument("--record", type=_path, default=None, help="also start heli_bag_recorder, writing this bag")
     p.add_argument("--controller", choices=CONTROLLERS, default=None, help="override the parameter file's controller")
     common(p)
     p.set_defaults(func=up_cmd)
@@ -636,15 +662,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("study", help="offline studies: actuators (servo lags, the servo profile), robustness (turbulence, sensor noise)")
     p.add_argument("study", choices=("actuators", "robustness"))
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=_path, required=True)
     p.add_argument("--duration", type=float, default=None, help="flight length, s (default: the paper's 120 s)")
-    p.add_argument("--params", type=Path, default=None, help="parameter file of the sign(S) laws (default: config/heli_afsmc.yaml)")
-    p.add_argument("--smooth-params", type=Path, default=None, help="parameter file of the smooth laws (default: config/servo.yaml)")
+    p.add_argument("--params", type=_path, default=None, help="parameter file of the sign(S) laws (default: config/heli_afsmc.yaml)")
+    p.add_argument("--smooth-params", type=_path, default=None, help="parameter file of the smooth laws (default: config/servo.yaml)")
     p.add_argument("--soak", action="store_true", help="robustness: also the 30-minute soak flight's adaptation under noise (about 4 min)")
     p.set_defaults(func=study_cmd)
 
     p = sub.add_parser("bounds", help="check each switching gain against its mismatch bound over the design class")
-    p.add_argument("--json", type=Path, default=None, help="write bound, D, eta, margin and pass per controller and channel here")
+    p.add_argument("--json", type=_path, default=None, help="write bound, D, eta, margin and pass per controller and channel here")
     p.add_argument("--controller", choices=CONTROLLERS, default=None, help="only this controller (default: both)")
     p.add_argument("--design", action="store_true", help="run the fixed-point design of eta instead of checking the configured one")
     p.add_argument("--verbose", action="store_true", help="print each flight's bound to stderr")

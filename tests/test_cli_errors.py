@@ -128,3 +128,23 @@ def test_bad_sweep_specs_get_one_clear_line(tmp_path, capsys, content):
     spec.write_bytes(content.encode("latin-1"))
     assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1"]) == 2
     _one_clear_line(capsys)
+
+
+@pytest.mark.parametrize("argv", [["fly", "--out", ""], ["fly", "--engine", "x", "--out", "o"], ["metrics"],
+                                  ["sweep", "s.yaml", "--workers", "0", "--out", "o"], ["export", "b.mcap", "--out", " "]])
+def test_argument_errors_are_one_line_naming_the_help(argv, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    assert exit_.value.code == 2 and len(err) == 1 and err[0].startswith("heli-afsmc ") and err[0].endswith("--help)")
+
+
+@pytest.mark.parametrize("argv, says", [(["bounds", "--duration", "10"], "give at least 16 s"),
+                                        (["study", "actuators", "--out", "OUT", "--duration", "10"], "give at least 16 s"),
+                                        (["plot", "BAG", "--out", "OUT", "--tmax=-1"], "--tmax"),
+                                        (["plot", "BAG", "--out", "OUT", "--zoom", "nan:1"], "--zoom")])
+def test_options_that_leave_nothing_to_measure_or_draw_are_refused(tmp_path, capsys, argv, says):
+    """Refused before any work: these ran their flights, then failed without writing anything."""
+    argv = [str(tmp_path / a) if a in ("OUT", "BAG") else a for a in argv]
+    assert main(argv) == 2
+    assert says in _one_clear_line(capsys)

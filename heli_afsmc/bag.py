@@ -79,7 +79,8 @@ def reading_damage(path: Path | str):
     except ValueError as exc:  # what the readers below say of a bag they cannot use (no summary, not CDR, ...)
         raise BagError(f"{path}: {exc}") from None
     except (McapError, EOFError, OSError, struct.error, KeyError, IndexError, UnicodeDecodeError, yaml.YAMLError, ZstdError) as exc:
-        raise BagError(f"{path} is damaged ({type(exc).__name__}: {exc}); `heli-afsmc recover {path}` may rescue what is readable") from None
+        why = " ".join(str(exc).split())  # one line, whatever the reader's message holds (YAML's quotes the bad line)
+        raise BagError(f"{path} is damaged ({type(exc).__name__}: {why}); `heli-afsmc recover {path}` may rescue what is readable") from None
 
 
 def _reading(path: Path | str, read):

@@ -15,6 +15,8 @@ are buffered and written out every :data:`BATCH_ROWS` messages.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 from pathlib import Path
 
@@ -159,13 +161,17 @@ class _Table:
         return tuple(cdr.decode_joint_state(data)[1])
 
     def _generic_columns(self, datas) -> dict:
-        if self._decode is None:
-            from mcap_ros2.decoder import DecoderFactory
-
-            self._decode = DecoderFactory().decoder_for("cdr", self.schema) if self.schema is not None else None
+        try:  # mcap_ros2 raises its own error types for a damaged schema text or message
             if self._decode is None:
-                raise ValueError(f"{self.type_name}: no ros2msg schema to decode it with")
-        rows = [r for d in datas for r in _generic_rows(self._decode(d))]
+                from mcap_ros2.decoder import DecoderFactory
+
+                with contextlib.redirect_stderr(io.StringIO()):  # its parser also prints what it cannot parse
+                    self._decode = DecoderFactory().decoder_for("cdr", self.schema) if self.schema is not None else None
+            rows = [r for d in datas for r in _generic_rows(self._decode(d))] if self._decode is not None else None
+        except Exception as exc:  # noqa: BLE001 - whatever the decoder says of the bag, as one line
+            raise ValueError(f"{self.type_name}: the bag's schema or messages cannot be decoded ({type(exc).__name__}: {exc})") from None
+        if rows is None:
+            raise ValueError(f"{self.type_name}: no ros2msg schema to decode it with")
         return {n: [r.get(n) for r in rows] for n in dict.fromkeys(["t", *(k for r in rows for k in r)])}
 
     def flush(self) -> None:

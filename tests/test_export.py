@@ -91,3 +91,16 @@ def test_a_bag_with_a_damaged_chunk_is_one_line(bag, tmp_path, capsys, command):
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "is damaged" in err[0] and "heli-afsmc recover" in err[0]
+
+
+def test_a_bag_whose_schema_text_is_damaged_is_one_line(bag, tmp_path, capsys):
+    """A schema the generic decoder cannot parse (here a field name made invalid): the export says
+    which type, in one line; mcap_ros2's own printout of the bad line stays out of it."""
+    data = bytearray(bag.read_bytes())
+    at = data.index(b"string ns")  # visualization_msgs/Marker, decoded by the generic path
+    data[at:at + 9] = b"string n-"
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    assert main(["export", str(damaged), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "MarkerArray: the bag's schema or messages cannot be decoded" in err[0]

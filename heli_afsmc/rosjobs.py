@@ -9,6 +9,7 @@ line prefixed by the node's name, until the flight ends or Ctrl-C stops them all
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -115,11 +116,16 @@ def _unavailable(node: str) -> RosJobError:
                        f"({os.environ.get('ROS_DOMAIN_ID', 'unset')})?")
 
 
+NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
 def param(action: str, node: str, name: str | None, value: str | None, timeout_s: float = 5.0) -> list[str]:
     """``get`` / ``set`` / ``describe`` one parameter (``describe`` without a name: all of them). Returns the lines to print."""
     from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
     from rclpy.parameter import Parameter, parameter_value_to_python
 
+    if not NODE_NAME.fullmatch(node):
+        raise RosJobError(f"{node!r} is not a node name (letters, digits and _, e.g. heli_controller_node)")
     service = f"/{node}/"
     with _Client() as c:
         if action == "get":
@@ -136,7 +142,10 @@ def param(action: str, node: str, name: str | None, value: str | None, timeout_s
                 parsed = value
             if isinstance(parsed, list):
                 parsed = [float(v) for v in parsed] if all(isinstance(v, (int, float)) for v in parsed) else parsed
-            request = SetParameters.Request(parameters=[Parameter(name, value=parsed).to_parameter_msg()])
+            try:
+                request = SetParameters.Request(parameters=[Parameter(name, value=parsed).to_parameter_msg()])
+            except TypeError:  # what a ROS parameter cannot hold: a map, a nested or mixed list, a date
+                raise RosJobError(f"{value!r} is not a ROS parameter value (a number, string, bool or a list of one kind)") from None
             res = c.call(SetParameters, service + "set_parameters", request, timeout_s)
             if res is None:
                 raise _unavailable(node)

@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from heli_afsmc.bag import flight_info, metrics_from_bag
 
 CLI = str(Path(sys.executable).parent / "heli-afsmc")
@@ -77,3 +79,15 @@ def test_a_misspelt_override_is_refused_naming_the_right_one(domain_id):
     run = subprocess.run([exe, "--ros-args", "-p", "controler:=smc"], env=env, capture_output=True, text=True, timeout=60)
     assert run.returncode == 2
     assert "'controler' (did you mean 'controller'?)" in run.stderr and "Traceback" not in run.stderr
+
+
+@pytest.mark.parametrize("argv, says", [(["param", "get", "bad name", "controller"], "is not a node name"),
+                                        (["param", "get", "a//b", "controller"], "is not a node name"),
+                                        (["param", "set", "heli_controller_node", "x", "{a: 1}", "--timeout", "1"], "is not a ROS parameter value"),
+                                        (["param", "set", "heli_controller_node", "x", "[[1]]", "--timeout", "1"], "is not a ROS parameter value")])
+def test_param_refuses_what_ros_cannot_take_in_one_line(domain_id, capsys, argv, says):
+    from heli_afsmc.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0]

@@ -7,6 +7,7 @@ offline engine validates the same YAML values with :func:`validate` so both see 
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -20,6 +21,11 @@ DEFAULT_PARAMS_FILE = Path(str(files("heli_common").joinpath("config", "heli_afs
 """The one parameter file, as package data: found the same way in a pip, an editable and a colcon
 install (``config/`` at the top of the source tree links to it; a colcon install also puts a copy in
 ``share/heli_afsmc/config`` for ``ros2 run ... --params-file``)."""
+
+
+GRAPH_NODES = ("heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_bag_recorder",
+               "heli_foxglove_bridge")
+"""The nodes a parameter file configures: its sections are these names (or ``/**``, for every node)."""
 
 
 ROS_BUILTIN = frozenset({"use_sim_time", "start_type_description_service"})
@@ -104,6 +110,11 @@ def load_node_parameters(node_name: str, path: Path | str | None = None) -> dict
     doc = read_yaml(path, "parameter file") or {}
     if not isinstance(doc, Mapping):
         raise ValueError(f"parameter file {path}: expected node names mapped to ros__parameters, got {type(doc).__name__}")
+    for key in doc:
+        if key != "/**" and str(key).lstrip("/") not in GRAPH_NODES:
+            close = difflib.get_close_matches(str(key).lstrip("/"), GRAPH_NODES, n=1)
+            raise ValueError(f"parameter file {path}: section {key!r} names no node of the graph"
+                             + (f" (did you mean {close[0]!r}?)" if close else f"; the nodes: {', '.join(GRAPH_NODES)}, or /** for all"))
     out: dict[str, Any] = {}
     for key in ("/**", node_name, f"/{node_name}"):  # later sections override earlier ones
         section = doc.get(key)

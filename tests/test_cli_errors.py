@@ -109,7 +109,10 @@ def test_an_interrupted_offline_flight_keeps_what_was_flown():
 @pytest.mark.parametrize("content", ["[1, 2]\n", "heli_controller_node: 3\n",
                                      f"heli_controller_node: {{ros__parameters: {{shared: {{filter_omega: {BIG}}}}}}}\n",
                                      "heli_controller_node: {ros__parameters: [1]}\n", "\xff\xfe",
-                                     "heli_controller_node: {ros__parameters: {controler: smc}}\n"])
+                                     "heli_controller_node: {ros__parameters: {controler: smc}}\n",
+                                     # a misspelt section, or a scenario file given as a parameter file: not the defaults in silence
+                                     "heli_controler_node: {ros__parameters: {shared: {c_position: [-1, -1, -1]}}}\n",
+                                     "plant_scale: {m: 1.2}\n"])
 def test_bad_parameter_files_get_one_clear_line(tmp_path, capsys, content):
     params = tmp_path / "p.yaml"
     params.write_bytes(content.encode("latin-1"))

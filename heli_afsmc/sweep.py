@@ -565,6 +565,12 @@ def read_journal(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
+def _journal_row(row: Any) -> bool:
+    """A row as :func:`fly_task` writes it: what resuming reads of it is there."""
+    return (isinstance(row, dict) and isinstance(row.get("sample"), int) and isinstance(row.get("controller"), str)
+            and row.get("status") in ("ok", "diverged", "error"))
+
+
 def sort_rows(rows: list[dict[str, Any]], spec: SweepSpec) -> list[dict[str, Any]]:
     order = {c.label: i for i, c in enumerate(spec.controllers)}
     return sorted(rows, key=lambda r: (r["sample"], order.get(r["controller"], len(order))))
@@ -605,7 +611,12 @@ def run_sweep(spec: SweepSpec, out: Path | str, client, resume: bool = False,
         out.mkdir(parents=True, exist_ok=True)
         kept: list[dict[str, Any]] = []
         if resume and journal.exists():
-            kept = [r for r in read_journal(journal) if r.get("error_source") != ENGINE_ERROR]
+            kept = read_journal(journal)
+            foreign = next((r for r in kept if not _journal_row(r)), None)
+            if foreign is not None:
+                raise SweepError(f"--resume: {journal} holds a line that is no row of a sweep ({str(foreign)[:80]}); "
+                                 "remove it or use another --out")
+            kept = [r for r in kept if r.get("error_source") != ENGINE_ERROR]
         meta.write_text(json.dumps({"digest": spec.digest, "spec": spec.source, "samples": spec.samples,
                                     "controllers": [c.label for c in spec.controllers]}, indent=2) + "\n")
         with journal.open("w") as f:

@@ -166,6 +166,19 @@ def test_resume_refuses_another_spec(reference, tmp_path, capsys):
     assert "another SPEC" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("line", ["[1]", '{"sample": 0, "controller": "smc", "status": "weird"}'])
+def test_resume_refuses_a_journal_line_that_is_no_row(reference, tmp_path, capsys, line):
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(reference[0], out)
+    with (out / sw.JOURNAL).open("a") as f:
+        f.write(line + "\n")
+    assert main(["sweep", str(reference[0].parent / "spec.yaml"), "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no row of a sweep" in err[0]
+
+
 def test_a_killed_worker_costs_only_its_tasks(tmp_path):
     # 60 s flights (about 0.2 s each here) so that the other flights are still running when the first row is in
     spec = sw.load_spec(write_spec(tmp_path, dict(SPEC, scenario={"duration_s": 60.0})))

@@ -264,9 +264,15 @@ def compare(args) -> dict:
 
     from heli_afsmc.progress import watch
 
-    _, scenario = _load(args)  # refuse bad input before starting anything
+    _, scenario = _load(args)  # refuse bad input before starting anything (the two flights would each say it)
     _check_executor(args)
     _fifo_priority(args)
+    if args.pace and args.engine == "offline":
+        raise CliError("--pace applies to the graph engines only")
+    from heli_inverter_node.config import load_limits
+
+    with _as_cli_error(ValueError):
+        load_limits(args.params)
     out = _prepare_out(Path(args.out))
     _check_resources(scenario, args.engine, out)
     base = domain_id()

@@ -151,3 +151,15 @@ def test_options_that_leave_nothing_to_measure_or_draw_are_refused(tmp_path, cap
     argv = [str(tmp_path / a) if a in ("OUT", "BAG") else a for a in argv]
     assert main(argv) == 2
     assert says in _one_clear_line(capsys)
+
+
+@pytest.mark.parametrize("extra, says", [(["--pace", "1"], "--pace applies to the graph engines"),
+                                         (["--params", "LIMITS"], "limits.theta_m")])
+def test_compare_refuses_before_starting_its_two_flights(tmp_path, capsys, extra, says):
+    """Not twice (once per flight) and then a third line: once, before anything flies."""
+    limits = tmp_path / "limits.yaml"
+    limits.write_text("heli_inverter_node: {ros__parameters: {limits: {theta_m: [2.0, -1.0]}}}\n")
+    extra = [str(limits) if a == "LIMITS" else a for a in extra]
+    assert main(["compare", "--engine", "offline", "--duration", "0.1", "--out", str(tmp_path / "o"), *extra]) == 2
+    assert says in _one_clear_line(capsys)
+    assert not (tmp_path / "o" / "smc").exists()

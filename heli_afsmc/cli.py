@@ -513,6 +513,8 @@ def up_cmd(args) -> int:
         overrides["heli_controller_node"] = {"controller": args.controller}
     record = None
     if args.record:
+        if Path(args.record).is_dir():  # the recorder would fail only once every node is starting
+            raise CliError(f"--record: {args.record} is a directory; give the bag's file name (e.g. {Path(args.record) / 'flight.mcap'})")
         record = _prepare_out(Path(args.record).parent) / Path(args.record).name
         overrides["heli_bag_recorder"] = {"output": str(record)}
         sim |= {"min_state_subscribers": 2, "wait_for_recorder": True}

@@ -163,3 +163,8 @@ def test_compare_refuses_before_starting_its_two_flights(tmp_path, capsys, extra
     assert main(["compare", "--engine", "offline", "--duration", "0.1", "--out", str(tmp_path / "o"), *extra]) == 2
     assert says in _one_clear_line(capsys)
     assert not (tmp_path / "o" / "smc").exists()
+
+
+def test_up_refuses_a_directory_as_its_bag_before_starting_nodes(tmp_path, capsys):
+    assert main(["up", "--record", str(tmp_path), "--duration", "0.05"]) == 2
+    assert "is a directory" in _one_clear_line(capsys)

@@ -23,8 +23,9 @@ def _run(args, env, timeout=60):
 def test_up_param_and_graph_on_a_graph_started_by_hand(tmp_path, domain_id):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     bag = tmp_path / "by_hand.mcap"
-    # Paced at 0.25 so that the 8 s flight lasts long enough (32 s of wall time) to talk to it.
-    up = subprocess.Popen([CLI, "up", "--duration", "8", "--pace", "0.25", "--controller", "smc", "--record", str(bag)], env=env,
+    # Paced at 0.25 so that the 12 s flight lasts long enough (48 s of wall time) to talk to it: under the
+    # whole suite's load an 8 s flight (32 s) once ended before the test's last parameter call.
+    up = subprocess.Popen([CLI, "up", "--duration", "12", "--pace", "0.25", "--controller", "smc", "--record", str(bag)], env=env,
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 60
@@ -59,9 +60,9 @@ def test_up_param_and_graph_on_a_graph_started_by_hand(tmp_path, domain_id):
     assert "parameter change: shared.k_position = [2.0, 2.0, 2.5]" in log
     # The bag knows what flew it from what the nodes announced, and keeps the run-time change.
     info = flight_info(bag)
-    assert info["controller"] == "smc" and info["engine"] == "nodes" and info["scenario"]["duration_s"] == 8.0
+    assert info["controller"] == "smc" and info["engine"] == "nodes" and info["scenario"]["duration_s"] == 12.0
     m = metrics_from_bag(bag)
-    assert m["controller"] == "smc" and m["sim_time_s"] == 8.0
+    assert m["controller"] == "smc" and m["sim_time_s"] == 12.0
     from mcap.reader import make_reader
 
     from heli_afsmc.bag import _ros_string

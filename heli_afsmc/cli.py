@@ -123,10 +123,12 @@ def _load(args):
         return config, load_scenario(args.scenario, config.rates).with_duration(args.duration)
 
 
-def _check_executor(args) -> None:
-    """Refuse ``--executor`` where it does not apply."""
+def _check_engine_options(args) -> None:
+    """Refuse ``--executor`` and ``--pace`` where they do not apply."""
     if args.engine != "graph" and args.executor:
         raise CliError("--executor applies to the in-process graph (--engine graph) only")
+    if args.engine == "offline" and args.pace:
+        raise CliError("--pace applies to the graph engines only")
 
 
 def _fifo_priority(args) -> int:
@@ -149,7 +151,7 @@ def fly(args) -> dict:
     from heli_afsmc.progress import Progress
 
     config, scenario = _load(args)
-    _check_executor(args)
+    _check_engine_options(args)
     fifo_priority = _fifo_priority(args)
     if args.live is not None and args.engine == "offline":
         raise CliError("--live applies to the graph engines (the offline engine has no graph to watch; open its --bag instead)")
@@ -164,8 +166,6 @@ def fly(args) -> dict:
         from heli_afsmc.engines.offline import fly_scenario
         from heli_inverter_node.config import load_limits
 
-        if args.pace:
-            raise CliError("--pace applies to the graph engines only")
         with _as_cli_error(ValueError):
             limits = load_limits(args.params)
         with _as_cli_error(ValueError, ArithmeticError):  # a plant the scenario's checks let through that cannot be built
@@ -265,10 +265,8 @@ def compare(args) -> dict:
     from heli_afsmc.progress import watch
 
     _, scenario = _load(args)  # refuse bad input before starting anything (the two flights would each say it)
-    _check_executor(args)
+    _check_engine_options(args)
     _fifo_priority(args)
-    if args.pace and args.engine == "offline":
-        raise CliError("--pace applies to the graph engines only")
     from heli_inverter_node.config import load_limits
 
     with _as_cli_error(ValueError):

@@ -116,7 +116,7 @@ def _unavailable(node: str) -> RosJobError:
                        f"({os.environ.get('ROS_DOMAIN_ID', 'unset')})?")
 
 
-NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+ROS_NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # what a node name may be (no namespace)
 
 
 def param(action: str, node: str, name: str | None, value: str | None, timeout_s: float = 5.0) -> list[str]:
@@ -124,7 +124,7 @@ def param(action: str, node: str, name: str | None, value: str | None, timeout_s
     from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
     from rclpy.parameter import Parameter, parameter_value_to_python
 
-    if not NODE_NAME.fullmatch(node):
+    if not ROS_NODE_NAME.fullmatch(node):
         raise RosJobError(f"{node!r} is not a node name (letters, digits and _, e.g. heli_controller_node)")
     service = f"/{node}/"
     with _Client() as c:

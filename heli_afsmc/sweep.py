@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from heli_common.files import read_yaml
-from heli_common.imperfections import SEED_MAX
+from heli_common.imperfections import SEED_MAX, finite_float
 from heli_common.scenario import Scenario, ScenarioError, scenario_from_dict
 
 DISTRIBUTIONS = ("uniform", "normal", "choice", "grid")
@@ -139,11 +139,8 @@ class SweepSpec:
 
 
 def _finite(key: str, v: Any) -> float:
-    try:
-        x = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) else math.nan
-    except OverflowError:  # an integer beyond any float
-        x = math.nan
-    if not math.isfinite(x):
+    x = finite_float(v)
+    if x is None:
         raise SpecError(f"SPEC key {key!r}: expected a finite number, got {v!r}")
     return x
 

@@ -52,8 +52,8 @@ DEFAULT_DRAG_PER_S = (0.05, 0.15, 0.6)
 SEED_MAX = 2**31 - 1
 # The Dryden filters' time constant is length / airspeed: these ranges keep it and the filters
 # finite (the discretisation divides by both).
-TURBULENCE_LENGTH_M = (0.1, False, 1e5)  # low, strict, high
-TURBULENCE_AIRSPEED_MPS = (0.1, False, 1e3)
+TURBULENCE_LENGTH_M = (0.1, 1e5)  # low, high
+TURBULENCE_AIRSPEED_MPS = (0.1, 1e3)
 MAX_DELAY_S = 10.0
 """The longest servo delay and sensor latency a scenario takes: each is a buffer of its steps
 (10 s at 1 kHz: 10 000 rows), and a longer one describes no actuator or sensor worth flying."""
@@ -136,14 +136,20 @@ class Sensors:
 
 # -- parsing ----------------------------------------------------------------------------------
 
+def finite_float(v: Any) -> float | None:
+    """``v`` as a finite float; None for a bool, a non-number, an infinity, NaN or an integer beyond any float."""
+    try:
+        x = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) else math.nan
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
+
+
 def checked_number(key: str, v: Any, low: float | None = None, strict_low: bool = False, high: float | None = None) -> float:
     """Scenario key ``key``'s value ``v`` as a finite float, at least (``strict_low``: above) ``low``
     and at most ``high``."""
-    try:
-        x = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) else math.nan
-    except OverflowError:  # an integer beyond any float
-        x = math.nan
-    if not math.isfinite(x):
+    x = finite_float(v)
+    if x is None:
         raise ScenarioError(f"scenario key {key!r}: expected a finite number, got {v!r}")
     if low is not None and (x < low or (strict_low and x == low)):
         raise ScenarioError(f"scenario key {key!r}: must be {'>' if strict_low else '>='} {low:g}, got {v!r}")
@@ -196,11 +202,12 @@ def turbulence_from_dict(data: Mapping[str, Any]) -> tuple[Turbulence, bool]:
     if "sigma_mps" in data:
         sigma = _vector("wind.sigma_mps", data["sigma_mps"], 0.0)
     if "length_m" in data:
-        length = _vector("wind.length_m", data["length_m"], *TURBULENCE_LENGTH_M)
+        length = _vector("wind.length_m", data["length_m"], TURBULENCE_LENGTH_M[0], high=TURBULENCE_LENGTH_M[1])
     t = Turbulence(
         sigma_mps=tuple(sigma), length_m=tuple(length),
         mean_mps=_vector("wind.mean_mps", data.get("mean_mps", 0.0)),
-        airspeed_mps=checked_number("wind.airspeed_mps", data.get("airspeed_mps", DEFAULT_AIRSPEED_MPS), *TURBULENCE_AIRSPEED_MPS),
+        airspeed_mps=checked_number("wind.airspeed_mps", data.get("airspeed_mps", DEFAULT_AIRSPEED_MPS), TURBULENCE_AIRSPEED_MPS[0],
+                                    high=TURBULENCE_AIRSPEED_MPS[1]),
         drag_per_s=_vector("wind.drag_per_s", data.get("drag_per_s", DEFAULT_DRAG_PER_S), 0.0),
         seed=_seed("wind.seed", data.get("seed", 0)), intensity=intensity, altitude_m=altitude)
     return t, paper

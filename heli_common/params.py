@@ -59,6 +59,11 @@ class HeliParams:
     Lb: float = 25.23
     g: float = GRAVITY
 
+    def inertia_is_positive_definite(self) -> bool:
+        """J = [[Ixx, 0, -Ixz], [0, Iyy, 0], [-Ixz, 0, Izz]] of eq (2.4) is positive definite (the
+        model can be integrated: it inverts J)."""
+        return self.Ixx > 0.0 and self.Iyy > 0.0 and self.Ixx * self.Izz - self.Ixz * self.Ixz > 0.0
+
     def scaled(self, factors: Mapping[str, float]) -> HeliParams:
         """Return a copy with each named parameter multiplied by its factor.
 

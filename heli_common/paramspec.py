@@ -23,8 +23,9 @@ install (``config/`` at the top of the source tree links to it; a colcon install
 ``share/heli_afsmc/config`` for ``ros2 run ... --params-file``)."""
 
 
-GRAPH_NODES = ("heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_bag_recorder",
-               "heli_foxglove_bridge")
+FLIGHT_NODES = ("heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_bag_recorder")
+"""The nodes of a flight, the plant first and the recorder last (the graph engines' order)."""
+GRAPH_NODES = FLIGHT_NODES + ("heli_foxglove_bridge",)
 """The nodes a parameter file configures: its sections are these names (or ``/**``, for every node)."""
 
 

@@ -228,8 +228,7 @@ def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None) -> Sc
             if name not in SCALABLE:
                 raise ScenarioError(f"scenario key 'plant_scale.{name}': unknown parameter; known: {', '.join(SCALABLE)}")
             scale[name] = checked_number(f"plant_scale.{name}", factor, PLANT_SCALE_RANGE[0], high=PLANT_SCALE_RANGE[1])
-        inertia = {n: getattr(NOMINAL, n) * scale.get(n, 1.0) for n in ("Ixx", "Izz", "Ixz")}
-        if not inertia["Ixx"] * inertia["Izz"] > inertia["Ixz"] ** 2:
+        if not NOMINAL.scaled(scale).inertia_is_positive_definite():
             raise ScenarioError("scenario key 'plant_scale': with these factors Ixx Izz <= Ixz^2, "
                                 "so the inertia matrix is not positive definite")
         kw["plant_scale"] = scale

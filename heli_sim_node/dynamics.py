@@ -45,9 +45,9 @@ def pack(p: HeliParams) -> np.ndarray:
     ValueError
         If the inertia matrix is not positive definite.
     """
-    det = p.Ixx * p.Izz - p.Ixz * p.Ixz
-    if not (det > 0.0 and p.Iyy > 0.0):
+    if not p.inertia_is_positive_definite():
         raise ValueError("inertia matrix is not positive definite")
+    det = p.Ixx * p.Izz - p.Ixz * p.Ixz
     return np.array([p.m, p.Ixx, p.Iyy, p.Izz, p.Ixz, p.hm, p.lm, p.ht, p.lt, p.Cm1, p.Cm3, p.Ct1, p.Ct3,
                      p.Cqm, p.Dqm, p.Cqt, p.Dqt, p.Ma, p.Lb, p.g,
                      p.Izz / det, p.Ixz / det, 1.0 / p.Iyy, p.Ixx / det])

@@ -248,7 +248,7 @@ class PlantFlight:
     :attr:`tick` whenever a method says a step happened.
 
     ``pace`` 0 is lockstep: tick k is integrated once the command stamped ``t_k`` arrives. ``pace``
-    > 0: a timer steps the plant with the newest command (:meth:`paced_step`)."""
+    > 0: a timer steps the plant with the newest command (:meth:`paced_failsafe`, then :meth:`advance`)."""
 
     def __init__(self, sim, duration_s: float, pace: float, timing: FlightTiming, now_wall: float) -> None:
         rates = sim.rates

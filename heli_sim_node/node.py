@@ -151,7 +151,8 @@ class HeliSimNode(Node):
             return
         if not self.flight.started:
             self._start()
-        elif self.flight.check_lockstep(self._wall()) is WatchdogDecision.RETRY:
+            return
+        if self.flight.check_lockstep(self._wall()) is WatchdogDecision.RETRY:
             self._publish_state()
         self._ended()
 

@@ -32,7 +32,7 @@ import psutil
 import yaml
 
 from heli_afsmc.analysis.metrics import FlightRecord
-from heli_common.paramspec import DEFAULT_PARAMS_FILE
+from heli_common.paramspec import DEFAULT_PARAMS_FILE, FLIGHT_NODES
 from heli_common.ros import rosenv, topics
 from heli_common.ros.rosenv import apply_network_defaults
 from heli_common.scenario import Scenario, scenario_to_parameters
@@ -44,7 +44,7 @@ REQUIRED = ",".join(f"{t}={n}" for t, n in (
     (topics.GROUND_TRUTH_TWIST, 1), (topics.REF_POSE, 2), (topics.REF_TWIST, 2),
     (topics.REF_ACCEL, 2), (topics.VIRTUAL_CONTROL, 2), (topics.ACTUATORS, 2), (topics.DIAGNOSTICS, 1),
     (topics.ACTUATORS_APPLIED, 1)))
-NODES = ("heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_bag_recorder")
+NODES = FLIGHT_NODES
 # Paced, the nodes of a tick's chain run on SCHED_FIFO; the recorder (and a live view) stay on the
 # default scheduler: off the chain, and the recorder's 1 s of history (qos.FLIGHT_DATA) covers the
 # time it waits behind it.

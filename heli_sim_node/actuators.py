@@ -7,8 +7,26 @@ the rigid body (the servo and flapping states are plant state). Per actuator ``i
 
     u_d(t)   = clamp(Ua_cmd(t - delay), range_i)                  transport delay, range
     x_i'     = clip((u_d - x_i) / tau_i, -rate_i, rate_i)         servo (tau_i = 0: x_i = u_d)
-    a_f'     = (x_a_s - a_f) / tau_f,  b_f' = (x_b_s - b_f) / tau_f  tip-path plane (tau_f = 0: a_f = x_a_s)
-    applied  = [x_theta_m, x_theta_t, a_f, b_f]
+    a_f'     = (x_a_s - a_f) / tau_f - q                          tip-path plane, longitudinal
+    b_f'     = (x_b_s - b_f) / tau_f - p                          tip-path plane, lateral
+    applied  = [x_theta_m, x_theta_t, a_f, b_f]                   (tau_f = 0: a_f = x_a_s, b_f = x_b_s)
+
+The tip-path plane lags the body's rate as well as its command: ``p, q`` are the body roll and
+pitch rates (state[9], state[10]). This is the first-order flapping of ArduPilot's TradHeli SITL
+(libraries/SITL/SIM_Helicopter.cpp, ``Helicopter::update_rotor_dynamics``):
+``b1s' = -p - b1s / tau + (Lfa1s a1s + Lflt roll + Lflg pitch) / tau`` and
+``a1s' = -q - a1s / tau + (Mfb1s b1s + Mflt roll + Mflg pitch) / tau``, in its body frame (x
+forward, y right, z down), where a positive b1s gives a positive roll acceleration and a positive
+a1s a positive pitch acceleration. In the paper's z-up body frame (x forward, y left) a positive
+``b_s`` gives a positive L (eq 2.9: ``Tm hm sin(b_s) + Lb b_s``) and a positive ``a_s`` a positive
+M (``Tm hm sin(a_s) + Ma a_s``), so the same physics -- the spinning disc keeps its orientation in
+space while the body turns under it, so relative to the body it tilts against the body's rate --
+reads ``b_f' = -p + ...`` and ``a_f' = -q + ...`` with the same signs. Held steady, the flap sits
+``-tau_f q`` (``-tau_f p``) from its command: the rotor's roll and pitch rate damping,
+``Ma tau_f`` and ``Lb tau_f`` (plus ``Tm hm tau_f``) N m per rad/s. The SITL's cross-coupling
+terms (Lfa1s, Mfb1s) and its swashplate mixing gains (Lflt, Lflg, Mflt, Mflg) are identified for
+its own airframe; here the command is the paper's flap angle itself (unit static gain, no
+cross-coupling), which is the choice this model makes.
 
 The delay is a whole number of physics steps (``round(delay_s physics_hz)``): the command held
 over step ``j`` is the one that was held over step ``j - D``; before ``t = 0`` it is the trim.
@@ -18,7 +36,7 @@ from the corners of the clip and first order in the step that crosses one (the t
 Packed layouts (:func:`pack_actuators`):
 
 ``act`` (ACT_SIZE,)
-    ``profile (0 ideal, 1 servo), delay steps D, flapping tau s, tau (4) s, rate limit (4) /s
+    ``profile (0 ideal, 1 any other: the chain below), delay steps D, flapping tau s, tau (4) s, rate limit (4) /s
     (inf: none), range min (4), range max (4)``.
 ``act_state`` (6,)
     Servo outputs ``x`` (4) then the flapping ``a_f, b_f``, model units (rad).
@@ -40,7 +58,7 @@ IDEAL, SERVO = 0.0, 1.0
 def pack_actuators(actuators, physics_hz: int) -> np.ndarray:
     """``act`` (ACT_SIZE,) for a :class:`heli_common.scenario.Actuators` at ``physics_hz``."""
     a = np.zeros(ACT_SIZE)
-    a[PROFILE] = SERVO if actuators.profile == "servo" else IDEAL
+    a[PROFILE] = IDEAL if actuators.profile == "ideal" else SERVO
     a[DELAY_STEPS] = float(round(actuators.delay_s * physics_hz))
     a[FLAP_TAU] = actuators.flapping_tau_s
     a[TAU:TAU + 4] = actuators.tau_s
@@ -85,8 +103,9 @@ def applied_into(act, xs, u_d, ua_applied):
 
 
 @njit(cache=True)
-def actuator_derivative_into(act, xs, u_d, kd):
-    """``kd`` (6,) <- d/dt of the actuator state ``xs`` (6,) driven by ``u_d`` (4,) (zero for the algebraic ones)."""
+def actuator_derivative_into(act, xs, u_d, body, kd):
+    """``kd`` (6,) <- d/dt of the actuator state ``xs`` (6,) driven by ``u_d`` (4,) on a body in
+    state ``body`` (12,; its rates p, q drive the flapping) (zero for the algebraic ones)."""
     for i in range(4):
         tau = act[TAU + i]
         if tau > 0.0:
@@ -99,8 +118,8 @@ def actuator_derivative_into(act, xs, u_d, kd):
     if tf > 0.0:
         y2 = xs[2] if act[TAU + 2] > 0.0 else u_d[2]
         y3 = xs[3] if act[TAU + 3] > 0.0 else u_d[3]
-        kd[4] = (y2 - xs[4]) / tf
-        kd[5] = (y3 - xs[5]) / tf
+        kd[4] = (y2 - xs[4]) / tf - body[10]
+        kd[5] = (y3 - xs[5]) / tf - body[9]
     else:
         kd[4] = 0.0
         kd[5] = 0.0

@@ -228,7 +228,7 @@ def _stage(s, xs, u_d, p, act, d, f, ua_applied, k, kd):
     applied_into(act, xs, u_d, ua_applied)
     forces_into(p, ua_applied, f)
     derivative_into(s, f, p, d, k)
-    actuator_derivative_into(act, xs, u_d, kd)
+    actuator_derivative_into(act, xs, u_d, s, kd)
 
 
 # -- readable entry points for Python callers (trim, analysis, tests) ----------------------------

@@ -88,13 +88,112 @@ def test_range_stops_the_servo_at_its_end():
     assert np.all(xs[:, 0] <= 0.95) and np.all(xs[:, 1] <= 3.0)
 
 
+def _actuators_on_a_held_body(act: Actuators, command, body_rates, steps: int, start=None):
+    """Actuator states (steps + 1, 6) of the compiled actuator model driven by ``command`` (4,)
+    on a body held at the rates ``body_rates`` (p, q, r): the plant's own derivative
+    (:func:`heli_sim_node.actuators.actuator_derivative_into`) in the plant's RK4 step, with the
+    rigid body's motion taken out so that the responses have closed forms."""
+    from heli_sim_node.actuators import actuator_derivative_into, pack_actuators
+
+    a = pack_actuators(act, round(1 / H))
+    body = np.zeros(12)
+    body[9:12] = body_rates
+    u = np.asarray(command, dtype=float)
+    x = np.concatenate([u, u[2:4]]) if start is None else np.asarray(start, dtype=float).copy()
+    out = [x.copy()]
+    k1, k2, k3, k4 = (np.empty(6) for _ in range(4))
+    for _ in range(steps):
+        actuator_derivative_into(a, x, u, body, k1)
+        actuator_derivative_into(a, x + 0.5 * H * k1, u, body, k2)
+        actuator_derivative_into(a, x + 0.5 * H * k2, u, body, k3)
+        actuator_derivative_into(a, x + H * k3, u, body, k4)
+        x = x + H / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+        out.append(x.copy())
+    return np.array(out), np.arange(steps + 1) * H
+
+
 def test_flapping_follows_the_servo_as_a_second_order_cascade():
     t1, t2 = 0.02, 0.0682
+    trim = np.array([0.93, 2.95, 0.01, -0.02])
     delta = np.array([0.0, 0.0, 0.05, -0.04])
-    trim, xs, t = _step_response(_servo(tau_s=(t1,) * 4, flapping_tau_s=t2), delta, 400)
+    start = np.concatenate([trim, trim[2:4]])
+    xs, t = _actuators_on_a_held_body(_servo(tau_s=(t1,) * 4, flapping_tau_s=t2), trim + delta, (0.0, 0.0, 0.0), 400, start)
     # Two first-order lags in series: 1 - (t1 e^{-t/t1} - t2 e^{-t/t2}) / (t1 - t2).
     shape = 1.0 - (t1 * np.exp(-t / t1) - t2 * np.exp(-t / t2)) / (t1 - t2)
     np.testing.assert_allclose(xs[:, 4:6], trim[2:4] + delta[2:4] * shape[:, None], rtol=0, atol=1e-7 * 0.05)
+
+
+@pytest.mark.parametrize("tau_f", [0.0353, 0.0682])  # ArduPilot SITL's Blade 360 and conventional flapping tau
+def test_flapping_step_has_the_flapping_time_constant(tau_f):
+    trim = np.array([0.93, 2.95, 0.01, -0.02])
+    delta = np.array([0.0, 0.0, 0.05, -0.04])
+    start = np.concatenate([trim, trim[2:4]])
+    xs, t = _actuators_on_a_held_body(_servo(flapping_tau_s=tau_f), trim + delta, (0.0, 0.0, 0.0), 400, start)
+    want = trim[2:4] + delta[2:4] * (1.0 - np.exp(-t / tau_f))[:, None]
+    # RK4 on a linear lag: (h/tau)^5 / 120 of the remaining distance per step (module docstring).
+    np.testing.assert_allclose(xs[:, 4:6], want, rtol=0, atol=1e-7 * 0.05)
+
+
+@pytest.mark.parametrize("p, q", [(0.0, 0.5), (-0.8, 0.0), (0.3, -1.2)])
+def test_flapping_lags_the_body_rate_by_tau_f(p, q):
+    """The commanded flapping held, a constant body rate: a_f = x_a - tau_f q (1 - e^{-t/tau_f}),
+    b_f = x_b - tau_f p (1 - e^{-t/tau_f}) -- the rotor's rate damping, steady at -tau_f q, -tau_f p."""
+    tau_f = 0.0682
+    command = np.array([0.93, 2.95, 0.01, -0.02])
+    xs, t = _actuators_on_a_held_body(_servo(flapping_tau_s=tau_f), command, (p, q, 0.7), 1000)
+    shape = tau_f * (1.0 - np.exp(-t / tau_f))
+    np.testing.assert_allclose(xs[:, 4], command[2] - q * shape, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(xs[:, 5], command[3] - p * shape, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(xs[-1, 4:6], command[2:4] - tau_f * np.array([q, p]), rtol=0, atol=1e-6 * tau_f)  # 14.7 tau: e^-14.7
+    np.testing.assert_array_equal(xs[:, :4], np.tile(command, (len(t), 1)))  # the servos (tau 0) sit on the command
+
+
+def test_without_flapping_the_body_rate_reaches_no_actuator():
+    command = np.array([0.93, 2.95, 0.01, -0.02])
+    xs, _ = _actuators_on_a_held_body(_servo(tau_s=(0.02,) * 4), command, (0.5, -0.4, 0.3), 100)
+    np.testing.assert_array_equal(xs[:, :4], np.tile(command, (101, 1)))
+
+
+def test_rate_coupling_damps_the_body_in_the_plant():
+    """The full plant at hover trim, the command held, a small initial body rate. In the paper's
+    model the moments depend on Ua alone, so (omega, a_f, b_f) is a closed subsystem; linearised
+    about rest it is z' = A z with z = [p, q, r, da_f, db_f], J omega' = dQ/da da_f + dQ/db db_f,
+    da_f' = -q - da_f / tau_f, db_f' = -p - db_f / tau_f. The flight must follow expm(A t) z0, and
+    A's roll-pitch-flap block must be stable (the rate coupling is damping). Tolerance: the neglected terms are quadratic,
+    omega x J omega and the flap's sines, O(|z0|^2) = 1e-6 against |z0| = 1e-3; RK4 adds
+    (h/tau)^4 ~ 5e-8 relative."""
+    from scipy.linalg import expm
+
+    from heli_sim_node.dynamics import forces_into, pack
+
+    tau_f = 0.0682
+    sim = Simulator(Scenario(wind="none", actuators=_servo(flapping_tau_s=tau_f)))
+    params = sim.params
+    packed = pack(params)
+    jac = np.zeros((3, 2))
+    for col, idx in enumerate((2, 3)):
+        hi, lo, f = sim.trim.copy(), sim.trim.copy(), np.empty(10)
+        hi[idx] += 1e-6
+        lo[idx] -= 1e-6
+        forces_into(packed, hi, f)
+        top = f[3:6].copy()
+        forces_into(packed, lo, f)
+        jac[:, col] = (top - f[3:6]) / 2e-6
+    inertia = np.array([[params.Ixx, 0.0, -params.Ixz], [0.0, params.Iyy, 0.0], [-params.Ixz, 0.0, params.Izz]])
+    a = np.zeros((5, 5))
+    a[0:3, 3:5] = np.linalg.solve(inertia, jac)
+    a[3, 1], a[3, 3] = -1.0, -1.0 / tau_f
+    a[4, 0], a[4, 4] = -1.0, -1.0 / tau_f
+    # r feeds nothing back (no yaw moment depends on it: yaw is neutral in the paper's model), so the
+    # roll-pitch-flap block decides stability; it is damped by the rate coupling alone.
+    rp = [0, 1, 3, 4]
+    assert np.all(np.linalg.eigvals(a[np.ix_(rp, rp)]).real < 0.0)
+    z0 = np.array([-0.6e-3, 1e-3, 0.0, 0.0, 0.0])
+    sim.state[9:12] = z0[:3]
+    sim.advance(500)
+    z = np.concatenate([sim.state[9:12], sim.actuator_state[4:6] - sim.trim[2:4]])
+    np.testing.assert_allclose(z, expm(a * 0.5) @ z0, rtol=0, atol=1e-3 * np.abs(z0).max())
+    assert np.abs(z[:2]).max() < 0.5 * np.abs(z0).max()  # and the damping is a real effect over 0.5 s, not a rounding
 
 
 def test_servo_profile_without_dynamics_is_the_ideal_plant_bit_for_bit():
@@ -114,7 +213,12 @@ def test_applied_lags_the_commanded_on_a_servo_flight():
     assert not np.array_equal(rec.actuators_applied, rec.actuators)
     lo = np.array([r[0] for r in SERVO_DEFAULTS.range])
     hi = np.array([r[1] for r in SERVO_DEFAULTS.range])
-    assert np.all(rec.actuators_applied >= lo - 1e-12) and np.all(rec.actuators_applied <= hi + 1e-12)
+    applied = rec.actuators_applied
+    assert np.all(applied[:, :2] >= lo[:2] - 1e-12) and np.all(applied[:, :2] <= hi[:2] + 1e-12)
+    # The flaps follow the range-clamped cyclic servos minus tau_f times the body rate, through a
+    # unit-gain first-order lag (a_f = L[x - tau_f q]): a lag keeps its input's bounds.
+    slack = SERVO_DEFAULTS.flapping_tau_s * np.abs(rec.states[:, 9:11]).max()
+    assert np.all(applied[:, 2:] >= lo[2:] - slack - 1e-12) and np.all(applied[:, 2:] <= hi[2:] + slack + 1e-12)
 
 
 def test_a_servo_too_slow_to_fly_ends_as_a_diverged_flight(tmp_path, capsys):

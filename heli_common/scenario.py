@@ -26,11 +26,12 @@ from heli_common.imperfections import (
     sensors_from_dict,
     turbulence_from_dict,
 )
-from heli_common.params import NOMINAL, SCALABLE
+from heli_common.params import NOMINAL, SCALABLE, HeliParams
 from heli_common.rates import Rates
+from heli_common.rotor import pitch_of_thrust, rotor_torque
 
 WINDS = ("paper", "none")
-ACTUATOR_PROFILES = ("ideal", "servo")
+ACTUATOR_PROFILES = ("ideal", "ardupilot_sitl", "digital_servo", "servo")
 ACTUATOR_ORDER = ("theta_m", "theta_t", "a_s", "b_s")  # heli_common.signals.ACTUATOR_NAMES
 NO_LIMIT_PARAM = 1e6
 """ROS parameters are finite: a range bound at or beyond +-1e6 rad, or a rate limit of 0, means none."""
@@ -43,13 +44,16 @@ class Actuators:
     """The plant's actuators: what turns the commanded ``Ua`` into the applied one.
 
     ``ideal`` (the paper): the command is applied at once and held over the control period.
-    ``servo``: per actuator ``i`` of ``[theta_m, theta_t, a_s, b_s]``, the command passes a transport
-    delay ``delay_s``, is clamped to ``range[i]`` and drives a first-order servo
-    ``x_dot = clip((u - x) / tau_s[i], -rate_limit[i], rate_limit[i])``; the main rotor's
-    tip-path plane then follows the cyclic servos with a first-order lag ``flapping_tau_s`` on
-    ``a_s`` and ``b_s``. A ``tau_s`` of 0 makes that servo follow its (delayed, clamped) command
-    at once; a ``flapping_tau_s`` of 0 does the same for the flapping. ``math.inf`` means no limit.
-    Units: ``Ua``'s (rad in the model; see ``SERVO_DEFAULTS`` for how a servo's slew maps onto them).
+    Any other profile (:data:`PROFILE_DEFAULTS`: ``ardupilot_sitl``, ``digital_servo``, the legacy
+    ``servo``) is the same chain with its own figures: per actuator ``i`` of ``[theta_m, theta_t,
+    a_s, b_s]``, the command passes a transport delay ``delay_s``, is clamped to ``range[i]`` and
+    drives a first-order servo ``x_dot = clip((u - x) / tau_s[i], -rate_limit[i], rate_limit[i])``;
+    the main rotor's tip-path plane then follows the cyclic servos with a first-order lag
+    ``flapping_tau_s`` on ``a_s`` and ``b_s`` and lags the body's roll and pitch rates
+    (:mod:`heli_sim_node.actuators`). A ``tau_s`` of 0 makes that servo follow its (delayed,
+    clamped) command at once; a ``flapping_tau_s`` of 0 does the same for the flapping (and then
+    the body rate does not enter). ``math.inf`` means no limit. Units: ``Ua``'s (rad in the model;
+    :func:`physical_ranges` maps thrust and flap limits onto them).
     """
 
     profile: str = "ideal"
@@ -69,27 +73,129 @@ class Actuators:
                 "flapping_tau_s": self.flapping_tau_s}
 
 
-# The servo profile's defaults, each anchored on a cited figure:
-# - delay_s 0.05 s: ArduPilot's TradHeli SITL (libraries/SITL/SIM_Helicopter.cpp) delays a
-#   conventional helicopter's servo outputs by 50 ms.
-# - flapping_tau_s 0.0682 s: the same SITL's first-order main-rotor flapping time constant.
-# - tau_s 0.02 s: a digital servo's small-signal lag (a choice: a 60 deg step takes 0.06-0.1 s,
-#   which the rate limit covers; a small step settles within about one 50 Hz servo frame).
-# - range and rate_limit: the model's actuators are not physical angles (Table 2 gives a hover
-#   collective of 0.93 rad and a tail "pitch" theta_t of 2.95 rad), so a servo is mapped onto
-#   each one linearly: its full horn travel of 120 deg (+-60 deg) spans that actuator's range,
-#   chosen as the hover trim +- a half-span (theta_m 0.93 +- 0.5, theta_t 2.95 +- 3.0, a_s and b_s
-#   +-0.35 rad, i.e. +-20 deg of flapping), and a digital helicopter servo slews 60 deg in
-#   0.06-0.1 s (0.08 s taken), i.e. half its travel in 0.08 s, so rate_limit = span / 0.16 s:
-#   theta_m 6.25, theta_t 37.5, a_s and b_s 4.375 (model units per second).
+# -- limits in thrust and moment terms around the hover trim, mapped onto the model's units -----
+# The model's actuators are not physical angles (Table 2's hover collective is 0.93 rad and its
+# tail "pitch" theta_t 2.95 rad), so a range copied from those trims gives one-sided authority.
+# The limits are set on what the rotors deliver, around the hover trim of the simplified model
+# (Tm = m g, anti-torque tail thrust Tt = Qm(m g) / lt), and mapped onto theta_m, theta_t with the
+# rotor maps (eq 2.15, heli_common.rotor):
+MAIN_THRUST_RANGE_G = (0.0, 2.0)
+"""Main-rotor thrust, multiples of m g: none to twice the weight (a stated choice: a model
+helicopter's collective spans a little negative to about 2 g of thrust; the paper's map is odd in
+theta_m, so 0 is theta_m = 0)."""
+TAIL_YAW_AUTHORITY = 21.6 * 2.96
+"""rad/s^2 (63.9): the full-pedal yaw acceleration of ArduPilot's TradHeli SITL
+(libraries/SITL/SIM_Helicopter.cpp, conventional frame: ``tail_rotor_torque = (21.6 * 2.96 yaw_cmd
+- 2.96 r)``, a yaw acceleration for yaw_cmd in [-1, 1]). The tail thrust swings +- Izz times this
+over lt about its trim (the SITL's own conversion, ``tail_rotor_thrust = -torque izz / tr_dist``):
++-22.0 N about 4.4 N on Table 2, symmetric, so the yaw authority is two-sided."""
+FLAP_RANGE_RAD = math.radians(10.0)
+"""+-10 deg of tip-path-plane tilt on a_s and b_s: ArduPilot's SITL gives a conventional
+helicopter's full swashplate travel 1.283 / 7.2 rad = 10.2 deg of roll cyclic and 1.48 / 7.2 =
+11.8 deg of pitch cyclic (``roll_cyclic``, ``pitch_cyclic``, ``cyclic_scalar`` 7.2); here the
+command is the flap angle with unit static gain, so the same +-10 deg bounds the flap."""
+SERVO_THROW_DEG = 120.0
+"""Degrees of servo-horn travel that span each actuator's range (+-60 deg). A stated assumption:
+no source here gives the throw a given airframe uses; a smaller throw makes every rate faster."""
+
+
+def _trim_thrusts(params: HeliParams) -> tuple[float, float, float]:
+    """``(m g, tail trim thrust Qm(m g) / lt, tail swing Izz TAIL_YAW_AUTHORITY / lt)``, N."""
+    weight = params.m * params.g
+    return weight, _torque(params.Cqm, params.Dqm, weight) / params.lt, TAIL_YAW_AUTHORITY * params.Izz / params.lt
+
+
+def physical_ranges(params: HeliParams = NOMINAL) -> tuple[tuple[float, float], ...]:
+    """``range`` (4 pairs, model units) of the limits above: theta_m for 0..2 m g, theta_t for the
+    anti-torque trim thrust +- the SITL's yaw authority, a_s and b_s +-10 deg."""
+    weight, tail_trim, tail_swing = _trim_thrusts(params)
+    main = tuple(_pitch(params.Cm1, params.Cm3, g * weight) for g in MAIN_THRUST_RANGE_G)
+    tail = tuple(_pitch(params.Ct1, params.Ct3, tail_trim + k * tail_swing) for k in (-1.0, 1.0))
+    return main, tail, (-FLAP_RANGE_RAD, FLAP_RANGE_RAD), (-FLAP_RANGE_RAD, FLAP_RANGE_RAD)
+
+
+def servo_rate_limits(transit_s_per_60deg: tuple[float, float, float, float], params: HeliParams = NOMINAL) -> tuple[float, ...]:
+    """Rate limits (4,), model units per second, of servos that slew 60 deg in ``transit_s_per_60deg``
+    (per actuator) over :data:`SERVO_THROW_DEG` spanning :func:`physical_ranges`.
+
+    A servo moves blade pitch, so it slews thrust, not the paper's theta, at a constant rate: the
+    thrust span over the throw's transit time, mapped onto theta_m and theta_t with the rotor map's
+    slope at the hover trim (``dT/dtheta``, eq 2.15). The flaps are linear (span over transit)."""
+    weight, tail_trim, tail_swing = _trim_thrusts(params)
+    spans_n = ((MAIN_THRUST_RANGE_G[1] - MAIN_THRUST_RANGE_G[0]) * weight, 2.0 * tail_swing)
+    slopes = []
+    for c1, c3, trim in ((params.Cm1, params.Cm3, weight), (params.Ct1, params.Ct3, tail_trim)):
+        th = _pitch(c1, c3, trim)
+        slopes.append(c1 + 3.0 * c3 * th * th)
+    full = [t * SERVO_THROW_DEG / 60.0 for t in transit_s_per_60deg]
+    return (spans_n[0] / full[0] / slopes[0], spans_n[1] / full[1] / slopes[1],
+            2.0 * FLAP_RANGE_RAD / full[2], 2.0 * FLAP_RANGE_RAD / full[3])
+
+
+def _pitch(c1: float, c3: float, thrust: float) -> float:
+    """:func:`heli_common.rotor.pitch_of_thrust` run as Python: the profiles are built at import,
+    where compiling the rotor maps would slow every command that reads a scenario."""
+    return float(pitch_of_thrust.py_func(c1, c3, thrust))
+
+
+def _torque(cq: float, dq: float, thrust: float) -> float:
+    return float(rotor_torque.py_func(cq, dq, thrust))
+
+
+PHYSICAL_RANGES = physical_ranges()
+
+# ArduPilot's TradHeli SITL (libraries/SITL/SIM_Helicopter.cpp), conventional frame: it delays the
+# servo outputs by 50 ms (``_time_delay = 50``; 30 ms dual, 40 ms Blade 360) and applies them at
+# once -- the delay is its whole actuator lag, so no servo lag or rate limit is added here -- and
+# its tip-path plane is first order with ``tf_inv = 1 / 0.068232`` s, lagging the body rate.
+ARDUPILOT_SITL = Actuators(
+    profile="ardupilot_sitl", delay_s=0.05, tau_s=(0.0,) * 4, rate_limit=(math.inf,) * 4,
+    range=PHYSICAL_RANGES, flapping_tau_s=0.068232,
+)
+
+# A class of digital helicopter servos, each figure with its source:
+DIGITAL_SERVO_FRAME_S = 0.003
+"""Transport delay, s: one 333 Hz frame. Rotorflight's servo documentation: "Most modern digital
+servos support 333 Hz, while most analog servos should be set to 50 Hz" (rotorflight.org,
+Configurator, Servos). The whole frame is taken (a command waits up to one frame): an assumption
+on the safe side of the mean half frame."""
+DIGITAL_SERVO_TRANSIT_S = (0.08, 0.04, 0.08, 0.08)
+"""s per 60 deg of horn travel, [collective, tail, cyclic, cyclic]. The class: BEASTX (a flybarless
+system's maker) asks for digital servos of at least 0.1 s/45 deg (0.133 s/60 deg) at 200 Hz frames
+or more (wiki.beastx.com, FAQ: Servos); fast ones quote 0.05-0.06 s/60 deg (Spektrum 6080G: 0.06
+at 4.8 V, 0.05 at 6 V, 333 Hz) down to 0.030-0.038 (MKS BL990 tail servo: 0.038 at 4.8 V, 0.030 at
+6 V, 560 Hz; datasheet figures as quoted on rc-help.com, "Which is faster?"). The swashplate
+servos take 0.08 s/60 deg, inside the class (a choice); the tail servo 0.04 s/60 deg, a brushless
+tail servo of that class (tail servos want 0.12 s/60 deg or better: swashplate.co.uk, "Tail
+(rudder) servo")."""
+DIGITAL_SERVO_TAU_S = 0.02
+"""s: the small-signal first-order lag (bandwidth 1 / (2 pi 0.02) = 8 Hz). A stated assumption:
+servo datasheets give speed and torque only (no bandwidth); a small step settles within a few
+frames and large ones are rate limited (:data:`DIGITAL_SERVO_TRANSIT_S`)."""
+DIGITAL_SERVO = Actuators(
+    profile="digital_servo", delay_s=DIGITAL_SERVO_FRAME_S, tau_s=(DIGITAL_SERVO_TAU_S,) * 4,
+    rate_limit=servo_rate_limits(DIGITAL_SERVO_TRANSIT_S), range=PHYSICAL_RANGES,
+    flapping_tau_s=ARDUPILOT_SITL.flapping_tau_s,  # the rotor's, not the servo's: the SITL's figure
+)
+
+# The legacy ``servo`` profile, kept so that earlier scenario files and bags replay as they flew.
+# It counts ArduPilot's lag twice (the SITL's 50 ms, which is its whole actuator lag, plus a 20 ms
+# servo lag and rate limits on top) and its ranges come from the paper's non-physical trims
+# (theta_m 0.93 +- 0.5: 0.13 to 3.5 g; theta_t 2.95 +- 3.0: 0 to 32.7 N of tail thrust about a
+# 4.4 N trim; flaps +-20 deg), with rate limits of span / 0.16 s (60 deg in 0.08 s over half of
+# a 120 deg throw): theta_m 6.25, theta_t 37.5, a_s and b_s 4.375 per second. Use ardupilot_sitl
+# or digital_servo.
 SERVO_FULL_TRAVEL_S = 0.16
-"""Seconds a servo takes across its full travel at its slew rate (60 deg in 0.08 s, 120 deg of travel)."""
+"""Seconds the legacy servo takes across its full travel at its slew rate (60 deg in 0.08 s, 120 deg of travel)."""
 SERVO_DEFAULTS = Actuators(
     profile="servo", delay_s=0.05, tau_s=(0.02,) * 4,
     rate_limit=(6.25, 37.5, 4.375, 4.375),  # span / SERVO_FULL_TRAVEL_S: spans 1.0, 6.0, 0.7, 0.7
     range=((0.43, 1.43), (-0.05, 5.95), (-0.35, 0.35), (-0.35, 0.35)),
     flapping_tau_s=0.0682,
 )
+
+PROFILE_DEFAULTS = {"ardupilot_sitl": ARDUPILOT_SITL, "digital_servo": DIGITAL_SERVO, "servo": SERVO_DEFAULTS}
+"""What ``actuators: {profile: NAME}`` starts from; the file's other keys override it."""
 
 
 @dataclass(frozen=True)
@@ -139,8 +245,8 @@ def _per_actuator(key: str, v: Any) -> list:
 
 
 def actuators_from_dict(data: Any) -> Actuators:
-    """The ``actuators:`` key of a scenario (see :class:`Actuators`); ``profile: servo`` starts from
-    :data:`SERVO_DEFAULTS` and the other keys override it. A scalar ``tau_s`` or ``rate_limit``
+    """The ``actuators:`` key of a scenario (see :class:`Actuators`); a profile other than ``ideal``
+    starts from its :data:`PROFILE_DEFAULTS` entry and the other keys override it. A scalar ``tau_s`` or ``rate_limit``
     applies to every actuator; ``.inf`` (YAML) or null means no limit."""
     if not isinstance(data, Mapping):
         raise ScenarioError(f"scenario key 'actuators': expected a map, got {data!r}")
@@ -151,7 +257,8 @@ def actuators_from_dict(data: Any) -> Actuators:
     if profile == "ideal":
         extra = sorted(set(data) - {"profile"})
         if extra:
-            raise ScenarioError(f"scenario key 'actuators.{extra[0]}': only with profile servo (ideal actuators have no dynamics)")
+            raise ScenarioError(f"scenario key 'actuators.{extra[0]}': only with a profile other than ideal "
+                                "(ideal actuators have no dynamics)")
         return Actuators()
     kw: dict[str, Any] = {k: checked_number(f"actuators.{k}", data[k], 0.0, high=MAX_DELAY_S if k == "delay_s" else None)
                           for k in ("delay_s", "flapping_tau_s") if k in data}
@@ -180,7 +287,7 @@ def actuators_from_dict(data: Any) -> Actuators:
                 raise ScenarioError(f"scenario key {key!r}: need min < max, got {list(pair)!r}")
             pairs.append((lo, hi))
         kw["range"] = tuple(pairs)
-    act = replace(SERVO_DEFAULTS, **kw)
+    act = replace(PROFILE_DEFAULTS[profile], **kw)
     for i, name in enumerate(ACTUATOR_ORDER):
         if act.tau_s[i] == 0.0 and math.isfinite(act.rate_limit[i]):
             raise ScenarioError(f"scenario key 'actuators.rate_limit': {name} has tau_s 0 (no servo dynamics), "
@@ -280,7 +387,8 @@ def scenario_specs():
               for n in SCALABLE]
     big = NO_LIMIT_PARAM
     specs += [
-        ParamSpec("actuators.profile", "str", "ideal", "Actuators: ideal (the paper) or servo (delay, lag, rate, range, flapping)",
+        ParamSpec("actuators.profile", "str", "ideal", "Actuators: ideal (the paper), ardupilot_sitl, digital_servo or the legacy servo "
+                  "(delay, lag, rate, range, flapping)",
                   choices=ACTUATOR_PROFILES, read_only=True),
         ParamSpec("actuators.delay_s", "float", 0.0, "Servo transport delay, s (rounded to physics steps)", 0.0, 10.0, read_only=True),
         ParamSpec("actuators.tau_s", "float[]", [0.0] * 4, "First-order servo lag per actuator [theta_m, theta_t, a_s, b_s], s",
@@ -347,7 +455,7 @@ def _actuators_from_parameters(v: Mapping[str, Any]) -> Actuators:
     if v["actuators.profile"] == "ideal":
         return Actuators()
     return Actuators(
-        profile="servo", delay_s=float(v["actuators.delay_s"]), tau_s=tuple(float(x) for x in v["actuators.tau_s"]),  # type: ignore[arg-type]
+        profile=v["actuators.profile"], delay_s=float(v["actuators.delay_s"]), tau_s=tuple(float(x) for x in v["actuators.tau_s"]),  # type: ignore[arg-type]
         rate_limit=tuple(_from_param(x, zero_is_none=True) for x in v["actuators.rate_limit"]),  # type: ignore[arg-type]
         range=tuple((_from_param(lo), _from_param(hi)) for lo, hi in zip(v["actuators.range_min"], v["actuators.range_max"])),
         flapping_tau_s=float(v["actuators.flapping_tau_s"]),

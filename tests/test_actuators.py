@@ -16,6 +16,8 @@ import pytest
 from heli_afsmc.engines.offline import fly_scenario
 from heli_common.paramspec import validate
 from heli_common.scenario import (
+    ARDUPILOT_SITL,
+    DIGITAL_SERVO,
     SERVO_DEFAULTS,
     Actuators,
     Scenario,
@@ -25,6 +27,7 @@ from heli_common.scenario import (
     scenario_specs,
     scenario_to_parameters,
 )
+from heli_common.signals import ACTUATOR_NAMES
 from heli_controller_node.config import ControllerConfig
 from heli_sim_node.simulator import Simulator
 
@@ -254,7 +257,7 @@ def test_bad_actuator_values_are_refused_naming_the_key(value, key):
         scenario_from_dict(yaml.safe_load(value))
 
 
-@pytest.mark.parametrize("act", [Actuators(), SERVO_DEFAULTS, _servo(tau_s=(0.05, 0.0, 0.02, 0.02), delay_s=0.01)])
+@pytest.mark.parametrize("act", [Actuators(), SERVO_DEFAULTS, ARDUPILOT_SITL, DIGITAL_SERVO, _servo(tau_s=(0.05, 0.0, 0.02, 0.02), delay_s=0.01)])
 def test_actuators_survive_the_ros_parameter_round_trip(act):
     s = Scenario(actuators=act)
     values = validate(scenario_specs(), scenario_to_parameters(s))
@@ -269,9 +272,73 @@ def test_servo_profile_defaults_are_the_cited_figures():
     np.testing.assert_allclose(a.rate_limit, [(hi - lo) / 0.16 for lo, hi in a.range])
 
 
-@pytest.mark.parametrize("act", [Actuators(), SERVO_DEFAULTS, _servo(tau_s=(0.05, 0.0, 0.02, 0.02), delay_s=0.01)])
+def test_physical_ranges_are_the_thrust_and_flap_limits_around_the_hover_trim():
+    from heli_common.params import NOMINAL as P
+    from heli_common.rotor import rotor_thrust, rotor_torque
+    from heli_common.scenario import FLAP_RANGE_RAD, PHYSICAL_RANGES, TAIL_YAW_AUTHORITY
+
+    weight = P.m * P.g
+    (m_lo, m_hi), (t_lo, t_hi), a_s, b_s = PHYSICAL_RANGES
+    # The rotor maps of the model evaluated at the range's ends (two Newton steps: full precision).
+    np.testing.assert_allclose([rotor_thrust(P.Cm1, P.Cm3, m_lo), rotor_thrust(P.Cm1, P.Cm3, m_hi)], [0.0, 2.0 * weight], atol=1e-9)
+    tail_trim = rotor_torque(P.Cqm, P.Dqm, weight) / P.lt
+    swing = TAIL_YAW_AUTHORITY * P.Izz / P.lt
+    np.testing.assert_allclose([rotor_thrust(P.Ct1, P.Ct3, t_lo), rotor_thrust(P.Ct1, P.Ct3, t_hi)], [tail_trim - swing, tail_trim + swing], atol=1e-9)
+    assert t_lo < 0.0 < t_hi and swing > tail_trim  # the tail pushes both ways: two-sided yaw authority
+    assert a_s == b_s == (-FLAP_RANGE_RAD, FLAP_RANGE_RAD) and FLAP_RANGE_RAD == pytest.approx(math.radians(10.0))
+
+
+def test_digital_servo_rates_slew_thrust_and_flap_over_the_throw_in_the_transit_time():
+    from heli_common.params import NOMINAL as P
+    from heli_common.rotor import rotor_pitch, rotor_torque
+    from heli_common.scenario import DIGITAL_SERVO, DIGITAL_SERVO_TRANSIT_S, PHYSICAL_RANGES, SERVO_THROW_DEG, TAIL_YAW_AUTHORITY
+
+    full = np.array(DIGITAL_SERVO_TRANSIT_S) * SERVO_THROW_DEG / 60.0  # s across the whole range
+    weight = P.m * P.g
+    tail_trim = rotor_torque(P.Cqm, P.Dqm, weight) / P.lt
+    slope = [P.Cm1 + 3 * P.Cm3 * rotor_pitch(P.Cm1, P.Cm3, weight) ** 2, P.Ct1 + 3 * P.Ct3 * rotor_pitch(P.Ct1, P.Ct3, tail_trim) ** 2]
+    # In thrust terms at the trim: the rate times the map's slope crosses the thrust span in the transit time.
+    np.testing.assert_allclose(DIGITAL_SERVO.rate_limit[0] * slope[0] * full[0], 2.0 * weight, rtol=1e-12)
+    np.testing.assert_allclose(DIGITAL_SERVO.rate_limit[1] * slope[1] * full[1], 2.0 * TAIL_YAW_AUTHORITY * P.Izz / P.lt, rtol=1e-12)
+    for i in (2, 3):
+        lo, hi = PHYSICAL_RANGES[i]
+        np.testing.assert_allclose(DIGITAL_SERVO.rate_limit[i] * full[i], hi - lo, rtol=1e-12)
+
+
+def test_profiles_named_by_their_source_count_each_lag_once():
+    from heli_common.scenario import ARDUPILOT_SITL, DIGITAL_SERVO, PHYSICAL_RANGES, PROFILE_DEFAULTS
+
+    # ArduPilot's SITL: 50 ms of delay is its whole servo lag (no servo lag, no rate limit on top).
+    assert ARDUPILOT_SITL.delay_s == 0.05 and ARDUPILOT_SITL.tau_s == (0.0,) * 4
+    assert ARDUPILOT_SITL.rate_limit == (math.inf,) * 4 and ARDUPILOT_SITL.flapping_tau_s == 0.068232
+    # The digital servo: a frame of transport delay, its own small-signal lag, the rotor's flapping.
+    assert DIGITAL_SERVO.delay_s == 0.003 and DIGITAL_SERVO.tau_s == (0.02,) * 4
+    assert DIGITAL_SERVO.flapping_tau_s == ARDUPILOT_SITL.flapping_tau_s
+    for name, act in PROFILE_DEFAULTS.items():
+        assert scenario_from_dict({"actuators": {"profile": name}}).actuators == act and act.profile == name
+    assert ARDUPILOT_SITL.range == DIGITAL_SERVO.range == PHYSICAL_RANGES
+
+
+def test_the_profiles_hold_the_hover_trim_inside_their_ranges():
+    from heli_common.scenario import PHYSICAL_RANGES
+
+    trim = Simulator(Scenario(wind="none")).trim
+    for i, (lo, hi) in enumerate(PHYSICAL_RANGES):
+        assert lo < trim[i] < hi, ACTUATOR_NAMES[i]
+
+
+@pytest.mark.parametrize("act", [Actuators(), SERVO_DEFAULTS, ARDUPILOT_SITL, DIGITAL_SERVO, _servo(tau_s=(0.05, 0.0, 0.02, 0.02), delay_s=0.01)])
 def test_actuators_survive_the_scenario_file_round_trip(act):
     import json
 
     s = Scenario(actuators=act)
     assert scenario_from_dict(json.loads(json.dumps(s.to_dict(), allow_nan=False))) == s
+
+
+def test_the_shipped_profile_scenarios_load_their_profiles():
+    from heli_common.paramspec import DEFAULT_PARAMS_FILE
+    from heli_common.scenario import PROFILE_DEFAULTS, load_scenario
+
+    folder = DEFAULT_PARAMS_FILE.parent / "scenarios"  # config/scenarios is a link to this folder
+    for name, act in PROFILE_DEFAULTS.items():
+        assert load_scenario(folder / f"{name}.yaml").actuators == act, name

@@ -89,14 +89,14 @@ heli_sim_node:
     stale_trim_s: 0.05           # paced: sim s without a command -> the full plant's hover trim (open loop)
     max_command_age_s: 0.1       # paced: commands older than this (sim s) are dropped, never applied
     # The scenario (scenario.*, plant_scale.*, actuators.*) comes from the flight's own params file
-    # (heli_afsmc/engines/graph.py writes it from the scenario). actuators.profile ideal (the paper) or
-    # servo; the servo profile's defaults, cited in heli_common/scenario.py SERVO_DEFAULTS:
-    #   delay_s 0.05 (ArduPilot TradHeli SITL, libraries/SITL/SIM_Helicopter.cpp: 50 ms servo delay),
-    #   flapping_tau_s 0.0682 (the same SITL's rotor flapping time constant), tau_s 0.02 (a choice),
-    #   range per actuator = trim +- a half-span (servo travel 120 deg mapped onto it, since theta_t's
-    #   trim of 2.95 rad is no physical angle), rate_limit = span / 0.16 s (digital servos slew
-    #   60 deg in 0.06-0.1 s; 0.08 s taken). ROS parameters are finite: rate_limit 0 and range
-    #   bounds at +-1e6 mean none.
+    # (heli_afsmc/engines/graph.py writes it from the scenario). actuators.profile ideal (the paper),
+    # ardupilot_sitl, digital_servo or the legacy servo; each profile's figures are cited in
+    # heli_common/scenario.py (ARDUPILOT_SITL, DIGITAL_SERVO, SERVO_DEFAULTS): ArduPilot TradHeli
+    # SITL's 50 ms delay as its whole actuator lag and its flapping tau 0.068232 s; a digital servo's
+    # 3 ms frame, 20 ms lag (an assumption) and transit per 60 deg; ranges in thrust and moment terms
+    # around the hover trim (main thrust 0 to 2 g, tail thrust the trim +- the SITL's yaw authority,
+    # flaps +-10 deg) mapped onto the model's units by the rotor maps. ROS parameters are finite:
+    # rate_limit 0 and range bounds at +-1e6 mean none.
 
 heli_bag_recorder:
   ros__parameters:

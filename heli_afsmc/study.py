@@ -8,14 +8,17 @@ file, as the paper) and with the servo-aware smooth law (``config/servo.yaml``),
 * first-order servo lags of 0, 10, 20, 50, 100 and 200 ms on every actuator, with the main rotor's
   flapping lag (0.0682 s) on ``a_s`` and ``b_s``, no delay, rate limit or range (the lag alone);
 * the full ``servo`` profile (:data:`heli_common.scenario.SERVO_DEFAULTS`: delay, lag, rate limit,
-  range, flapping);
+  range, flapping) and the profiles named by their source, ``ardupilot_sitl`` and ``digital_servo``
+  (:data:`heli_common.scenario.PROFILE_DEFAULTS`);
 * ideal actuators, for the chattering of the virtual control U (N, N m) above 5 Hz.
 
 It writes ``fig10_actuator_lag.png`` (MAE after 15 s against the lag), ``fig11_control_servo.png``
 (Fig. 9 for the full servo profile, commanded and applied Ua), ``actuators.md`` (the table and the
 paragraph that comparison.md includes, :func:`heli_afsmc.report.comparison_markdown`) and
 ``actuators.json`` (every number in them). Every sentence of the paragraph is computed from the
-flights it describes.
+flights it describes. Beside every case it prints, tabulates and draws the delay-limited floor
+(:mod:`heli_afsmc.analysis.floor`): the MAE after 15 s that the case's actuator delay and lags
+leave on the scenario's wind even to a controller that knew the disturbance.
 """
 
 from __future__ import annotations
@@ -27,18 +30,22 @@ from pathlib import Path
 
 import numpy as np
 
+from heli_afsmc.analysis.floor import mae_floor
 from heli_afsmc.analysis.metrics import FlightRecord, chattering, compute_metrics
 from heli_afsmc.engines.offline import fly_scenario
 from heli_afsmc.report import STUDY_MD
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
-from heli_common.scenario import SERVO_DEFAULTS, Actuators, Scenario
+from heli_common.scenario import PROFILE_DEFAULTS, SERVO_DEFAULTS, Actuators, Scenario
 from heli_controller_node.config import ControllerConfig
 from heli_inverter_node.config import load_limits
+from heli_sim_node.wind import wind_lines
 
 LAGS_MS = (0, 10, 20, 50, 100, 200)
 CONTROLLERS = ("smc", "afsmc")
 LAWS = ("sign", "smooth")
 SERVO_PARAMS_FILE = DEFAULT_PARAMS_FILE.with_name("servo.yaml")
+PROFILE_CASES = ("servo", "ardupilot_sitl", "digital_servo")
+"""The whole-profile cases, each flown on :data:`heli_common.scenario.PROFILE_DEFAULTS`'s entry."""
 U_NAMES = ("Tm", "Q1", "Q2", "Q3")
 U_UNITS = ("N", "N m", "N m", "N m")
 
@@ -53,7 +60,7 @@ def lag_actuators(lag_s: float) -> Actuators:
 class Flight:
     controller: str
     law: str
-    case: str  # "lag_<ms>", "servo" or "ideal"
+    case: str  # "lag_<ms>", a PROFILE_CASES name or "ideal"
     mae_after_15s_m: float | None
     max_error_after_15s_m: float | None
     diverged: bool
@@ -84,23 +91,32 @@ def run_actuator_study(out: Path, sign_params: Path | None = None, smooth_params
     limits = load_limits(files["sign"])
     base = Scenario(rates=configs["sign"].rates).with_duration(duration_s)
     cases = [(f"lag_{ms}", replace(base, actuators=lag_actuators(ms / 1000.0))) for ms in LAGS_MS]
-    cases += [("servo", replace(base, actuators=SERVO_DEFAULTS)), ("ideal", base)]
+    cases += [(name, replace(base, actuators=PROFILE_DEFAULTS[name])) for name in PROFILE_CASES] + [("ideal", base)]
+    floors = case_floors(cases)
     flights: list[Flight] = []
     for case, scenario in cases:
+        if progress:
+            progress(f"study actuators: {case:14s} delay-limited floor of the MAE after 15 s {1000 * floors[case]:.2f} mm")
         for law in LAWS:
             for controller in CONTROLLERS:
                 f = _fly(scenario, configs[law], controller, law, case, limits)
                 flights.append(f)
                 if progress:
                     mae = "diverged" if f.diverged else f"{1000 * f.mae_after_15s_m:.1f} mm"
-                    progress(f"study actuators: {case:8s} {law:6s} {controller:5s} MAE after 15 s {mae}")
+                    progress(f"study actuators: {case:14s} {law:6s} {controller:5s} MAE after 15 s {mae}")
     summary = {"params": {law: str(p) for law, p in files.items()}, "duration_s": base.duration_s, "lags_ms": list(LAGS_MS),
-               "servo_profile": SERVO_DEFAULTS.to_dict(), "flights": [f.summary() for f in flights]}
+               "servo_profile": SERVO_DEFAULTS.to_dict(), "profiles": {n: PROFILE_DEFAULTS[n].to_dict() for n in PROFILE_CASES},
+               "floor_mae_after_15s_m": floors, "flights": [f.summary() for f in flights]}
     (out / "actuators.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _fig10(flights, out)
+    _fig10(flights, out, [floors[f"lag_{ms}"] for ms in LAGS_MS])
     _fig11([f for f in flights if f.case == "servo" and f.law == "smooth"], out)
     (out / STUDY_MD).write_text(study_markdown(summary))
     return summary
+
+
+def case_floors(cases: list[tuple[str, Scenario]]) -> dict[str, float]:
+    """Per case, the delay-limited floor of the MAE after 15 s, m, for its scenario's wind and actuators."""
+    return {case: mae_floor(wind_lines(sc.wind), sc.actuators, sc.rates.control_hz, sc.duration_s) for case, sc in cases}
 
 
 def _find(summary: dict, controller: str, law: str, case: str) -> dict:
@@ -123,13 +139,14 @@ def study_markdown(summary: dict) -> str:
              "Sign laws use the parameter file; the smooth laws config/servo.yaml (its rules are in the file); both controllers "
              "share every gain except eta.", "",
              "![Fig. 10](fig10_actuator_lag.png)", "",
-             "| controller | law | ideal | " + " | ".join(f"lag {ms} ms" for ms in lags) + " | servo profile |",
-             "|---|---|---|" + "---|" * len(lags) + "---|"]
+             "| controller | law | ideal | " + " | ".join(f"lag {ms} ms" for ms in lags) + " | " + " | ".join(f"{p} profile" for p in PROFILE_CASES) + " |",
+             "|---|---|---|" + "---|" * (len(lags) + len(PROFILE_CASES))]
+    columns = ["ideal"] + [f"lag_{ms}" for ms in lags] + list(PROFILE_CASES)
     for law in LAWS:
         for c in CONTROLLERS:
-            row = [_mm(_find(summary, c, law, "ideal"))] + [_mm(_find(summary, c, law, f"lag_{ms}")) for ms in lags]
-            row.append(_mm(_find(summary, c, law, "servo")))
+            row = [_mm(_find(summary, c, law, case)) for case in columns]
             lines.append(f"| {c.upper()} | {label[law]} | " + " | ".join(row) + " |")
+    lines += _floor_rows(summary, columns)
     ref = _find(summary, "smc", "sign", "ideal")["u_hf_rms"]
     lines += ["", "High-frequency content of the virtual control U on ideal actuators (RMS after a 5 Hz high-pass, t >= 15 s):", "",
               "| controller | law | " + " | ".join(f"{n} ({u})" for n, u in zip(U_NAMES, U_UNITS)) + " | max ratio to sign-SMC |",
@@ -144,6 +161,16 @@ def study_markdown(summary: dict) -> str:
     lines += [f"- {s}" for s in _findings(summary)]
     lines.append("")
     return "\n".join(lines)
+
+
+def _floor_rows(summary: dict, columns: list[str]) -> list[str]:
+    """The table's floor row and the sentence that says what it is."""
+    floors = summary["floor_mae_after_15s_m"]
+    return ["| floor | delay-limited | " + " | ".join(f"{1000 * floors[c]:.2f}" for c in columns) + " |", "",
+            "The floor row is the MAE after 15 s that each case's actuators leave on eq 5.50's wind (1 m/s^2 at pi rad/s) even "
+            "to a controller that knew the disturbance: the residual |1 - G(i pi)| per unit of disturbance, G the chain of delay, "
+            "servo and flapping lags (2 sin(omega T / 2) for a delay T) and half a control period of hold, moved by the residual over "
+            "omega^2 on each world axis (heli_afsmc/analysis/floor.py)."]
 
 
 def _max_ratio(hf: dict, ref: dict) -> float | None:
@@ -186,7 +213,12 @@ def _findings(summary: dict) -> list[str]:
     return out
 
 
-def _fig10(flights: list[Flight], out: Path) -> Path:
+def _draw_floor(ax, xpos, floors: list[float]) -> None:
+    """Fig. 10's delay-limited floor (:mod:`heli_afsmc.analysis.floor`) at each lag of the grid."""
+    ax.plot(xpos, floors, ":", color="0.3", lw=1.5, marker=".", label="delay-limited floor (eq 5.50 wind)")
+
+
+def _fig10(flights: list[Flight], out: Path, floors: list[float] | None = None) -> Path:
     from heli_afsmc.figures import COLORS, plt, save_figure
 
     fig, ax = plt.subplots(figsize=(9, 5.5))
@@ -206,6 +238,8 @@ def _fig10(flights: list[Flight], out: Path) -> Path:
             ax.plot(xpos, y, style, marker="o", color=COLORS[c], label=f"{c.upper()} {law}")
             div = [xp for xp, f in zip(xpos, ys) if f.diverged]
             ax.plot(div, [y_div] * len(div), "x" if law == "sign" else "+", color=COLORS[c], ms=10, mew=2)
+    if floors is not None:
+        _draw_floor(ax, xpos, floors)
     ax.axhline(top, color="0.6", lw=0.8)
     ax.plot([], [], "kx", ms=8, mew=2, ls="none", label="diverged, sign (above the line)")
     ax.plot([], [], "k+", ms=8, mew=2, ls="none", label="diverged, smooth (above the line)")

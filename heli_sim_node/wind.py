@@ -7,6 +7,7 @@ every stage; :func:`wind_acceleration` is the same function for Python callers.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -41,3 +42,23 @@ def wind_acceleration(t: float, model: str = "paper") -> tuple[float, float, flo
     out = np.empty(3)
     wind_into(float(t), WIND_CODES[model], out)
     return (float(out[0]), float(out[1]), float(out[2]))
+
+
+@dataclass(frozen=True)
+class WindLine:
+    """One line of a disturbance's spectrum: ``amplitude sin(omega t)`` m/s^2 on world ``axis``
+    (0 x, 1 y, 2 z) for ``t_start < t <= t_end`` s."""
+
+    axis: int
+    amplitude: float
+    omega: float
+    t_start: float
+    t_end: float
+
+
+def wind_lines(model: str = "paper") -> tuple[WindLine, ...]:
+    """The spectrum of :func:`wind_into` for the scenario wind ``model``: eq 5.50 is one line at
+    pi rad/s, 1 m/s^2, on x and y over 40-80 s and on z over 80-120 s; ``none`` has none."""
+    if WIND_CODES[model] != _PAPER:
+        return ()
+    return (WindLine(0, 1.0, math.pi, 40.0, 80.0), WindLine(1, 1.0, math.pi, 40.0, 80.0), WindLine(2, 1.0, math.pi, 80.0, 120.0))

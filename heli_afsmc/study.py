@@ -134,8 +134,9 @@ def study_markdown(summary: dict) -> str:
     lines = ["## Real actuators: servo lag, flapping and the smooth laws", "",
              f"`heli-afsmc study actuators` (offline engine, {summary['duration_s']:g} s flights of the paper's scenario). "
              "MAE after 15 s in mm (diverged: the flight left the path by more than 50 m or stopped). The lag columns put a "
-             "first-order lag on every actuator and the rotor's flapping lag (0.0682 s) on a_s, b_s; the servo column is the full "
-             "`servo` profile (50 ms delay, 20 ms lag, rate limits and ranges, flapping; heli_common/scenario.py). "
+             "first-order lag on every actuator and the rotor's flapping lag (0.0682 s) on a_s, b_s, which also lags the body's roll "
+             "and pitch rates; the servo column is the legacy `servo` profile (50 ms delay, 20 ms lag, rate limits and ranges, "
+             "flapping), the ardupilot_sitl and digital_servo columns the profiles named by their source (heli_common/scenario.py). "
              "Sign laws use the parameter file; the smooth laws config/servo.yaml (its rules are in the file); both controllers "
              "share every gain except eta.", "",
              "![Fig. 10](fig10_actuator_lag.png)", "",

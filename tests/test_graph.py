@@ -144,12 +144,13 @@ def test_executor_defaults_and_refusals():
         resolve_executor("multi")
 
 
-def test_graph_equals_offline_on_a_servo_flight(tmp_path, domain_id):
-    """Servo and flapping states are plant state: the graph integrates them exactly as offline,
-    and the bag holds the applied Ua beside the commanded one."""
-    from heli_common.scenario import SERVO_DEFAULTS
+@pytest.mark.parametrize("profile", ["servo", "digital_servo"])
+def test_graph_equals_offline_on_a_servo_flight(tmp_path, domain_id, profile):
+    """Servo and flapping states (the flapping lagging the body rate) are plant state: the graph
+    integrates them exactly as offline, and the bag holds the applied Ua beside the commanded one."""
+    from heli_common.scenario import PROFILE_DEFAULTS
 
-    servo = Scenario(duration_s=2.0, actuators=SERVO_DEFAULTS)
+    servo = Scenario(duration_s=2.0, actuators=PROFILE_DEFAULTS[profile])
     g = fly_graph(servo, "afsmc", tmp_path, domain_id=domain_id)
     off = fly_scenario(servo, ControllerConfig.from_file(), "afsmc")
     np.testing.assert_array_equal(g.record.position, off.record.position[::servo.rates.substeps])

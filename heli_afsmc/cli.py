@@ -397,7 +397,7 @@ def plot_cmd(args) -> list:
         zoom = (t0, t1)
     if args.tmax is not None and not (math.isfinite(args.tmax) and args.tmax > 0):
         raise CliError(f"--tmax: expected a positive time in seconds, got {args.tmax!r}")
-    records = {}
+    records, laws = {}, {}
     for i, bag in enumerate(args.bags):
         with _as_cli_error(BagError):
             record, info = load_flight(bag)
@@ -405,11 +405,28 @@ def plot_cmd(args) -> list:
         while label in records:  # never merge two bags: the second of a name gets its position
             label = f"{label} #{i + 1}"
         records[label] = record
+        laws[label] = info.get("controller") or label
+    note = duration_note(records, args.tmax)
+    if note:
+        print(note)
     _prepare_out(Path(args.out))
-    paths = plot_all(records, Path(args.out), zoom=zoom, fmt=args.format, tmax=args.tmax)
+    paths = plot_all(records, Path(args.out), zoom=zoom, fmt=args.format, tmax=args.tmax, laws=laws)
     for p in paths:
         print(p)
     return paths
+
+
+def duration_note(records: dict, tmax: float | None = None) -> str | None:
+    """A line saying that the bags drawn together differ in duration (each drawn over its own
+    length), or None when they agree within one state tick (or ``tmax`` cuts them all to one length)."""
+    ends = {label: float(rec.t[-1]) if len(rec.t) else 0.0 for label, rec in records.items()}
+    if tmax is not None:
+        ends = {label: min(end, tmax) for label, end in ends.items()}
+    tick = max((float(rec.t[-1] - rec.t[0]) / (len(rec.t) - 1) for rec in records.values() if len(rec.t) > 1), default=0.0)
+    if len(ends) < 2 or max(ends.values()) - min(ends.values()) <= tick + 1e-9:
+        return None
+    return ("note: the bags differ in duration (" + ", ".join(f"{label} {end:.1f} s" for label, end in ends.items())
+            + "); each is drawn over its own length, --tmax cuts them all")
 
 
 def _bag_label(bag: Path, info: dict) -> str:

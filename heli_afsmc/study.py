@@ -111,10 +111,25 @@ def _mm(f: dict) -> str:
     return "diverged" if f["diverged"] else f"{1000 * f['mae_after_15s_m']:.1f}"
 
 
+LAW_LABELS = {"sign": "sign(S), paper's gains", "smooth": "smooth, config/servo.yaml"}
+
+
+def actuator_table(summary: dict) -> list[str]:
+    """The study's MAE table (mm after 15 s), one line per row, from its summary (``actuators.json``):
+    in ``actuators.md`` and, generated, in the README."""
+    lags = summary["lags_ms"]
+    lines = ["| controller | law | ideal | " + " | ".join(f"lag {ms} ms" for ms in lags) + " | servo profile |",
+             "|---|---|---|" + "---|" * len(lags) + "---|"]
+    for law in LAWS:
+        for c in CONTROLLERS:
+            row = [_mm(_find(summary, c, law, "ideal"))] + [_mm(_find(summary, c, law, f"lag_{ms}")) for ms in lags]
+            row.append(_mm(_find(summary, c, law, "servo")))
+            lines.append(f"| {c.upper()} | {LAW_LABELS[law]} | " + " | ".join(row) + " |")
+    return lines
+
+
 def study_markdown(summary: dict) -> str:
     """The table and paragraph of the study, from its summary (``actuators.json``)."""
-    lags = summary["lags_ms"]
-    label = {"sign": "sign(S), paper's gains", "smooth": "smooth, config/servo.yaml"}
     lines = ["## Real actuators: servo lag, flapping and the smooth laws", "",
              f"`heli-afsmc study actuators` (offline engine, {summary['duration_s']:g} s flights of the paper's scenario). "
              "MAE after 15 s in mm (diverged: the flight left the path by more than 50 m or stopped). The lag columns put a "
@@ -122,14 +137,7 @@ def study_markdown(summary: dict) -> str:
              "`servo` profile (50 ms delay, 20 ms lag, rate limits and ranges, flapping; heli_common/scenario.py). "
              "Sign laws use the parameter file; the smooth laws config/servo.yaml (its rules are in the file); both controllers "
              "share every gain except eta.", "",
-             "![Fig. 10](fig10_actuator_lag.png)", "",
-             "| controller | law | ideal | " + " | ".join(f"lag {ms} ms" for ms in lags) + " | servo profile |",
-             "|---|---|---|" + "---|" * len(lags) + "---|"]
-    for law in LAWS:
-        for c in CONTROLLERS:
-            row = [_mm(_find(summary, c, law, "ideal"))] + [_mm(_find(summary, c, law, f"lag_{ms}")) for ms in lags]
-            row.append(_mm(_find(summary, c, law, "servo")))
-            lines.append(f"| {c.upper()} | {label[law]} | " + " | ".join(row) + " |")
+             "![Fig. 10](fig10_actuator_lag.png)", ""] + actuator_table(summary)
     ref = _find(summary, "smc", "sign", "ideal")["u_hf_rms"]
     lines += ["", "High-frequency content of the virtual control U on ideal actuators (RMS after a 5 Hz high-pass, t >= 15 s):", "",
               "| controller | law | " + " | ".join(f"{n} ({u})" for n, u in zip(U_NAMES, U_UNITS)) + " | max ratio to sign-SMC |",
@@ -141,7 +149,7 @@ def study_markdown(summary: dict) -> str:
             lines.append(f"| {c.upper()} | {law} | " + " | ".join("n/a" if hf[n] is None else f"{hf[n]:.3g}" for n in U_NAMES)
                          + f" | {'n/a' if ratio is None else f'{100 * ratio:.2g} %'} |")
     lines += ["", "![Fig. 11](fig11_control_servo.png)", "", "What this measures:", ""]
-    lines += [f"- {s}" for s in _findings(summary)]
+    lines += [f"- {s}" for s in findings(summary)]
     lines.append("")
     return "\n".join(lines)
 
@@ -163,7 +171,8 @@ def _cmp(a: dict, b: dict) -> str:
     return f"AFSMC's MAE is {r:.2g} of SMC's" + (" (AFSMC better)" if r < 1 else " (AFSMC not better)")
 
 
-def _findings(summary: dict) -> list[str]:
+def findings(summary: dict) -> list[str]:
+    """The study's findings, one sentence each, computed from its summary (``actuators.json``)."""
     lags = summary["lags_ms"]
     out = []
     for law in LAWS:
@@ -186,56 +195,72 @@ def _findings(summary: dict) -> list[str]:
     return out
 
 
-def _fig10(flights: list[Flight], out: Path) -> Path:
-    from heli_afsmc.figures import COLORS, plt, save_figure
+FIG10_LAW_STYLE = {"sign": ("--", "o"), "smooth": ("-", "s")}
+"""Fig. 10's line style and marker of each law (the colour is the controller's, :mod:`heli_afsmc.palette`)."""
 
-    fig, ax = plt.subplots(figsize=(9, 5.5))
-    x = np.array(LAGS_MS, dtype=float)
-    xpos = np.where(x == 0, 5.0, x)  # the log axis has no 0: the ideal-lag column sits at 5 ms, labelled 0
-    top = 1.0
-    vals = [f.mae_after_15s_m for f in flights if f.mae_after_15s_m]
-    if vals:
-        top = max(vals) * 3
-    row = 0
-    for c in CONTROLLERS:
-        for law, style in (("sign", "--"), ("smooth", "-")):
-            row += 1
-            y_div = top * 1.35 ** row  # one row of diverged markers per line, so none hides another
-            ys = [next(f for f in flights if f.controller == c and f.law == law and f.case == f"lag_{ms}") for ms in LAGS_MS]
-            y = np.array([np.nan if f.diverged else f.mae_after_15s_m for f in ys])
-            ax.plot(xpos, y, style, marker="o", color=COLORS[c], label=f"{c.upper()} {law}")
-            div = [xp for xp, f in zip(xpos, ys) if f.diverged]
-            ax.plot(div, [y_div] * len(div), "x" if law == "sign" else "+", color=COLORS[c], ms=10, mew=2)
-    ax.axhline(top, color="0.6", lw=0.8)
-    ax.plot([], [], "kx", ms=8, mew=2, ls="none", label="diverged, sign (above the line)")
-    ax.plot([], [], "k+", ms=8, mew=2, ls="none", label="diverged, smooth (above the line)")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xticks(xpos)
-    ax.set_xticklabels([str(ms) for ms in LAGS_MS])
-    ax.set_xlabel("servo lag tau (ms), with the flapping lag 68 ms")
-    ax.set_ylabel("MAE after 15 s (m)")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, loc="lower right")
-    ax.set_title("Fig. 10 - tracking against actuator lag (paper's figure-8)")
+
+def _fig10(flights: list[Flight], out: Path) -> Path:
+    """MAE after 15 s against the servo lag on a true (linear) ms scale, the ideal actuators and
+    the full servo profile as their own columns beside it, and a row above that marks every
+    flight that diverged (which has no MAE)."""
+    from heli_afsmc.figures import plt, save_figure
+    from heli_afsmc.palette import law_color, law_label
+
+    fig = plt.figure(figsize=(11, 6.4))
+    gs = fig.add_gridspec(2, 3, height_ratios=[1.1, 4], width_ratios=[1, 6, 1], hspace=0.08, wspace=0.06)
+    series = [(c, law) for c in CONTROLLERS for law in LAWS]
+    columns = (("ideal", ["ideal"]), ("lag", [f"lag_{ms}" for ms in LAGS_MS]), ("servo", ["servo"]))
+    mae_axes, div_axes = [], []
+    for j, (kind, cases) in enumerate(columns):
+        d = fig.add_subplot(gs[0, j], sharey=div_axes[0] if div_axes else None)
+        a = fig.add_subplot(gs[1, j], sharex=d, sharey=mae_axes[0] if mae_axes else None)
+        div_axes.append(d)
+        mae_axes.append(a)
+        for row, (c, law) in enumerate(series):
+            ls, marker = FIG10_LAW_STYLE[law]
+            fl = [next(f for f in flights if f.controller == c and f.law == law and f.case == case) for case in cases]
+            x = np.array(LAGS_MS, dtype=float) if kind == "lag" else np.array([(row - 1.5) * 0.15])
+            y = np.array([np.nan if f.diverged else f.mae_after_15s_m for f in fl])
+            a.plot(x, y, ls=ls if kind == "lag" else "none", marker=marker, color=law_color(c), label=f"{law_label(c)}, {law} law")
+            gone = [xi for xi, f in zip(x, fl) if f.diverged]
+            d.plot(gone, [row] * len(gone), "X", color=law_color(c), ms=9)
+        a.set_yscale("log")
+        a.grid(alpha=0.3, which="both")
+        d.grid(alpha=0.3, axis="x")
+        d.tick_params(labelbottom=False)
+        if kind != "lag":
+            a.set_xlim(-0.5, 0.5)
+            a.set_xticks([0.0], ["ideal\nactuators" if kind == "ideal" else "servo\nprofile"])
+        if j:
+            a.tick_params(labelleft=False)
+            d.tick_params(labelleft=False)
+    lag_ax = mae_axes[1]
+    lag_ax.set_xlim(-8, 208)
+    lag_ax.set_xticks(list(LAGS_MS))
+    lag_ax.set_xlabel("servo lag on every actuator, ms (linear scale); the rotor's flapping lag, 68 ms, on a_s and b_s")
+    mae_axes[0].set_ylabel("MAE after 15 s (m)")
+    d0 = div_axes[0]
+    d0.set_ylim(len(series) - 0.5, -0.5)
+    d0.set_yticks(range(len(series)), [f"{law_label(c)} {law}" for c, law in series], fontsize=8)
+    div_axes[1].set_title("diverged (left the path by > 50 m or stopped): no MAE", fontsize=9)
+    handles, labels = lag_ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.02), ncol=4, fontsize=9, frameon=False)
+    fig.suptitle("Fig. 10 - tracking against actuator lag (paper's figure-8)")
     return save_figure(fig, out / "fig10_actuator_lag.png")
 
 
-def _fig11(flights: list[Flight], out: Path) -> Path:
-    from heli_afsmc.figures import COLORS, control_panels, default_zoom, plt
+FIG11_ZOOM_S = 1.0
 
-    fig, axes = plt.subplots(4, 2, figsize=(13, 10), gridspec_kw={"width_ratios": [3, 1]})
-    zoom = default_zoom([f.record for f in flights])
-    for i, (full, z) in enumerate(axes):
-        for f in flights:
-            rec, color = f.record, COLORS[f.controller]
-            full.plot(rec.t_command, rec.actuators[:, i], color=color, lw=0.4, alpha=0.5, label=f"{f.controller.upper()} commanded")
-            full.plot(rec.t_command, rec.actuators_applied[:, i], color=color, lw=1.0, label=f"{f.controller.upper()} applied")
-            m = (rec.t_command >= zoom[0]) & (rec.t_command <= zoom[1])
-            z.step(rec.t_command[m], rec.actuators[m, i], where="post", color=color, lw=0.5, alpha=0.6)
-            z.plot(rec.t_command[m], rec.actuators_applied[m, i], color=color, lw=1.2)
-    return control_panels(fig, axes, zoom, "Fig. 11 - control efforts on the servo profile (smooth laws): commanded (thin) and applied (thick) Ua",
-                          out / "fig11_control_servo.png", fontsize=8)
+
+def _fig11(flights: list[Flight], out: Path) -> Path:
+    from heli_afsmc.figures import control_figure, default_zoom
+    from heli_afsmc.palette import series_styles
+
+    records = {f.controller: f.record for f in flights}
+    # Smooth laws: a 1 s zoom shows their commands as lines and the servos' lag behind them.
+    return control_figure(records, series_styles((c, c) for c in records), default_zoom(records.values(), FIG11_ZOOM_S),
+                          "Fig. 11 - control efforts on the servo profile (smooth laws): commanded Ua (range shaded, ticks in the zoom) "
+                          "and applied Ua (line)", out / "fig11_control_servo.png", applied=True)
 
 
 def _sig2(x: float) -> float:

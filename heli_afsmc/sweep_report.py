@@ -211,16 +211,26 @@ def _pct(v: float) -> str:
     return "n/a" if not math.isfinite(v) else f"{100 * v:.1f} %"
 
 
+def _styles(rows, labels) -> dict[str, tuple[str, str]]:
+    """Each controller label's colour (its law's, :mod:`heli_afsmc.palette`) and line style."""
+    from heli_afsmc.palette import series_styles
+
+    law = {r["controller"]: r.get("controller_name") for r in rows}
+    return series_styles((label, law.get(label)) for label in labels)
+
+
 def plot_cdf(rows, labels, path: Path) -> Path:
     from heli_afsmc.figures import plt, save_figure
 
+    styles = _styles(rows, labels)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for label in labels:
         mine = [r for r in rows if r["controller"] == label and r["status"] != "error"]
         x = np.sort(_values([r for r in mine if r["status"] == "ok"], ERROR_KEY))
         x = x[x > 0]
         if len(x) and mine:
-            ax.step(x, np.arange(1, len(x) + 1) / len(mine), where="post", label=f"{label} ({len(x)} of {len(mine)} ok)")
+            color, ls = styles[label]
+            ax.step(x, np.arange(1, len(x) + 1) / len(mine), where="post", color=color, ls=ls, label=f"{label} ({len(x)} of {len(mine)} ok)")
     ax.set_xscale("log")
     ax.set_xlabel("mae_after_15s_m (m)")
     ax.set_ylabel("fraction of flights")
@@ -237,6 +247,7 @@ def plot_sensitivity(rows, labels, path: Path, n_bars: int = 12) -> Path:
 
     rho = spearman(rows, labels)
     ranked = ranked_dimensions(rho)
+    styles = _styles(rows, labels)
     fig = plt.figure(figsize=(12, 4.6))
     gs = fig.add_gridspec(1, 3, width_ratios=[1.4, 1, 1])
     ax = fig.add_subplot(gs[0])
@@ -245,7 +256,7 @@ def plot_sensitivity(rows, labels, path: Path, n_bars: int = 12) -> Path:
         width = 0.8 / len(labels)
         ypos = np.arange(len(dims))
         for i, label in enumerate(labels):
-            ax.barh(ypos + i * width, [rho[label][d] for d in dims], height=width, label=label)
+            ax.barh(ypos + i * width, [rho[label][d] for d in dims], height=width, color=styles[label][0], label=label)
         ax.set_yticks(ypos + 0.4 - width / 2, [d[len("sample."):] for d in dims])
         ax.invert_yaxis()
         ax.axvline(0.0, color="k", lw=0.8)
@@ -260,7 +271,7 @@ def plot_sensitivity(rows, labels, path: Path, n_bars: int = 12) -> Path:
             d = ranked[j]
             for label in labels:
                 ok = [r for r in rows if r["controller"] == label and r["status"] == "ok" and isinstance(r.get(ERROR_KEY), (int, float))]
-                axs.scatter([r[d] for r in ok], [r[ERROR_KEY] for r in ok], s=10, alpha=0.6, label=label)
+                axs.scatter([r[d] for r in ok], [r[ERROR_KEY] for r in ok], s=10, alpha=0.6, color=styles[label][0], label=label)
             axs.set_yscale("log")
             axs.set_xlabel(d[len("sample."):])
             axs.set_ylabel("mae_after_15s_m (m)")

@@ -107,6 +107,41 @@ def clamped_names(mask: int) -> tuple[str, ...]:
     return tuple(n for i, n in enumerate(ACTUATOR_NAMES) if mask >> i & 1)
 
 
+class ClampTally:
+    """How often each actuator was clamped, and over which span of sim time: the inverter node's
+    one summary line per actuator (:meth:`lines`), where a line per clamp would repeat itself at
+    500 Hz for as long as a command stays beyond its limit."""
+
+    def __init__(self) -> None:
+        self.commands = 0
+        self.count = [0] * len(ACTUATOR_NAMES)
+        self.first_ns: list[int | None] = [None] * len(ACTUATOR_NAMES)
+        self.last_ns: list[int | None] = [None] * len(ACTUATOR_NAMES)
+
+    def add(self, mask: int, stamp_ns: int) -> None:
+        """Count one command with :func:`invert_clamp`'s ``mask``, stamped ``stamp_ns`` (sim time, ns)."""
+        self.commands += 1
+        i = 0
+        while mask:
+            if mask & 1:
+                self.count[i] += 1
+                if self.first_ns[i] is None:
+                    self.first_ns[i] = stamp_ns
+                self.last_ns[i] = stamp_ns
+            mask >>= 1
+            i += 1
+
+    def lines(self, limits: ActuatorLimits | None) -> list[str]:
+        """One line per actuator that was clamped at least once (none for the others)."""
+        out = []
+        for i, name in enumerate(ACTUATOR_NAMES):
+            if self.count[i]:
+                bounds = "" if limits is None else f" {list(getattr(limits, name))} rad"
+                out.append(f"actuator {name} clamped to its limits{bounds} on {self.count[i]} of {self.commands} commands, "
+                           f"from t = {self.first_ns[i] / 1e9:.3f} s to {self.last_ns[i] / 1e9:.3f} s")
+        return out
+
+
 class Inverter:
     """U -> Ua through :func:`invert_clamp` for one set of model parameters and limits.
 

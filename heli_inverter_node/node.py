@@ -2,7 +2,8 @@
 
 Bad input (non-finite or absurd U, or a U the inverter cannot map) is dropped, counted on
 ``/diagnostics`` and warned about; no Ua is sent for it. Commands beyond the actuator limits
-(``limits.*``) are clamped, flagged in the log and counted on ``/diagnostics``.
+(``limits.*``) are clamped and counted on ``/diagnostics``; when the node stops it logs one line
+per clamped actuator (how many commands, from when to when).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
 from heli_common.validation import BadMessageError
 from heli_inverter_node.config import INVERTER_SPECS, NODE_NAME, limits_from_parameters
-from heli_inverter_node.inverter import Inverter, InverterError, clamped_names
+from heli_inverter_node.inverter import ClampTally, Inverter, InverterError, clamped_names
 
 
 class HeliInverterNode(Node):
@@ -35,6 +36,7 @@ class HeliInverterNode(Node):
         self.create_subscription(WrenchStamped, topics.VIRTUAL_CONTROL, self._on_u, qos.FLIGHT_DATA, raw=True,
                                  event_callbacks=qos.subscription_events())
         self.matches = MatchReporter(self)
+        self.clamps = ClampTally()
 
     def _set_limits(self, values: dict) -> None:
         self.inverter = Inverter(NOMINAL, limits_from_parameters(values))
@@ -49,9 +51,15 @@ class HeliInverterNode(Node):
         except InverterError as exc:
             self.guard.refused(topics.VIRTUAL_CONTROL, BadMessageError("wrench", None, str(exc)))
             return
+        self.clamps.add(clamped, ns)
         for name in clamped_names(clamped):
-            self.guard.event(f"clamped {name}", f"actuator {name} clamped to its limits {getattr(self.inverter.limits, name)} rad")
+            self.guard.event(f"clamped {name}")
         self.pub.publish(joint(ns, ua))
+
+    def destroy_node(self) -> None:
+        for line in self.clamps.lines(self.inverter.limits):
+            self.get_logger().warning(line)
+        super().destroy_node()
 
 
 def main(args=None) -> int:

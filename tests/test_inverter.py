@@ -120,3 +120,17 @@ def test_refused_input_leaves_the_command_buffer_untouched(u):
     assert np.all(ua == -7.0)
     with pytest.raises(InverterError):
         inv(u)
+
+
+def test_clamp_tally_sums_each_actuator_in_one_line():
+    """One line per clamped actuator, however many ticks it stayed clamped (the node logs these when it stops)."""
+    from heli_inverter_node.inverter import ActuatorLimits, ClampTally
+
+    tally = ClampTally()
+    tally.add(0, 0)
+    for k in range(1, 501):  # theta_m clamped for a second at 500 Hz, b_s once
+        tally.add(0b0001 | (0b1000 if k == 250 else 0), k * 2_000_000)
+    lines = tally.lines(ActuatorLimits(theta_m=(-0.5, 1.0)))
+    assert lines == ["actuator theta_m clamped to its limits [-0.5, 1.0] rad on 500 of 501 commands, from t = 0.002 s to 1.000 s",
+                     f"actuator b_s clamped to its limits {list(ActuatorLimits().b_s)} rad on 1 of 501 commands, from t = 0.500 s to 0.500 s"]
+    assert ClampTally().lines(None) == []

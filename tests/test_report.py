@@ -90,7 +90,8 @@ def test_plot_never_merges_bags_and_labels_each(compared, tmp_path, monkeypatch)
     seen.clear()
     assert main(["plot", bag, str(compared / "smc" / "flight.mcap"), "--label", "mine", "--label", "theirs", "--out", str(tmp_path / "l"),
                  "--format", "svg", "--tmax", "1.5", "--zoom", "0.5:1.0"]) == 0
-    assert list(seen) == ["mine", "theirs"] and seen_kw == {"zoom": (0.5, 1.0), "fmt": "svg", "tmax": 1.5}
+    assert list(seen) == ["mine", "theirs"] and seen_kw == {"zoom": (0.5, 1.0), "fmt": "svg", "tmax": 1.5,
+                                                            "laws": {"mine": "afsmc", "theirs": "smc"}}
     cut = figures._until(seen["mine"], 1.5)
     assert cut.t[-1] == pytest.approx(1.5) and cut.t_command[-1] <= 1.5 and len(cut.actuators) == len(cut.t_command)
     svgs = sorted(p.name for p in (tmp_path / "l").iterdir())
@@ -103,3 +104,20 @@ def test_plot_options_are_checked(compared, tmp_path, capsys, argv, why):
     assert main(["plot", str(compared / "smc" / "flight.mcap"), "--out", str(tmp_path), *argv]) == 2
     err = capsys.readouterr().err
     assert why in err and "Traceback" not in err
+
+
+def test_plot_says_when_the_bags_differ_in_duration():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from heli_afsmc.cli import duration_note
+
+    def rec(seconds):
+        return SimpleNamespace(t=np.arange(0, int(seconds * 500) + 1) / 500)
+
+    note = duration_note({"SMC (a)": rec(30.0), "AFSMC (b)": rec(120.0)})
+    assert note == "note: the bags differ in duration (SMC (a) 30.0 s, AFSMC (b) 120.0 s); each is drawn over its own length, --tmax cuts them all"
+    assert duration_note({"a": rec(30.0), "b": rec(30.002)}) is None  # one state tick apart: the same flight length
+    assert duration_note({"a": rec(30.0), "b": rec(120.0)}, tmax=20.0) is None
+    assert duration_note({"a": rec(30.0)}) is None

@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+from heli_sim_node.lockstep import REALTIME_TARGET
+
 
 class _TerminalLine:
     """One line rewritten in place on a terminal (``\\r``), silent elsewhere; ``done`` ends it."""
@@ -43,7 +45,7 @@ class Progress(_TerminalLine):
         rtf = t_sim / wall if wall > 0 else float("inf")
         eta = (self.duration - t_sim) / rtf if rtf > 0 else float("inf")
         line = f"{self.label}: t = {t_sim:6.1f} / {self.duration:.1f} s  {rtf:5.1f}x real time  ETA {eta:5.1f} s"
-        if self.pace and t_sim >= 1.0 and rtf < 0.99 * self.pace:
+        if self.pace and t_sim >= 1.0 and rtf < REALTIME_TARGET * self.pace:
             line += f"  BEHIND pace {self.pace:g}"
         return line
 

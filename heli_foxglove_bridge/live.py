@@ -6,7 +6,7 @@ among them): message encoding ``cdr``, schema encoding ``ros2msg`` with the same
 Foxglove or Lichtblick client decodes them as it decodes the bag. :meth:`LiveView.log` takes
 the raw CDR bytes and their sim-time stamp; the server sends them to subscribed clients from
 its own threads, and a channel nobody subscribes to costs one check. The server's time
-(capability ``time``) is sim time, broadcast every :data:`TIME_PERIOD_NS`, so the app's
+(capability ``time``) is sim time (:data:`SIM_CLOCKED`), broadcast every :data:`TIME_PERIOD_NS`, so the app's
 playback clock follows the flight. ``/trajectory/path`` is latched: it is sent again to a
 client that subscribes later.
 
@@ -27,6 +27,10 @@ DEFAULT_PORT = 8765
 HOST = "127.0.0.1"
 TIME_PERIOD_NS = 20_000_000
 """Sim time sent to clients every 20 ms of sim time (50 Hz: smooth enough for a playback clock)."""
+SIM_CLOCKED = frozenset(topics.FLIGHT_TOPICS)
+"""The topics whose stamps set the server's time: the flight's sim-time data. /diagnostics can be
+stamped by a node's wall clock, and an unstamped topic has no time of its own, so neither moves
+(or, far ahead, stops) the clients' clock."""
 LATCHED = (topics.PATH, topics.NODE_CONFIG)  # sent once, kept for clients that come later (the last node configuration only)
 
 
@@ -83,7 +87,7 @@ class LiveView:
         channel = self.channels.get(topic)
         if channel is not None and channel.has_sinks():
             channel.log(data, log_time=stamp_ns)
-        if stamp_ns >= self._next_time_ns:
+        if topic in SIM_CLOCKED and stamp_ns >= self._next_time_ns:
             self.server.broadcast_time(stamp_ns)
             self._next_time_ns = stamp_ns + TIME_PERIOD_NS
 

@@ -40,6 +40,7 @@ class HeliFoxgloveBridge(Node):
         except Exception as exc:  # the SDK raises its own error types (port in use, ...)
             raise FatalNodeError(f"cannot start the Foxglove server on port {self.params['port']}: {exc}") from exc
         self.scene = SceneDeriver()
+        self.newest_ns = 0
         self.subs = []
         for topic in topics.RECORDED:
             self.subs.append(self.create_subscription(message_class(topics.TYPES[topic]), topic, lambda data, t=topic: self._on_raw(t, data),
@@ -51,11 +52,16 @@ class HeliFoxgloveBridge(Node):
         self.get_logger().info(f"Foxglove WebSocket server at {self.live.url}")
 
     def _on_raw(self, topic: str, data: bytes) -> None:
-        try:
-            ns = stamp_ns(data)
-        except CdrError as exc:
-            self.log(topic, f"{topic}: not served: {exc}")
-            return
+        if topic in topics.UNSTAMPED:  # no header: served at the newest sim time seen, as the recorder logs it
+            ns = self.newest_ns
+        else:
+            try:
+                ns = stamp_ns(data)
+            except CdrError as exc:
+                self.log(topic, f"{topic}: not served: {exc}")
+                return
+            if topic in topics.FLIGHT_TOPICS:
+                self.newest_ns = max(self.newest_ns, ns)
         self.live.log(topic, data, ns)
         if topic == topics.POSE:
             try:

@@ -199,18 +199,40 @@ def timekeeping(pace: float, ticks: int, control_hz: int, wall_s: float, latency
     return figures
 
 
-def behind(figures: dict, tolerance: float = 0.99) -> str | None:
-    """One line if a paced flight fell behind its pace (achieved real-time factor below
-    ``tolerance`` x pace) or some ticks got no command; None otherwise, and for lockstep."""
+REALTIME_TARGET = 0.99
+"""A paced flight keeps time when its real-time factor is at least this times its pace, ..."""
+COMMANDED_TARGET = 0.999
+"""... at least this share of its ticks got their command, and no failsafe (hold or trim) began."""
+
+
+def missed_targets(figures: dict) -> list[str]:
+    """The timekeeping targets a paced flight missed (:data:`REALTIME_TARGET`,
+    :data:`COMMANDED_TARGET`, no failsafe), each as a phrase with the measured figure; empty for
+    a flight that met them all, and for lockstep."""
     if not figures.get("pace") or figures.get("realtime_factor") is None:
+        return []
+    pace, rtf, ticks = figures["pace"], figures["realtime_factor"], figures["ticks"]
+    missed = []
+    if rtf < REALTIME_TARGET * pace:
+        missed.append(f"{rtf:.3f}x real time at pace {pace:g} (target {REALTIME_TARGET * pace:g}x)")
+    commanded = figures["ticks_commanded"] / ticks if ticks else 1.0
+    if commanded < COMMANDED_TARGET:
+        missed.append(f"{100 * commanded:.2f} % of {ticks} ticks commanded (target {100 * COMMANDED_TARGET:g} %)")
+    if figures.get("failsafe_hold_events") or figures.get("failsafe_trim_events"):
+        missed.append(f"failsafe hold {figures.get('failsafe_hold_events', 0)} / trim {figures.get('failsafe_trim_events', 0)} time(s) "
+                      "(target: none)")
+    return missed
+
+
+def behind(figures: dict) -> str | None:
+    """One line if a paced flight missed a timekeeping target (:func:`missed_targets`), saying
+    which and by how much; None when it met them all, and for lockstep."""
+    missed = missed_targets(figures)
+    if not missed:
         return None
-    missing = figures["ticks"] - figures["ticks_commanded"]
-    if figures["realtime_factor"] >= tolerance * figures["pace"] and missing <= 0 and not figures["failsafe_hold_events"]:
-        return None
-    p99 = figures["latency_p99_ms"]
-    return (f"the flight did not keep time: {figures['realtime_factor']:.2f}x real time at pace {figures['pace']:g}, "
-            f"{missing} of {figures['ticks']} ticks without a command, failsafe hold {figures['failsafe_hold_events']} / "
-            f"trim {figures['failsafe_trim_events']} time(s), latency p99 " + ("n/a" if p99 is None else f"{p99:.1f} ms"))
+    p99 = figures.get("latency_p99_ms")
+    return ("the flight fell behind its timekeeping targets: " + "; ".join(missed) + ", latency p99 "
+            + ("n/a" if p99 is None else f"{p99:.1f} ms"))
 
 
 class CommandOutcome(Enum):
@@ -348,4 +370,6 @@ class PlantFlight:
         """The flight's end, one log line: how it kept time."""
         figures = self.timekeeping(now_wall)
         rate = f"{figures['realtime_factor'] or 0:.2f}x real time"
-        return behind(figures) or (f"kept time: {rate} at pace {self.pace:g}" if self.pace else f"lockstep: {rate}")
+        missing = figures["ticks"] - figures["ticks_commanded"]
+        kept = f"kept time: {rate} at pace {self.pace:g}" + (f", {missing} of {figures['ticks']} ticks without a command" if missing > 0 else "")
+        return behind(figures) or (kept if self.pace else f"lockstep: {rate}")

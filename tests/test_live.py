@@ -230,3 +230,26 @@ def test_the_shipped_layout_is_the_built_one_and_names_served_topics():
     script = doc["userScripts"]["position_error"]["sourceCode"]
     assert f'"{topics.POSE}"' in script and f'"{topics.REF_POSE}"' in script and ERROR_TOPIC in script
     assert "/diagnostics" in text and all(t in topics.BAG_TYPES for t in (topics.MARKERS, topics.PATH, topics.ACTUATORS, "/diagnostics"))
+
+
+def test_the_clients_clock_follows_sim_time_only():
+    """A node's wall-clock-stamped /diagnostics and an unstamped topic's bytes never move the time
+    the server sends: the time frames are the flight's sim stamps, 20 ms apart."""
+    from heli_common.ros import messages
+    from heli_foxglove_bridge.live import TIME_PERIOD_NS, LiveView
+
+    view = LiveView(0)
+    try:
+        with _connect(view.url) as ws:
+            client = Client(ws)
+            client.handshake(topics.BAG_TYPES)
+            client.subscribe_all()
+            time.sleep(0.3)  # the server registers the subscriptions
+            view.log(topics.DIAGNOSTICS, b"\x00\x01\x00\x00", 1_765_000_000 * 10**9)  # a wall-clock stamp
+            view.log(topics.NODE_CONFIG, b"\x00\x01\x00\x00{}", 0)
+            for k in range(100):
+                view.log(topics.POSE, messages.pose(k * 2_000_000, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)), k * 2_000_000)
+            client.drain(lambda: len([m for m in client.messages if m[0] == topics.POSE]) >= 100 and len(client.times) >= 10, 10.0)
+    finally:
+        view.stop()
+    assert client.times == list(range(0, 100 * 2_000_000, TIME_PERIOD_NS))

@@ -148,3 +148,30 @@ def test_a_non_finite_plant_state_ends_the_flight_with_an_error():
     flight.advance()
     assert flight.finished and flight.error == "the plant state became non-finite"
     assert flight.timekeeping(1.0)["ticks"] == 1
+
+
+def _kept(**changed):
+    """Timekeeping figures of a paced 30 s flight at 500 Hz that met every target, with ``changed``."""
+    return {"pace": 1.0, "ticks": 15_000, "ticks_commanded": 15_000, "realtime_factor": 1.0, "latency_p99_ms": 1.2,
+            "failsafe_hold_events": 0, "failsafe_trim_events": 0} | changed
+
+
+@pytest.mark.parametrize("changed,missed", [
+    ({}, None),
+    ({"ticks_commanded": 14_999}, None),  # 1 of 15 000 ticks without a command: 99.993 %, above the 99.9 % target
+    ({"ticks_commanded": 14_985}, None),  # exactly 99.9 %
+    ({"realtime_factor": 0.99}, None),  # exactly the 0.99x target
+    ({"ticks_commanded": 14_984}, "99.89 % of 15000 ticks commanded (target 99.9 %)"),
+    ({"realtime_factor": 0.985}, "0.985x real time at pace 1 (target 0.99x)"),
+    ({"failsafe_hold_events": 1}, "failsafe hold 1 / trim 0 time(s)"),
+    ({"pace": 0.0, "realtime_factor": 0.1, "ticks_commanded": 0}, None),  # lockstep has no pace to keep
+])
+def test_behind_only_when_a_timekeeping_target_is_missed(changed, missed):
+    from heli_sim_node.lockstep import behind
+
+    line = behind(_kept(**changed))
+    if missed is None:
+        assert line is None
+    else:
+        assert line.startswith("the flight fell behind its timekeeping targets: ") and missed in line
+        assert line.count(";") == 0  # one target missed, one phrase

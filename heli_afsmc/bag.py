@@ -127,7 +127,7 @@ def _info_from_configs(configs: dict) -> dict:
     sim = configs.get("heli_sim_node")
     if sim:
         try:
-            info["scenario"] = scenario_from_parameters(sim["parameters"]).to_dict()
+            info["scenario"] = scenario_from_parameters(sim["parameters"], read_files=False).to_dict()
         except (KeyError, ValueError, TypeError):
             pass  # an older or foreign plant: the scenario stays unknown
     return info

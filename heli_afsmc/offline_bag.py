@@ -25,7 +25,7 @@ from heli_common.ros.scene import SceneDeriver, reference_path
 from heli_common.scenario import Scenario
 from heli_common.signals import ATTITUDE, BODY_RATES, POSITION, VELOCITY
 from heli_sim_node.wind import wind_acceleration
-from trajectory_node.reference import make_trajectory
+from trajectory_node.commanded import commanded_reference
 
 FLUSH_EVERY_S = 1.0
 """Sim seconds between chunk flushes, as the recorder's default ``flush_interval_s``."""
@@ -45,7 +45,7 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
     period = rates.control_period_ns
     states = record.states[::sub]  # (n + 1, 12): the state at every control tick, the last one included
     n_cmd = len(record.actuators)
-    trajectory = make_trajectory(scenario.trajectory)
+    trajectory = commanded_reference(scenario.trajectory, scenario.waypoints, scenario.setpoints, period)
     n_states = len(states)
     measured = record.measured
     ref = trajectory(np.arange(n_states) * period / 1e9)

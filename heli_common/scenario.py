@@ -6,12 +6,14 @@ scenario (section 5). Unknown keys and bad values raise :class:`ScenarioError` n
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from heli_common.commands import Setpoint, Waypoints, load_waypoints, setpoints_from_list
 from heli_common.files import read_yaml
 from heli_common.imperfections import (
     MAX_DELAY_S,
@@ -35,6 +37,8 @@ ACTUATOR_ORDER = ("theta_m", "theta_t", "a_s", "b_s")  # heli_common.signals.ACT
 NO_LIMIT_PARAM = 1e6
 """ROS parameters are finite: a range bound at or beyond +-1e6 rad, or a rate limit of 0, means none."""
 TRAJECTORIES = ("figure8", "hover", "soak")
+WAYPOINTS = "waypoints"
+"""``scenario.trajectory`` of a flight that follows a waypoint file (scenario ``trajectory: {waypoints: FILE}``)."""
 PLANT_SCALE_RANGE = (1e-3, 1e3)  # factors on a Table 2 parameter a scenario (and the plant node) takes
 
 
@@ -108,6 +112,8 @@ class Scenario:
     rates: Rates = field(default_factory=Rates)
     trajectory: str = "figure8"
     turbulence: Turbulence | None = None
+    waypoints: Waypoints | None = None  # with trajectory == WAYPOINTS
+    setpoints: tuple[Setpoint, ...] = ()
     sensors: Sensors | None = None
     actuators: Actuators = field(default_factory=Actuators)
 
@@ -125,9 +131,10 @@ class Scenario:
             "wind": self.wind if self.turbulence is None else self.turbulence.to_dict(paper=self.wind == "paper"),
             "plant_scale": dict(self.plant_scale),
             "rates": asdict(self.rates),
-            "trajectory": self.trajectory,
+            "trajectory": self.trajectory if self.waypoints is None else {"waypoints": self.waypoints.path},
             "actuators": self.actuators.to_dict(),
-        } | ({} if self.sensors is None else {"sensors": self.sensors.to_dict()})
+        } | ({} if self.sensors is None else {"sensors": self.sensors.to_dict()}) | (
+            {"setpoints": [sp.to_dict() for sp in self.setpoints]} if self.setpoints else {})
 
 
 def _per_actuator(key: str, v: Any) -> list:
@@ -188,12 +195,13 @@ def actuators_from_dict(data: Any) -> Actuators:
     return act
 
 
-def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None) -> Scenario:
-    """Build a :class:`Scenario` from plain data; ``base`` gives the rates not set in ``data``."""
+def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None, where: Path | None = None) -> Scenario:
+    """Build a :class:`Scenario` from plain data; ``base`` gives the rates not set in ``data``,
+    ``where`` the directory a relative waypoint file is read from (the scenario file's; default: the current one)."""
     if not isinstance(data, Mapping):
         raise ScenarioError(f"a scenario must be a mapping of keys to values, got {type(data).__name__}")
     known = {"initial_position", "initial_yaw", "duration_s", "wind", "plant_scale", "rates", "trajectory",
-             "sensors", "actuators"}
+             "sensors", "actuators", "setpoints"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise ScenarioError(f"unknown scenario key(s) {', '.join(map(repr, unknown))}; known: {', '.join(sorted(known))}")
@@ -215,10 +223,21 @@ def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None) -> Sc
             raise ScenarioError(f"scenario key 'wind': expected one of {', '.join(WINDS)}, got {data['wind']!r} "
                                 "(or a map {model: dryden, ...})")
         kw["wind"] = data["wind"]
-    if "trajectory" in data:
+    if "trajectory" in data and isinstance(data["trajectory"], Mapping):
+        checked_keys("trajectory", data["trajectory"], ("waypoints",))
+        file = data["trajectory"].get("waypoints")
+        if not isinstance(file, str) or not file:
+            raise ScenarioError(f"scenario key 'trajectory.waypoints': expected the path of a CSV file, got {file!r}")
+        path = Path(file).expanduser()
+        kw["waypoints"] = load_waypoints((path if path.is_absolute() else (where or Path.cwd()) / path).resolve())
+        kw["trajectory"] = WAYPOINTS
+    elif "trajectory" in data:
         if data["trajectory"] not in TRAJECTORIES:
-            raise ScenarioError(f"scenario key 'trajectory': expected one of {', '.join(TRAJECTORIES)}, got {data['trajectory']!r}")
+            raise ScenarioError(f"scenario key 'trajectory': expected one of {', '.join(TRAJECTORIES)} "
+                                f"(or {{waypoints: FILE.csv}}), got {data['trajectory']!r}")
         kw["trajectory"] = data["trajectory"]
+    if "setpoints" in data:
+        kw["setpoints"] = setpoints_from_list(data["setpoints"])
     if "plant_scale" in data:
         ps = data["plant_scale"]
         if not isinstance(ps, Mapping):
@@ -259,7 +278,7 @@ def load_scenario(path: Path | str | None, base: Rates | None = None) -> Scenari
     """Read a scenario file (None: the paper's scenario)."""
     if path is None:
         return Scenario(rates=base or Rates())
-    return scenario_from_dict(read_yaml(path, "scenario file", ScenarioError) or {}, base)
+    return scenario_from_dict(read_yaml(path, "scenario file", ScenarioError) or {}, base, Path(path).resolve().parent)
 
 
 # -- the scenario as flat ROS parameters (for the sim and trajectory nodes) ------------------
@@ -274,7 +293,12 @@ def scenario_specs():
         ParamSpec("scenario.initial_yaw", "float", 0.0, "Initial yaw, rad", -10.0, 10.0, read_only=True),
         ParamSpec("scenario.duration_s", "float", 120.0, "Flight length, s of sim time", 1e-3, 1e7, read_only=True),
         ParamSpec("scenario.wind", "str", "paper", "Wind model: paper (eq 5.50) or none", choices=WINDS, read_only=True),
-        ParamSpec("scenario.trajectory", "str", "figure8", "Reference: figure8 (eq 5.49), hover or soak", choices=TRAJECTORIES, read_only=True),
+        ParamSpec("scenario.trajectory", "str", "figure8", "Reference: figure8 (eq 5.49), hover, soak or waypoints (scenario.waypoints)",
+                  choices=TRAJECTORIES + (WAYPOINTS,), read_only=True),
+        ParamSpec("scenario.waypoints", "str", "", "With trajectory waypoints: the waypoint file (CSV t_s,x_m,y_m,z_m[,yaw_rad])",
+                  read_only=True),
+        ParamSpec("scenario.setpoints", "str", "[]", "Scripted setpoints, JSON [[t_s, x, y, z, yaw], ...] (heli_common/commands.py)",
+                  read_only=True),
     ]
     specs += [ParamSpec(f"plant_scale.{n}", "float", 1.0, f"Plant factor on Table 2 parameter {n}", *PLANT_SCALE_RANGE, read_only=True)
               for n in SCALABLE]
@@ -316,6 +340,8 @@ def scenario_to_parameters(s: Scenario) -> dict[str, Any]:
         "scenario.duration_s": float(s.duration_s),
         "scenario.wind": s.wind,
         "scenario.trajectory": s.trajectory,
+        "scenario.waypoints": "" if s.waypoints is None else str(Path(s.waypoints.path).resolve()),
+        "scenario.setpoints": json.dumps([[sp.t_s, *sp.position, sp.yaw] for sp in s.setpoints]),
     } | {f"rates.{k}": v for k, v in asdict(s.rates).items()}
     out.update({f"plant_scale.{n}": float(s.plant_scale.get(n, 1.0)) for n in SCALABLE})
     out.update(imperfections_to_parameters(s.turbulence, s.sensors))
@@ -330,17 +356,39 @@ def scenario_to_parameters(s: Scenario) -> dict[str, Any]:
     return out
 
 
-def scenario_from_parameters(v: Mapping[str, Any]) -> Scenario:
+def scenario_from_parameters(v: Mapping[str, Any], read_files: bool = True) -> Scenario:
+    """The scenario of a node's parameters; ``read_files`` False keeps a waypoint file's path
+    without reading it (a bag's scenario, read back after the file has changed or gone)."""
     scale = {n: float(v[f"plant_scale.{n}"]) for n in SCALABLE if float(v[f"plant_scale.{n}"]) != 1.0}
     turbulence, sensors = imperfections_from_parameters(v)
-    return Scenario(turbulence=turbulence, sensors=sensors,
+    return Scenario(turbulence=turbulence, sensors=sensors, **commands_from_parameters(v, read_files),
         initial_position=tuple(float(x) for x in v["scenario.initial_position"]),
         initial_yaw=float(v["scenario.initial_yaw"]),
         duration_s=float(v["scenario.duration_s"]),
-        wind=v["scenario.wind"], plant_scale=scale, trajectory=v["scenario.trajectory"],
+        wind=v["scenario.wind"], plant_scale=scale,
         rates=Rates.from_parameters(v),
         actuators=_actuators_from_parameters(v),
     )
+
+
+def commands_from_parameters(v: Mapping[str, Any], read_files: bool = True) -> dict[str, Any]:
+    """``trajectory``, ``waypoints`` and ``setpoints`` of a scenario from its parameters (raises
+    ScenarioError). Parameters of a bag recorded before these existed have none."""
+    file, script = v.get("scenario.waypoints", ""), v.get("scenario.setpoints", "[]")
+    if v["scenario.trajectory"] == WAYPOINTS and not file:
+        raise ScenarioError("scenario.trajectory waypoints: needs scenario.waypoints, the waypoint file")
+    try:
+        rows = json.loads(script or "[]")
+        ok = isinstance(rows, list) and all(isinstance(r, list) and len(r) == 5 for r in rows)
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ScenarioError(f"scenario.setpoints: expected JSON [[t_s, x, y, z, yaw], ...], got {script!r}")
+    setpoints = setpoints_from_list([{"t_s": r[0], "position": r[1:4], "yaw": r[4]} for r in rows])
+    waypoints = None
+    if v["scenario.trajectory"] == WAYPOINTS:
+        waypoints = load_waypoints(file) if read_files else Waypoints(file, (), (), ())
+    return {"trajectory": v["scenario.trajectory"], "waypoints": waypoints, "setpoints": setpoints}
 
 
 def _actuators_from_parameters(v: Mapping[str, Any]) -> Actuators:

@@ -156,3 +156,24 @@ def test_graph_equals_offline_on_a_servo_flight(tmp_path, domain_id):
     np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
     np.testing.assert_array_equal(g.record.actuators_applied, off.record.actuators_applied)
     assert not np.array_equal(off.record.actuators_applied, off.record.actuators)
+
+
+def test_graph_equals_offline_on_waypoints_and_a_scripted_setpoint(tmp_path, domain_id):
+    """The waypoint spline and a setpoint's transition are computed by the same code in
+    trajectory_node (one tick at a time) and offline (every tick at once): the same flight."""
+    route = tmp_path / "route.csv"
+    route.write_text("t_s,x_m,y_m,z_m,yaw_rad\n0,0,0,0,0\n1,0,0,2,0.2\n2,1,1,3,0.4\n")
+    from heli_common.scenario import scenario_from_dict
+
+    scen = scenario_from_dict({"duration_s": 2.5, "trajectory": {"waypoints": str(route)},
+                               "setpoints": [{"t_s": 1.5011, "position": [0.0, 0.5, 2.5], "yaw": -0.3}]})
+    g = fly_graph(scen, "afsmc", tmp_path / "g", domain_id=domain_id)
+    off = fly_scenario(scen, ControllerConfig.from_file(), "afsmc")
+    np.testing.assert_array_equal(g.record.reference, off.record.reference[::scen.rates.substeps])
+    np.testing.assert_array_equal(g.record.position, off.record.position[::scen.rates.substeps])
+    np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+    from heli_afsmc.bag import flight_info
+
+    recorded = flight_info(g.bag_path)["scenario"]
+    assert recorded["setpoints"] == [{"t_s": 1.5011, "position": [0.0, 0.5, 2.5], "yaw": -0.3}]
+    assert recorded["trajectory"] == {"waypoints": str(route.resolve())}

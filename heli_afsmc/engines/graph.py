@@ -70,7 +70,8 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
         "heli_sim_node": {"ros__parameters": common | {"pace": float(pace), "min_state_subscribers": 2 if recorder else 1,
                                                        "require_subscribers": REQUIRED if recorder else "", "wait_for_recorder": recorder,
                                                        "use_sim_time": False}},
-        "trajectory_node": {"ros__parameters": {"scenario.trajectory": scenario.trajectory, "scenario.duration_s": float(scenario.duration_s)}},
+        "trajectory_node": {"ros__parameters": {k: common[k] for k in ("scenario.trajectory", "scenario.duration_s", "scenario.waypoints",
+                                                                       "scenario.setpoints")}},
         "heli_controller_node": {"ros__parameters": {"controller": controller}},
         "heli_bag_recorder": {"ros__parameters": {"output": str(bag), "flight_info": yaml.safe_dump(
             {"controller": controller, "engine": "processes" if processes else "graph", "pace": float(pace),

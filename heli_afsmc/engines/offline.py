@@ -30,7 +30,8 @@ from heli_controller_node.kernel import ADAPT, APPROX, CONTROL, RESTART
 from heli_controller_node.sliding import SlidingController, make_controller
 from heli_inverter_node.inverter import ActuatorLimits, Inverter
 from heli_sim_node.simulator import Simulator
-from trajectory_node.reference import Trajectory, make_trajectory
+from trajectory_node.commanded import commanded_reference
+from trajectory_node.reference import Trajectory
 
 NONE_12 = np.zeros(12)  # the sensor arrays' place when the controller reads the true state
 STOP_DISTANCE_M = 10 * DIVERGENCE_M
@@ -146,7 +147,8 @@ def fly_scenario(scenario: Scenario, config: ControllerConfig, controller_name: 
         config = replace(config, rates=scenario.rates)
     ctrl = controller or make_controller(config, controller_name, NOMINAL)
     inverter = Inverter(NOMINAL, limits or ActuatorLimits())
-    return fly_offline(Simulator(scenario, NOMINAL), ctrl, inverter, make_trajectory(scenario.trajectory), scenario.duration_s, progress)
+    reference = commanded_reference(scenario.trajectory, scenario.waypoints, scenario.setpoints, scenario.rates.control_period_ns)
+    return fly_offline(Simulator(scenario, NOMINAL), ctrl, inverter, reference, scenario.duration_s, progress)
 
 
 

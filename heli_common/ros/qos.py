@@ -20,6 +20,9 @@ LATCHED_HISTORY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliabi
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # The reference path: one message per flight, kept for late joiners (the recorder, a live view).
 REFERENCE_PATH = LATCHED
+# Setpoints commanded at run time (/heli/setpoint): each one matters, none is replayed to a late joiner.
+SETPOINT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 # Diagnostics: latest state is enough.
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 

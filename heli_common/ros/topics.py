@@ -52,7 +52,43 @@ RECORDER_READY = "/heli/recorder/ready"  # std_msgs/msg/Bool, latched: every rec
 # diagnostic_msgs/msg/DiagnosticStatus, latched, one per node: its writers' matched readers and its
 # readers' matched writers (heli_common.ros.matching); not recorded.
 PUBLISHER_MATCHES = "/heli/publisher_matches"
+SETPOINT = "/heli/setpoint"  # geometry_msgs/msg/PoseStamped, in: a point (and yaw) trajectory_node moves the reference to; not recorded
 TIMEKEEPING = "timekeeping"  # /diagnostics status "<node>: timekeeping": the plant's timekeeping figures (JSON values)
 TIMEKEEPING_STATUS = f"heli_sim_node: {TIMEKEEPING}"
 WORLD_FRAME = "world"
 BODY_FRAME = "base_link"
+
+OTHER_TYPES = {
+    RECORDER_READY: "std_msgs/msg/Bool",
+    PUBLISHER_MATCHES: "diagnostic_msgs/msg/DiagnosticStatus",
+    SETPOINT: "geometry_msgs/msg/PoseStamped",
+}
+"""The graph's topics that are neither recorded nor derived for the scene."""
+
+CONTENT = {
+    CLOCK: "sim time, published by the plant at every control tick",
+    POSE: "measured position (world frame `world`, z up) and attitude (the true state without `sensors`)",
+    TWIST: "measured; linear: world-frame velocity; angular: body rates",
+    GROUND_TRUTH_POSE: "true position and attitude (what the metrics use)",
+    GROUND_TRUTH_TWIST: "true velocity and body rates",
+    WIND: "total disturbance acceleration (eq 5.50 plus turbulence), m/s^2",
+    REF_POSE: "desired position and yaw",
+    REF_TWIST: "desired velocity (linear)",
+    REF_ACCEL: "desired acceleration (linear)",
+    VIRTUAL_CONTROL: "U: force.z = Tm (N), torque = Q (N m), body frame",
+    ACTUATORS: "Ua: names theta_m, theta_t, a_s, b_s, positions in rad",
+    ACTUATORS_APPLIED: "the plant's actuator positions, same names and units (with the servo profile: delayed, lagged, "
+                       "rate limited; ideal actuators: the command)",
+    DIAGNOSTICS: "each node's dropped-input counts and events, 1 Hz (wall), stamped in sim time; the plant adds its "
+                 "timekeeping, and once more at the end of the flight",
+    NODE_CONFIG: "latched: each node's parameters as JSON, at start and after every accepted change",
+    TF: "world -> base_link, one per /heli/pose (bag and live view only: derived from the pose)",
+    MARKERS: "the helicopter in base_link (fuselage, tail boom, rotor discs), every 0.2 s of sim time (bag and live view only)",
+    PATH: "the whole reference, every 0.05 s, once per flight, latched (transient local), from trajectory_node",
+    RECORDER_READY: "latched: true once the recorder has matched every recorded topic (not recorded)",
+    PUBLISHER_MATCHES: "latched, one per node: its writers' matched readers and its readers' matched writers (not recorded)",
+    SETPOINT: "in: a point and yaw for trajectory_node to move the reference to, from the next control tick, "
+              "smoothly (not recorded; the reference it makes is)",
+}
+"""What each topic carries: the README's topic table is generated from this and the types
+(``python -m heli_afsmc.readme_tables --update``)."""

@@ -1,6 +1,8 @@
 """``make bench``: speed and memory of the engines, the messaging floor, controller step times.
 
-Prints the figures and writes BENCHMARKS.md. Each measurement runs in a fresh subprocess so its
+Prints the figures and writes ``out/bench/BENCHMARKS.md`` and ``out/bench/bench.json``; the tracked
+BENCHMARKS.md is updated by hand from it (a run on a loaded machine should not replace the last
+good one by itself). Each measurement runs in a fresh subprocess so its
 peak RSS is its own. Nothing here asserts a time: these are measurements, not tests.
 """
 
@@ -593,6 +595,7 @@ def main() -> int:
         print(json.dumps(funcs[kind]()))
         return 0
     apply_network_defaults()
+    started = time.monotonic()
     results: dict = {"machine": _machine()}
     steps = [
         ("offline_afsmc", "offline", ("afsmc", "120")), ("offline_smc", "offline", ("smc", "120")),
@@ -617,11 +620,14 @@ def main() -> int:
         print(f"bench: {key} ...", file=sys.stderr, flush=True)
         results[key] = _run(kind, *args)
         print(f"  {json.dumps(results[key])}", file=sys.stderr, flush=True)
+    results["machine"]["bench_wall_min"] = round((time.monotonic() - started) / 60, 1)
     text = report(results)
     print(text)
-    (ROOT / "BENCHMARKS.md").write_text(text + _by_hand(ROOT / "BENCHMARKS.md"))
-    (ROOT / "out").mkdir(exist_ok=True)
-    (ROOT / "out" / "bench.json").write_text(json.dumps(results, indent=2))
+    out = ROOT / "out" / "bench"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "BENCHMARKS.md").write_text(text + _by_hand(ROOT / "BENCHMARKS.md"))
+    (out / "bench.json").write_text(json.dumps(results, indent=2))
+    print(f"wrote {out / 'BENCHMARKS.md'} and bench.json; BENCHMARKS.md is updated from it by hand", file=sys.stderr)
     return 0
 
 
@@ -645,7 +651,8 @@ def report(r: dict) -> str:
     floor, pattern = r["floor_events_raw"]["median_us"], r["pattern_events"]["us_per_tick"]
     lines = [
         "# Benchmarks", "",
-        f"Measured by `make bench` on {m['date']}, commit {m['commit']}: {m['cpu']}, {m['cores']} cores, "
+        f"Measured by `make bench` on {m['date']}, commit {m['commit']} (the whole run took {m.get('bench_wall_min', '?')} min): "
+        f"{m['cpu']}, {m['cores']} cores, "
         f"{m['memory_gib']} GiB, Python {m['python']}. Default rates: physics 1000 Hz, control 500 Hz, "
         "approximation 250 Hz, adaptation 100 Hz. The paper's scenario; each row is one run in a fresh process "
         "(peak RSS is that process's).", "",

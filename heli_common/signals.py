@@ -73,11 +73,25 @@ class Reference:
 
 
 def pack_references(ref: Reference, n: int) -> np.ndarray:
-    """Rows (n, 10) of a :class:`Reference` evaluated at ``n`` times (arrays of shape (3, n))."""
+    """Rows (n, 10) of a :class:`Reference` evaluated at ``n`` times (arrays of shape (3, n)).
+
+    The yaw is the one the controller reads off ``/trajectory/pose``: through the unit
+    quaternion, as on the wire (a yaw of 0 comes back 0)."""
     rows = np.empty((n, REFERENCE_SIZE))
     rows[:, REF_POSITION], rows[:, REF_VELOCITY], rows[:, REF_ACCELERATION] = ref.position.T, ref.velocity.T, ref.acceleration.T
     rows[:, REF_YAW] = ref.yaw
+    if np.any(rows[:, REF_YAW] != 0.0):
+        yaw = rows[:, REF_YAW].copy()
+        _yaw_as_sent(yaw, rows[:, REF_YAW])
     return rows
+
+
+@njit(cache=True)
+def _yaw_as_sent(yaw, out):
+    """``out[i]``: the yaw of ``quaternion_from_euler(0, 0, yaw[i])`` read back, as trajectory_node sends it and the controller reads it."""
+    for i in range(len(yaw)):
+        x, y, z, w = quaternion_from_euler(0.0, 0.0, yaw[i])
+        out[i] = euler_from_quaternion(x, y, z, w)[2]
 
 
 def initial_state(position: Sequence[float], yaw: float = 0.0) -> np.ndarray:

@@ -61,7 +61,10 @@ BIG = "1" + "0" * 400  # an integer YAML reads exactly and no float holds
                                      "plant_scale: {m: 1.0e+300}\n", "actuators: {profile: servo, delay_s: 1.0e+6}\n",
                                      "sensors: {latency_s: 1000000}\n", f"initial_yaw: {BIG}\n", f"duration_s: {BIG}\n",
                                      "wind: {model: dryden, intensity: light, airspeed_mps: 1.0e-300}\n",
-                                     "wind: {model: dryden, intensity: light, length_m: 1.0e+300}\n"])
+                                     "wind: {model: dryden, intensity: light, length_m: 1.0e+300}\n",
+                                     # commands: a missing or bad waypoint file (beside the scenario), a bad setpoint
+                                     "trajectory: {waypoints: missing.csv}\n", "trajectory: {waypoints: s.yaml}\n",
+                                     "setpoints: [{t_s: 1, position: [0, 0]}]\n"])
 def test_bad_scenario_files_get_one_clear_line(tmp_path, capsys, content):
     sc = tmp_path / "s.yaml"
     sc.write_bytes(content.encode("latin-1"))

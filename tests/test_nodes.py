@@ -283,3 +283,60 @@ def test_throttled_log_writes_once_per_period_per_key_at_either_level(ctx, monke
         assert written == [("warning", "first a"), ("error", "first b")]
     finally:
         node.destroy_node()
+
+
+def test_trajectory_node_follows_a_setpoint_from_the_next_tick(ctx):
+    """A PoseStamped on /heli/setpoint: the reference leaves its trajectory at the next control tick,
+    exactly as :class:`Commanded` computes it."""
+    import numpy as np
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from heli_common.commands import Setpoint
+    from heli_common.ros import messages, qos, topics
+    from trajectory_node.commanded import Commanded
+    from trajectory_node.node import TrajectoryNode
+    from trajectory_node.reference import Figure8
+
+    PERIOD_NS = 2_000_000  # 500 Hz
+
+    node = TrajectoryNode(context=ctx, cli_args=CLI)
+    driver = rclpy.create_node("driver", context=ctx)
+    clock = driver.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+    setpoint = driver.create_publisher(PoseStamped, topics.SETPOINT, qos.SETPOINT)
+    got = {}
+    driver.create_subscription(PoseStamped, topics.REF_POSE, lambda d: got.__setitem__(messages.pose_values(d)[0], messages.pose_values(d)[1]),
+                               qos.FLIGHT_DATA, raw=True)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(driver)
+
+    def spin_until(cond, seconds=10.0):
+        deadline = time.monotonic() + seconds
+        while not cond():
+            assert time.monotonic() < deadline
+            ex.spin_once(timeout_sec=0.05)
+
+    try:
+        spin_until(lambda: clock.get_subscription_count() >= 1 and setpoint.get_subscription_count() >= 1
+                   and node.pub_pose.get_subscription_count() >= 1)
+        k = 5000  # 10 s at 500 Hz: the figure-8 is about to start
+        clock.publish(messages.clock(k * PERIOD_NS))
+        spin_until(lambda: k * PERIOD_NS in got)
+        setpoint.publish(messages.pose(0, (1.0, 2.0, 12.0), (0.0, 0.0, 0.7)))
+        spin_until(lambda: node.pending is not None)
+        for j in (1, 2, 500):
+            clock.publish(messages.clock((k + j) * PERIOD_NS))
+            spin_until(lambda ns=(k + j) * PERIOD_NS: ns in got)
+    finally:
+        node.destroy_node()
+        driver.destroy_node()
+    expected = Commanded(Figure8(), PERIOD_NS)
+    expected.command((k + 1) * PERIOD_NS / 1e9, Setpoint(0.0, (1.0, 2.0, 12.0), 0.7))
+    for j in (0, 1, 2, 500):
+        pos, euler = got[(k + j) * PERIOD_NS]
+        want = expected((k + j) * PERIOD_NS / 1e9)
+        np.testing.assert_allclose(pos, want.position, atol=1e-12)
+        assert euler[2] == pytest.approx(float(want.yaw), abs=1e-6)  # through a float64 quaternion
+    assert len(node.trajectory.transitions) == 1 and node.trajectory.transitions[0].t0 == (k + 1) * PERIOD_NS / 1e9

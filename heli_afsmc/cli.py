@@ -556,6 +556,15 @@ def param_cmd(args) -> list:
     return lines
 
 
+def setpoint_cmd(args) -> str:
+    from heli_afsmc.rosjobs import RosJobError, setpoint
+
+    with _as_cli_error(RosJobError):
+        line = setpoint((args.x, args.y, args.z), args.yaw, args.timeout)
+    print(line)
+    return line
+
+
 def graph_cmd(args) -> list:
     from heli_afsmc.rosjobs import graph
 
@@ -678,6 +687,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("value", nargs="?", default=None, help="for set: a YAML value, e.g. 0.5 or '[1.0, 2.0, 3.0]'")
     p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node's parameter services")
     p.set_defaults(func=param_cmd)
+
+    p = sub.add_parser("setpoint", help="send a running graph's trajectory_node a point to move to (/heli/setpoint)")
+    for axis in "xyz":
+        p.add_argument(axis, type=float, help=f"{axis}, m (world frame, z up)")
+    p.add_argument("--yaw", type=float, default=0.0, help="yaw, rad (default 0)")
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for trajectory_node")
+    p.set_defaults(func=setpoint_cmd)
 
     p = sub.add_parser("graph", help="list the running graph's nodes, topics, types, publishers and subscribers (ros2 node/topic list)")
     p.add_argument("--settle", type=float, default=2.0, help="seconds of discovery before listing")

@@ -198,3 +198,31 @@ def graph(settle_s: float = 2.0) -> list[str]:
             lines.append(f"    publishers: {', '.join(pubs) or '-'}")
             lines.append(f"    subscribers: {', '.join(subs) or '-'}")
         return lines
+
+
+def setpoint(position, yaw: float, timeout_s: float = 10.0) -> str:
+    """Send one ``/heli/setpoint`` (world position m, yaw rad) to a running graph's trajectory_node:
+    wait for it to match, publish, wait for the delivery to be acknowledged. Returns the line to print."""
+    import math
+
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.duration import Duration
+
+    from heli_common.ros import messages, qos, topics
+    from heli_common.validation import POSITION_MAX_M
+
+    values = [float(v) for v in position] + [float(yaw)]
+    if not all(math.isfinite(v) for v in values) or max(abs(v) for v in values[:3]) > POSITION_MAX_M:
+        raise RosJobError(f"setpoint: expected a finite position within {POSITION_MAX_M:g} m and a finite yaw, got {values!r}")
+    with _Client() as c:
+        pub = c.node.create_publisher(PoseStamped, topics.SETPOINT, qos.SETPOINT)
+        deadline = time.monotonic() + timeout_s
+        while pub.get_subscription_count() < 1:
+            if time.monotonic() > deadline:
+                raise RosJobError(f"no trajectory_node subscribes to {topics.SETPOINT} within {timeout_s:g} s: is the graph running in "
+                                  f"this ROS_DOMAIN_ID ({os.environ.get('ROS_DOMAIN_ID', 'unset')})?")
+            c.executor.spin_once(timeout_sec=0.05)
+        pub.publish(messages.pose(0, values[:3], (0.0, 0.0, values[3])))
+        if not pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9))):
+            raise RosJobError(f"the setpoint was sent, but its delivery was not acknowledged within {timeout_s:g} s")
+    return f"sent {topics.SETPOINT}: position {values[:3]} m, yaw {values[3]:g} rad (trajectory_node moves there from its next tick)"

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 
+import rclpy.logging
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -57,8 +58,11 @@ class HeliInverterNode(Node):
         self.pub.publish(joint(ns, ua))
 
     def destroy_node(self) -> None:
+        # A logger of its own (not the node's): by now Ctrl-C may have shut the context down, and
+        # the node's logger would also try, and fail, to publish the line on /rosout.
+        log = rclpy.logging.get_logger(f"{self.get_name()}.clamps")
         for line in self.clamps.lines(self.inverter.limits):
-            self.get_logger().warning(line)
+            log.warning(line)
         super().destroy_node()
 
 

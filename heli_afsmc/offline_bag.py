@@ -49,6 +49,7 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
     n_states = len(states)
     measured = record.measured
     ref = trajectory(np.arange(n_states) * period / 1e9)
+    ref_yaw = np.broadcast_to(ref.yaw, (n_states,))  # a constant yaw (the named trajectories: 0) or one per tick
     writer = McapBagWriter(Path(path))
     try:
         writer.add_flight_info(yaml.safe_dump({"controller": controller, "engine": "offline", "pace": 0.0,
@@ -74,7 +75,7 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
             writer.write(topics.WIND, messages.vector(ns, d), ns)
             for scene_topic, data, scene_ns in scene.from_pose(pose):
                 writer.write(scene_topic, data, scene_ns)
-            writer.write(topics.REF_POSE, messages.pose(ns, ref.position[:, k], (0.0, 0.0, ref.yaw)), ns)
+            writer.write(topics.REF_POSE, messages.pose(ns, ref.position[:, k], (0.0, 0.0, ref_yaw[k])), ns)
             if k < n_cmd:
                 writer.write(topics.REF_TWIST, messages.twist(ns, ref.velocity[:, k], zero), ns)
                 writer.write(topics.REF_ACCEL, messages.accel(ns, ref.acceleration[:, k]), ns)

@@ -60,3 +60,25 @@ def test_offline_compare_draws_its_figures_from_the_bags(tmp_path, capsys):
         assert (tmp_path / name / "flight.mcap").stat().st_size > 0
     for fig in ("fig6_position", "fig7_path3d", "fig8_error", "fig9_control"):
         assert (tmp_path / f"{fig}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_an_offline_bag_of_a_waypoint_flight_carries_the_reference_yaw(tmp_path):
+    """Waypoint yaws vary per tick: the bag's /trajectory/pose holds each tick's, as trajectory_node sends it."""
+    import numpy as np
+    from mcap.reader import make_reader
+
+    from heli_common.ros import messages, topics
+    from heli_common.scenario import load_scenario
+    from trajectory_node.commanded import commanded_reference
+
+    scenario_file = tmp_path / "s.yaml"
+    (tmp_path / "w.csv").write_text("t_s,x_m,y_m,z_m,yaw_rad\n0,0,0,0,0\n1,0,0,1,0.5\n")
+    scenario_file.write_text("trajectory: {waypoints: w.csv}\nduration_s: 1.5\n")
+    assert main(["fly", "--engine", "offline", "--bag", "--scenario", str(scenario_file), "--out", str(tmp_path / "o")]) == 0
+    with open(tmp_path / "o" / "flight.mcap", "rb") as f:
+        yaws = {m.log_time: messages.pose_values(m.data)[1][1][2] for _, ch, m in make_reader(f).iter_messages() if ch.topic == topics.REF_POSE}
+    s = load_scenario(scenario_file)
+    ref = commanded_reference(s.trajectory, s.waypoints, s.setpoints, s.rates.control_period_ns)
+    for ns in (0, 500_000_000, 1_000_000_000, 1_500_000_000):
+        assert yaws[ns] == pytest.approx(float(ref(ns / 1e9).yaw), abs=1e-12)  # through a float64 quaternion
+    assert np.ptp(list(yaws.values())) == pytest.approx(0.5)

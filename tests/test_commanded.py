@@ -34,11 +34,12 @@ def test_waypoints_are_passed_at_their_times_with_continuous_acceleration(tmp_pa
         r = f(t)
         np.testing.assert_allclose(r.position, p, atol=1e-12)
         assert float(r.yaw) == pytest.approx(y, abs=1e-12)
-    # Derivatives are the spline's own: central differences agree everywhere, knots included.
+    # Derivatives are the spline's own: central differences agree everywhere, knots included (where
+    # the jerk jumps by some m/s^3, the difference of velocities is off by jump * h / 4 ~ 1e-4 at most).
     for t in np.linspace(0.01, 29.99, 41).tolist() + [8.0, 16.0, 24.0]:
         dv, da = _fd(f, t)
         np.testing.assert_allclose(f(t).velocity, dv, atol=1e-6)
-        np.testing.assert_allclose(f(t).acceleration, da, atol=1e-5)
+        np.testing.assert_allclose(f(t).acceleration, da, atol=1e-4)
     # Continuous acceleration across every knot and into the holds before and after the file.
     for t in (0.0, 8.0, 16.0, 24.0, 30.0):
         np.testing.assert_allclose(f(t - 1e-7).acceleration, f(t + 1e-7).acceleration, atol=1e-5)
@@ -151,3 +152,15 @@ def test_bad_command_keys_are_refused_with_one_line(tmp_path, monkeypatch, data,
     with pytest.raises(ScenarioError) as exc:
         scenario_from_dict(data)
     assert why in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_waypoints_that_hold_a_coordinate_level_are_not_overshot(tmp_path):
+    """The box of config/scenarios/waypoints.csv: x holds 10 m from 20 to 30 s, y 10 m from 30 to 40 s."""
+    from heli_common.paramspec import DEFAULT_PARAMS_FILE
+
+    wp = load_waypoints(DEFAULT_PARAMS_FILE.parent / "scenarios" / "waypoints.csv")
+    f = WaypointTrajectory(wp)
+    r = f(np.linspace(0.0, 60.0, 6001))
+    p = np.asarray(wp.position)
+    assert np.all(r.position.T >= p.min(axis=0) - 1e-9) and np.all(r.position.T <= p.max(axis=0) + 1e-9)
+    np.testing.assert_allclose(f(np.linspace(20.0, 30.0, 11)).position[0], 10.0, atol=1e-12)

@@ -1,9 +1,12 @@
 """References commanded at run time or from a file: waypoints, and setpoint transitions.
 
 :class:`WaypointTrajectory` passes through a waypoint file's points (:mod:`heli_common.commands`)
-at their times: a quintic Hermite spline whose knot velocities and accelerations are those of the
-C2 cubic spline through the points with zero velocity at both ends, and zero acceleration at the
-ends, so position, velocity and acceleration are continuous everywhere, holding included.
+at their times: a quintic Hermite spline with, at each point, the velocity of the monotone
+(PCHIP) cubic through the points (zero at both ends and wherever a coordinate turns back or
+holds) and zero acceleration. So position, velocity and acceleration are continuous everywhere,
+holding included, and a coordinate does not overshoot its waypoints where they hold it level:
+a box of waypoints is flown as a box with rounded-off starts and stops, where a C2 cubic
+spline through the same points would bulge out of it by metres.
 
 :class:`Commanded` follows a trajectory until a setpoint comes (``/heli/setpoint`` at run time,
 or a scenario's scripted ``setpoints``), then leaves it from the reference's state at that tick
@@ -22,7 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.interpolate import BPoly, CubicSpline
+from scipy.interpolate import BPoly, PchipInterpolator
 
 from heli_common.commands import Setpoint, Waypoints
 from heli_common.scenario import WAYPOINTS
@@ -50,10 +53,9 @@ class WaypointTrajectory:
         yaw = np.unwrap(np.asarray(waypoints.yaw, dtype=float))
         self.t0, self.t1 = float(t[0]), float(t[-1])
         values = np.column_stack([p, yaw])
-        cubic = CubicSpline(t, values, axis=0, bc_type="clamped")
-        vel, acc = cubic(t, 1), cubic(t, 2)
+        vel = PchipInterpolator(t, values, axis=0)(t, 1)
         vel[[0, -1]] = 0.0
-        acc[[0, -1]] = 0.0
+        acc = np.zeros_like(values)
         self.spline = BPoly.from_derivatives(t, np.stack([values, vel, acc], axis=1), extrapolate=False)
         self.start, self.end = values[0], values[-1]
 

@@ -11,7 +11,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export MPLBACKEND ?= Agg
 
-.PHONY: venv demo test lint bench soak sweep clean
+.PHONY: venv demo test lint bench soak sweep clean readme
 
 venv: $(STAMP)
 
@@ -47,6 +47,10 @@ bench: venv
 
 lint: venv
 	$(PY) -m ruff check .
+
+# After make demo: copy the outputs the README cites into docs/results and regenerate its tables.
+readme: venv
+	$(PY) -m heli_afsmc.readme_tables --update --from out/paper
 
 clean:
 	rm -rf out build install log .pytest_cache

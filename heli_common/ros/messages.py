@@ -8,6 +8,8 @@ the first bad field (``cdr`` for a malformed buffer), and return ``(stamp_ns, va
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from builtin_interfaces.msg import Time
 
@@ -19,6 +21,7 @@ from heli_common.validation import (
     ACCEL_MAX_M_S2,
     ACTUATOR_MAX_RAD,
     POSITION_MAX_M,
+    QUATERNION_NORM_TOL,
     RATE_MAX_RAD_S,
     THRUST_MAX_N,
     TORQUE_MAX_NM,
@@ -103,26 +106,46 @@ def clock_ns(data: bytes) -> int:
     return _decode(cdr.decode_clock, data)
 
 
+def _within(values, bound: float) -> bool:
+    """Every value finite and within ``bound`` (a NaN fails both comparisons): the check of a good
+    message in one pass; a bad one is then checked field by field for the error that names it."""
+    for v in values:
+        if not -bound <= v <= bound:
+            return False
+    return True
+
+
+_QUATERNION_BOUND = 1.0 + QUATERNION_NORM_TOL
+
+
 def pose_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
     """PoseStamped -> (ns, (position (3,) m, ZYX euler (3,) rad))."""
     ns, v = _stamped(data, 7)
-    pos = [check(f"pose.position.{n}", x, POSITION_MAX_M) for n, x in zip("xyz", v[0:3])]
-    quat = check_quaternion("pose.orientation", *v[3:7])
+    pos, quat = v[0:3], v[3:7]
+    if not (_within(pos, POSITION_MAX_M) and _within(quat, _QUATERNION_BOUND)
+            and abs(math.sqrt(sum(c * c for c in quat)) - 1.0) <= QUATERNION_NORM_TOL):
+        pos = [check(f"pose.position.{n}", x, POSITION_MAX_M) for n, x in zip("xyz", pos)]
+        quat = check_quaternion("pose.orientation", *quat)
     return ns, (np.array(pos), np.array(euler_from_quaternion(*quat)))
 
 
 def twist_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
     """TwistStamped -> (ns, (linear (3,) m/s, angular (3,) rad/s))."""
     ns, v = _stamped(data, 6)
-    lin = [check(f"twist.linear.{n}", x, VELOCITY_MAX_M_S) for n, x in zip("xyz", v[0:3])]
-    ang = [check(f"twist.angular.{n}", x, RATE_MAX_RAD_S) for n, x in zip("xyz", v[3:6])]
+    lin, ang = v[0:3], v[3:6]
+    if not (_within(lin, VELOCITY_MAX_M_S) and _within(ang, RATE_MAX_RAD_S)):
+        lin = [check(f"twist.linear.{n}", x, VELOCITY_MAX_M_S) for n, x in zip("xyz", lin)]
+        ang = [check(f"twist.angular.{n}", x, RATE_MAX_RAD_S) for n, x in zip("xyz", ang)]
     return ns, (np.array(lin), np.array(ang))
 
 
 def accel_values(data: bytes) -> tuple[int, np.ndarray]:
     """AccelStamped -> (ns, linear (3,) m/s^2)."""
     ns, v = _stamped(data, 6)
-    return ns, np.array([check(f"accel.linear.{n}", x, ACCEL_MAX_M_S2) for n, x in zip("xyz", v[0:3])])
+    lin = v[0:3]
+    if not _within(lin, ACCEL_MAX_M_S2):
+        lin = [check(f"accel.linear.{n}", x, ACCEL_MAX_M_S2) for n, x in zip("xyz", lin)]
+    return ns, np.array(lin)
 
 
 def vehicle_state(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.ndarray]) -> VehicleState:
@@ -138,6 +161,9 @@ def reference(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.n
 def wrench_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
     """WrenchStamped -> (ns, U = (Tm, Q1, Q2, Q3))."""
     ns, v = _stamped(data, 6)
+    u = v[2:6]
+    if -THRUST_MAX_N <= u[0] <= THRUST_MAX_N and _within(u[1:4], TORQUE_MAX_NM):
+        return ns, u  # type: ignore[return-value]
     return ns, (check("wrench.force.z", v[2], THRUST_MAX_N), check("wrench.torque.x", v[3], TORQUE_MAX_NM),
                 check("wrench.torque.y", v[4], TORQUE_MAX_NM), check("wrench.torque.z", v[5], TORQUE_MAX_NM))
 
@@ -147,6 +173,8 @@ def joint_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
     ns, names, position = _decode(cdr.decode_joint_state, data)
     if len(names) != len(position):
         raise BadMessageError("position", len(position), f"{len(names)} names but {len(position)} positions")
+    if tuple(names) == ACTUATOR_NAMES and _within(position, ACTUATOR_MAX_RAD):
+        return ns, tuple(position)  # type: ignore[return-value]
     by_name = dict(zip(names, position))
     for n in ACTUATOR_NAMES:
         if n not in by_name:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from functools import lru_cache
 
 _LE = b"\x00\x01\x00\x00"
 _TIME = struct.Struct("<iI")
@@ -42,8 +43,14 @@ def _header_body(ns: int, frame: str) -> bytes:
 
 def _header(ns: int, frame: str) -> bytes:
     """Encapsulation + Header, padded so that a float64 may follow."""
-    body = _header_body(ns, frame)
-    return _LE + body + b"\x00" * _pad(len(body), 8)
+    return _LE + _TIME.pack(ns // 1_000_000_000, ns % 1_000_000_000) + _frame_field(frame)
+
+
+@lru_cache(maxsize=64)
+def _frame_field(frame: str) -> bytes:
+    """A Header's frame_id after its stamp, padded so that a float64 may follow (the same for every stamp)."""
+    body = _header_body(0, frame)
+    return body[_TIME.size:] + b"\x00" * _pad(len(body), 8)
 
 
 _DOUBLES = {n: struct.Struct(f"<{n}d") for n in (3, 6, 7)}
@@ -63,21 +70,30 @@ def encode_clock(ns: int) -> bytes:
 
 def encode_joint_state(ns: int, frame: str, names, position) -> bytes:
     """sensor_msgs/JointState with ``name`` and ``position``; ``velocity`` and ``effort`` empty."""
-    out = bytearray(_LE + _header_body(ns, frame))
+    middle, doubles, tail = _joint_layout(frame, tuple(names), len(position))
+    return _LE + _TIME.pack(ns // 1_000_000_000, ns % 1_000_000_000) + middle + doubles.pack(*position) + tail
+
+
+@lru_cache(maxsize=64)
+def _joint_layout(frame: str, names: tuple[str, ...], n: int) -> tuple[bytes, struct.Struct, bytes]:
+    """What a JointState of ``frame``, ``names`` and ``n`` positions holds besides its stamp and
+    positions: the bytes between the stamp and the positions, their format, the bytes after them
+    (every length and padding there follows from the frame, the names and ``n`` alone)."""
+    out = bytearray(_LE + _header_body(0, frame))
     out += b"\x00" * _pad(len(out) - 4, 4)
     out += _U32.pack(len(names))
-    for n in names:
+    for name in names:
         out += b"\x00" * _pad(len(out) - 4, 4)
-        raw = n.encode() + b"\x00"
+        raw = name.encode() + b"\x00"
         out += _U32.pack(len(raw)) + raw
     out += b"\x00" * _pad(len(out) - 4, 4)
-    out += _U32.pack(len(position))
-    if position:
+    out += _U32.pack(n)
+    if n:
         out += b"\x00" * _pad(len(out) - 4, 8)
-        out += struct.pack(f"<{len(position)}d", *position)
-    out += b"\x00" * _pad(len(out) - 4, 4)
-    out += _U32.pack(0) + _U32.pack(0)  # velocity, effort
-    return bytes(out)
+    middle = bytes(out[4 + _TIME.size:])
+    out += b"\x00" * (8 * n)
+    tail = b"\x00" * _pad(len(out) - 4, 4) + _U32.pack(0) + _U32.pack(0)  # velocity, effort
+    return middle, struct.Struct(f"<{n}d"), tail
 
 
 def _endian(data: bytes) -> str:

@@ -52,37 +52,45 @@ def load_compiled() -> None:
     pose_values(pose(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
 
 
+def _floats(values) -> list[float]:
+    """``values`` as Python floats: an array at once, any other sequence one by one."""
+    if isinstance(values, np.ndarray):
+        return values.astype(float, copy=False).tolist()
+    return [float(v) for v in values]
+
+
 def pose(ns: int, position, euler) -> bytes:
     """geometry_msgs/PoseStamped in the world frame; ``euler`` ZYX (rad) as a unit quaternion."""
-    x, y, z = position
-    return cdr.encode_stamped(ns, WORLD_FRAME, (float(x), float(y), float(z), *quaternion_from_euler(*(float(v) for v in euler))))
+    x, y, z = _floats(position)
+    return cdr.encode_stamped(ns, WORLD_FRAME, (x, y, z, *quaternion_from_euler(*_floats(euler))))
 
 
 def twist(ns: int, linear, angular, frame: str = WORLD_FRAME) -> bytes:
     """geometry_msgs/TwistStamped."""
-    return cdr.encode_stamped(ns, frame, tuple(float(v) for v in (*linear, *angular)))
+    return cdr.encode_stamped(ns, frame, (*_floats(linear), *_floats(angular)))
 
 
 def accel(ns: int, linear) -> bytes:
     """geometry_msgs/AccelStamped (angular zero)."""
-    x, y, z = linear
-    return cdr.encode_stamped(ns, WORLD_FRAME, (float(x), float(y), float(z), 0.0, 0.0, 0.0))
+    x, y, z = _floats(linear)
+    return cdr.encode_stamped(ns, WORLD_FRAME, (x, y, z, 0.0, 0.0, 0.0))
 
 
 def vector(ns: int, v) -> bytes:
     """geometry_msgs/Vector3Stamped."""
-    x, y, z = v
-    return cdr.encode_stamped(ns, WORLD_FRAME, (float(x), float(y), float(z)))
+    x, y, z = _floats(v)
+    return cdr.encode_stamped(ns, WORLD_FRAME, (x, y, z))
 
 
 def wrench(ns: int, u) -> bytes:
     """geometry_msgs/WrenchStamped in the body frame: ``U = [Tm, Q1, Q2, Q3]`` as force.z and torque."""
-    return cdr.encode_stamped(ns, BODY_FRAME, (0.0, 0.0, float(u[0]), float(u[1]), float(u[2]), float(u[3])))
+    tm, q1, q2, q3 = _floats(u)
+    return cdr.encode_stamped(ns, BODY_FRAME, (0.0, 0.0, tm, q1, q2, q3))
 
 
 def joint(ns: int, ua) -> bytes:
     """sensor_msgs/JointState: ``Ua`` by actuator name."""
-    return cdr.encode_joint_state(ns, "", ACTUATOR_NAMES, [float(v) for v in ua])
+    return cdr.encode_joint_state(ns, "", ACTUATOR_NAMES, _floats(ua))
 
 
 # -- wire -> core: each raises BadMessageError naming the first bad field -------------------------

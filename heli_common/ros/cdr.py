@@ -96,6 +96,10 @@ def _joint_layout(frame: str, names: tuple[str, ...], n: int) -> tuple[bytes, st
     return middle, struct.Struct(f"<{n}d"), tail
 
 
+_HEADER_FIELDS = {e: struct.Struct(e + "iII") for e in "<>"}  # stamp (sec, nanosec), frame_id length
+_STAMP_FIELDS = {e: struct.Struct(e + "iI") for e in "<>"}
+
+
 def _endian(data: bytes) -> str:
     if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
         raise CdrError("not a CDR buffer (bad encapsulation header)")
@@ -107,7 +111,7 @@ def _read_header(data: bytes) -> tuple[str, int, str, int]:
     e = _endian(data)
     if len(data) < 16:
         raise CdrError(f"CDR buffer too short for a header ({len(data)} bytes)")
-    sec, nsec, n = struct.unpack_from(e + "iII", data, 4)
+    sec, nsec, n = _HEADER_FIELDS[e].unpack_from(data, 4)
     end = 16 + n
     if n < 1 or end > len(data) or data[end - 1] != 0:
         raise CdrError("CDR header: bad frame_id string")
@@ -123,7 +127,7 @@ def stamp_ns(data: bytes) -> int:
     e = _endian(data)
     if len(data) < 12:
         raise CdrError(f"CDR buffer too short for a stamp ({len(data)} bytes)")
-    sec, nsec = struct.unpack_from(e + "iI", data, 4)
+    sec, nsec = _STAMP_FIELDS[e].unpack_from(data, 4)
     return sec * 1_000_000_000 + nsec
 
 
@@ -145,8 +149,31 @@ def decode_clock(data: bytes) -> int:
     return stamp_ns(data)
 
 
+_seen_joint_layout: list = [None]  # (length, middle, doubles, tail, names) of the last JointState read as encode_joint_state lays it out
+
+
 def decode_joint_state(data: bytes) -> tuple[int, list[str], tuple[float, ...]]:
-    """(stamp ns, name, position) of a sensor_msgs/JointState (velocity and effort skipped)."""
+    """(stamp ns, name, position) of a sensor_msgs/JointState (velocity and effort skipped).
+
+    A buffer laid out byte for byte as the last one read was (its frame, names, position count,
+    zero padding and empty velocity and effort: what :func:`encode_joint_state` writes) is read
+    at the offsets known from it; any other is parsed field by field."""
+    layout = _seen_joint_layout[0]
+    if layout is not None and len(data) == layout[0] and data.startswith(_LE) and data.endswith(layout[3]) \
+            and data.startswith(layout[1], 4 + _TIME.size):
+        sec, nsec = _TIME.unpack_from(data, 4)
+        return sec * 1_000_000_000 + nsec, list(layout[4]), layout[2].unpack_from(data, 4 + _TIME.size + len(layout[1]))
+    ns, names, position = _parse_joint_state(data)
+    if data.startswith(_LE):
+        frame = _read_header(data)[2]
+        middle, doubles, tail = _joint_layout(frame, tuple(names), len(position))
+        length = 4 + _TIME.size + len(middle) + doubles.size + len(tail)
+        if length == len(data) and data.startswith(middle, 4 + _TIME.size) and data.endswith(tail):
+            _seen_joint_layout[0] = (length, middle, doubles, tail, tuple(names))
+    return ns, names, position
+
+
+def _parse_joint_state(data: bytes) -> tuple[int, list[str], tuple[float, ...]]:
     e, ns, _frame, off = _read_header(data)
     u32 = struct.Struct(e + "I")
 

@@ -11,7 +11,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export MPLBACKEND ?= Agg
 
-.PHONY: venv demo test lint bench soak sweep clean
+.PHONY: venv demo test lint bench bench-graph soak sweep clean
 
 venv: $(STAMP)
 
@@ -42,8 +42,14 @@ sweep: venv
 	$(VENV)/bin/heli-afsmc sweep config/sweeps/robustness.yaml --out out/sweep
 	@cat out/sweep/sweep.md
 
+# Both write out/ (BENCHMARKS.md, bench.json; bench-graph: BENCHMARKS-graph.md): the tracked BENCHMARKS.md
+# changes only when its new text is copied over. bench-graph is the guard alone: the in-process graph
+# against the floor, where its tick goes, the processes engine in lockstep, and the run before.
 bench: venv
 	$(PY) -m benchmarks.bench
+
+bench-graph: venv
+	$(PY) -m benchmarks.bench --graph
 
 lint: venv
 	$(PY) -m ruff check .

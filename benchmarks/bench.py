@@ -75,43 +75,42 @@ def _controller_steps(controller: str) -> dict:
 
 
 def _graph(controller: str, duration: float, split: bool, executor: str = "single") -> dict:
-    """In-process graph flight; with ``split``, time spent in each part of a step."""
+    """In-process graph flight: wall and CPU per tick over sim seconds 1..end (set-up excluded);
+    with ``split``, where a tick's CPU time goes, per node and stage (:mod:`benchmarks.tickprofile`)."""
+    import threading
+
+    from benchmarks import tickprofile
     from heli_afsmc.engines.graph import fly_graph
-    from heli_bag_recorder.node import HeliBagRecorder
     from heli_common.scenario import Scenario
-    from heli_controller_node.sliding import SlidingController
-    from heli_inverter_node.inverter import Inverter
-    from heli_sim_node.simulator import Simulator
 
-    acc = {"physics": 0, "controller": 0, "inverter": 0, "recording": 0}
-
-    # This process only flies the benchmark: timing wrappers on the classes it measures cost one
-    # perf_counter pair per call and change nothing else.
-    def wrap(owner, name, key):
-        orig = getattr(owner, name)
-
-        def timed(*a, **k):
-            t0 = time.perf_counter_ns()
-            try:
-                return orig(*a, **k)
-            finally:
-                acc[key] += time.perf_counter_ns() - t0
-
-        setattr(owner, name, timed)
-
+    clock = tickprofile.StageClock()
     if split:
-        wrap(Simulator, "advance", "physics")
-        wrap(SlidingController, "step", "controller")
-        wrap(Inverter, "__call__", "inverter")
-        wrap(HeliBagRecorder, "_on_raw", "recording")
+        tickprofile.install(clock)
+    me = threading.get_native_id()
+    marks = []
+
+    def progress(t, w):
+        threads = tickprofile.thread_cpu_ns()
+        marks.append((t, time.perf_counter(), time.process_time_ns(), threads.get(me, 0), sum(threads.values()), clock.snapshot()))
+
     with tempfile.TemporaryDirectory() as d:
-        res = fly_graph(Scenario(duration_s=duration), controller, Path(d), executor=executor)
+        res = fly_graph(Scenario(duration_s=duration), controller, Path(d), executor=executor, progress=progress)
     out = {"wall_s": res.wall_time_s, "rtf": duration / res.wall_time_s, "maxrss_mb": _maxrss_mb(), "memory": res.memory}
+    (t1, w1, p1, e1, a1, s1), (t2, w2, p2, e2, a2, s2) = marks[0], marks[-1]
+    ticks = round((t2 - t1) * 500)
+    out.update(ticks_timed=ticks, us_per_tick=(w2 - w1) * 1e6 / ticks, cpu_us_per_tick=(p2 - p1) / 1e3 / ticks,
+               executor_thread_cpu_us_per_tick=(e2 - e1) / 1e3 / ticks, other_threads_cpu_us_per_tick=((a2 - a1) - (e2 - e1)) / 1e3 / ticks)
     if split:
-        ticks = int(duration * 500)
-        parts = {k: v / 1e3 / ticks for k, v in acc.items()}
-        parts["messaging and executor"] = res.wall_time_s * 1e6 / ticks - sum(parts.values())
-        out["per_tick_us"] = parts
+        stages = {f"{node}: {stage}": (s2.get((node, stage), 0) - s1.get((node, stage), 0)) / 1e3 / ticks
+                  for node, stage in sorted(set(s2))}
+        writer = sum(v for k, v in stages.items() if k.startswith(tickprofile.WRITER_THREAD))
+        in_callbacks = sum(stages.values()) - writer
+        stages["rclpy executor: outside every callback (wake-ups, taking messages, calling callbacks)"] = \
+            out["executor_thread_cpu_us_per_tick"] - in_callbacks
+        stages["other threads: DDS delivery and discovery"] = out["other_threads_cpu_us_per_tick"] - writer
+        stages["executor thread: waiting (wall time not on its CPU: DDS, the writer thread, other processes)"] = \
+            out["us_per_tick"] - out["executor_thread_cpu_us_per_tick"]
+        out["per_tick_us"] = stages
     return out
 
 
@@ -593,7 +592,11 @@ def main() -> int:
         print(json.dumps(funcs[kind]()))
         return 0
     apply_network_defaults()
-    results: dict = {"machine": _machine()}
+    graph_only = sys.argv[1:] == ["--graph"]
+    if sys.argv[1:] and not graph_only:
+        print("usage: python -m benchmarks.bench [--graph]", file=sys.stderr)
+        return 2
+    results: dict = {"machine": _machine(), "load_before": os.getloadavg()}
     steps = [
         ("offline_afsmc", "offline", ("afsmc", "120")), ("offline_smc", "offline", ("smc", "120")),
         ("steps_afsmc", "steps", ("afsmc",)), ("steps_smc", "steps", ("smc",)),
@@ -613,15 +616,26 @@ def main() -> int:
         ("sweep_2_workers", "sweep", ("12", "120", "2")),
         ("live_off", "live", ("off", "10")), ("live_server", "live", ("server", "10")), ("live_client", "live", ("client", "10")),
     ]
+    if graph_only:
+        steps = [step for step in steps if step[0] in GUARD_KEYS]
     for key, kind, args in steps:
         print(f"bench: {key} ...", file=sys.stderr, flush=True)
         results[key] = _run(kind, *args)
         print(f"  {json.dumps(results[key])}", file=sys.stderr, flush=True)
-    text = report(results)
+    results["load_after"] = os.getloadavg()
+    tracked = ROOT / "BENCHMARKS.md"
+    history = read_history(tracked)
+    row = history_row(results)
+    guard = guard_report(results, row, history[-1] if history else None)
+    text = guard + "\n" + (tick_report(results) if graph_only else report(results)) + history_report(history + [row])
     print(text)
-    (ROOT / "BENCHMARKS.md").write_text(text + _by_hand(ROOT / "BENCHMARKS.md"))
-    (ROOT / "out").mkdir(exist_ok=True)
-    (ROOT / "out" / "bench.json").write_text(json.dumps(results, indent=2))
+    out = ROOT / "out"
+    out.mkdir(exist_ok=True)
+    # The tracked BENCHMARKS.md is left as it is: this run's file is in out/ (copy it over to keep it).
+    name = "BENCHMARKS-graph.md" if graph_only else "BENCHMARKS.md"
+    (out / name).write_text(text + ("" if graph_only else _by_hand(tracked)))
+    (out / ("bench-graph.json" if graph_only else "bench.json")).write_text(json.dumps(results, indent=2))
+    print(f"bench: wrote {out / name} (BENCHMARKS.md is unchanged)", file=sys.stderr)
     return 0
 
 
@@ -638,13 +652,109 @@ def _by_hand(path: Path) -> str:
     return "\n" + text[i:] if i >= 0 else ""
 
 
+# What `--graph` runs: the in-process graph against the floor, its breakdown, the processes engine in lockstep.
+GUARD_KEYS = ("floor_events_raw", "pattern_events", "pattern_events_no_recorder", "pattern_events_one_clock", "graph_split",
+              "graph_afsmc", "processes_lockstep")
+HISTORY = "## History: the in-process graph against the floor"
+HISTORY_COLUMNS = ("date", "commit", "load (1 min, before / after)", "floor: empty pattern (us per tick)",
+                   "in-process graph, AFSMC 120 s (us per tick)", "sim s per wall s", "x floor",
+                   "processes engine, lockstep, AFSMC 20 s (wall s)")
+TARGET_US_PER_TICK = 500.0
+TARGET_X_FLOOR = 1.75
+
+
+def history_row(r: dict) -> dict:
+    """This run's row of the history: the floor, the graph's tick (sim seconds 1..end of the 120 s flight)."""
+    g, floor = r["graph_afsmc"], r["pattern_events"]["us_per_tick"]
+    return {"date": r["machine"]["date"], "commit": r["machine"]["commit"],
+            "load (1 min, before / after)": f"{r['load_before'][0]:.1f} / {r['load_after'][0]:.1f}",
+            "floor: empty pattern (us per tick)": f"{floor:.0f}",
+            "in-process graph, AFSMC 120 s (us per tick)": f"{g['us_per_tick']:.0f}",
+            "sim s per wall s": f"{1e6 / g['us_per_tick'] / 500:.2f}", "x floor": f"{g['us_per_tick'] / floor:.2f}",
+            "processes engine, lockstep, AFSMC 20 s (wall s)": f"{r['processes_lockstep']['wall_s']:.2f}"}
+
+
+def read_history(path: Path) -> list[dict]:
+    """The rows of the history table of ``path`` (the tracked BENCHMARKS.md), oldest first."""
+    try:
+        text = path.read_text()
+    except OSError:
+        return []
+    i = text.find(HISTORY)
+    rows = []
+    for line in text[i:].splitlines()[1:] if i >= 0 else []:
+        if line.startswith("## "):
+            break
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("|") and len(cells) == len(HISTORY_COLUMNS) and cells[0] not in ("date", "---"):
+            rows.append(dict(zip(HISTORY_COLUMNS, cells)))
+    return rows
+
+
+def history_report(rows: list[dict]) -> str:
+    lines = ["", HISTORY + " (one row per `make bench`; the last is this run)", "",
+             "Per tick: the wall time of sim seconds 1 to the end over their ticks (set-up excluded) unless the row says "
+             "otherwise. The floor is the graph's message pattern with no work in it, measured in the same run.", "",
+             "| " + " | ".join(HISTORY_COLUMNS) + " |", "|" + "---|" * len(HISTORY_COLUMNS)]
+    lines += ["| " + " | ".join(row.get(c, "") for c in HISTORY_COLUMNS) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _number(cell: str) -> float:
+    """The figure a history cell starts with (a note may follow it)."""
+    return float(re.match(r"[\d.]+", cell).group())
+
+
+def guard_report(r: dict, row: dict, before: dict | None) -> str:
+    """The in-process graph's real-time factor and tick beside the floor's, this run and the row before."""
+    g, floor = r["graph_afsmc"], r["pattern_events"]["us_per_tick"]
+    tick = g["us_per_tick"]
+    lines = ["# Benchmarks", "", "## The in-process graph against the floor (lockstep, EventsExecutor)", "",
+             f"Target: the paper's 120 s AFSMC flight at >= {1e6 / TARGET_US_PER_TICK / 500:.0f}x real time "
+             f"(<= {TARGET_US_PER_TICK:.0f} us per tick) and within {TARGET_X_FLOOR}x of the floor of the same run. "
+             f"Load average (1 min) before / after this run: {row['load (1 min, before / after)']} on {r['machine']['cores']} cores.", "",
+             "| | us per tick | CPU us per tick | sim s per wall s | x floor |", "|---|---|---|---|---|",
+             f"| floor: the graph's message pattern, no work in it | {floor:.0f} | | {1e6 / floor / 500:.2f} | 1.00 |",
+             f"| in-process graph, AFSMC, 120 s, this run ({row['commit']}) | {tick:.0f} | {g['cpu_us_per_tick']:.0f} | "
+             f"{1e6 / tick / 500:.2f} | {tick / floor:.2f} |"]
+    if before is not None:
+        b_tick, b_floor = (_number(before[c]) for c in ("in-process graph, AFSMC 120 s (us per tick)", "floor: empty pattern (us per tick)"))
+        lines.append(f"| the same, the run before ({before['commit']}, {before['date']}, load {before['load (1 min, before / after)']}) | "
+                     f"{b_tick:.0f} | | {before['sim s per wall s']} | {before['x floor']} |")
+        lines += ["", f"Against the run before: the graph's tick x{tick / b_tick:.2f}, the floor's x{floor / b_floor:.2f}, "
+                  f"the graph over its floor {tick / floor:.2f} (was {b_tick / b_floor:.2f}); the processes engine in lockstep "
+                  f"{r['processes_lockstep']['wall_s']:.2f} s (was {before['processes engine, lockstep, AFSMC 20 s (wall s)']} s)."]
+    met = tick <= TARGET_US_PER_TICK and tick <= TARGET_X_FLOOR * floor
+    lines += ["", f"Target {'met' if met else 'not met'} in this run.", ""]
+    return "\n".join(lines)
+
+
+def tick_report(r: dict) -> str:
+    """Where an in-process tick goes (the 20 s flight with the stage clocks), beside the floor."""
+    g, floor = r["graph_split"], r["pattern_events"]["us_per_tick"]
+    parts = g["per_tick_us"]
+    lines = ["## Where an in-process graph tick goes (AFSMC, EventsExecutor, lockstep, 20 s; sim seconds 1-20)", "",
+             "CPU time per tick of each node's stages (`benchmarks/tickprofile.py`: exclusive CPU time of the thread "
+             "that ran them; the executor thread's CPU outside every callback is rclpy's; other threads' CPU is DDS's). "
+             "The stage clocks add their own cost to the flight they measure: this flight's wall tick is "
+             f"{g['us_per_tick']:.0f} us (CPU {g['cpu_us_per_tick']:.0f} us), the same flight without them "
+             f"{r['graph_afsmc']['us_per_tick']:.0f} us (CPU {r['graph_afsmc']['cpu_us_per_tick']:.0f} us, the 120 s flight). "
+             f"The floor (the same nodes, topics and timers, no work): {floor:.0f} us per tick; without the recorder "
+             f"{r['pattern_events_no_recorder']['us_per_tick']:.0f} us; with sim time on the controller only "
+             f"{r['pattern_events_one_clock']['us_per_tick']:.0f} us.", "",
+             "| node | stage | CPU us per tick |", "|---|---|---|"]
+    for key, v in parts.items():
+        node, _, stage = key.partition(": ")
+        if abs(v) >= 0.05:
+            lines.append(f"| {node} | {stage} | {v:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def report(r: dict) -> str:
     m = r["machine"]
-    g = r["graph_split"]
-    tick_us = g["wall_s"] * 1e6 / (20 * 500)
     floor, pattern = r["floor_events_raw"]["median_us"], r["pattern_events"]["us_per_tick"]
     lines = [
-        "# Benchmarks", "",
+        "## Every engine", "",
         f"Measured by `make bench` on {m['date']}, commit {m['commit']}: {m['cpu']}, {m['cores']} cores, "
         f"{m['memory_gib']} GiB, Python {m['python']}. Default rates: physics 1000 Hz, control 500 Hz, "
         "approximation 250 Hz, adaptation 100 Hz. The paper's scenario; each row is one run in a fresh process "
@@ -687,13 +797,10 @@ def report(r: dict) -> str:
               f"the recorder {r['pattern_events_no_recorder']['us_per_tick']:.0f} us; with sim time only on the "
               f"controller (the one node with timers; the graph runs it on all five) "
               f"{r['pattern_events_one_clock']['us_per_tick']:.0f} us.", "",
-              "## Where an in-process graph tick goes (AFSMC, EventsExecutor, 20 s, 10 000 ticks)", "",
-              "| part | us per tick |", "|---|---|"]
-    for k, v in g["per_tick_us"].items():
-        lines.append(f"| {k} | {v:.1f} |")
-    lines += ["", f"One tick costs {tick_us:.0f} us (set-up included) = {tick_us / floor:.0f} bare round trips "
-              f"= {tick_us / pattern:.1f} x the empty pattern. A tick carries 9 messages to 27 subscriptions "
-              "(the recorder takes all 9; four nodes' sim-time clocks take /clock).", "",
+              tick_report(r), f"One tick of the 120 s flight costs {r['graph_afsmc']['us_per_tick']:.0f} us (set-up excluded) = "
+              f"{r['graph_afsmc']['us_per_tick'] / floor:.0f} bare round trips = {r['graph_afsmc']['us_per_tick'] / pattern:.1f} x the "
+              "empty pattern. A tick carries 12 messages to 30 subscriptions (the recorder takes all 12; four nodes' sim-time "
+              "clocks take /clock).", "",
               "## Processes engine, state -> actuator latency (wall clock, from the plant's log)", "",
               "| mode | median (ms) | p99 (ms) |", "|---|---|---|"]
     for key, label in (("processes_lockstep", "lockstep"), ("processes_paced", "paced 0.5")):

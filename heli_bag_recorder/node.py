@@ -12,6 +12,12 @@ The 3D scene (:mod:`heli_common.ros.scene`): with every ``/heli/pose`` the recor
 ``/tf`` derived from it and, a few times a second, the helicopter's markers; ``/trajectory/path``
 comes latched from trajectory_node. ``listeners`` (the in-process live view) are called with every
 message written, ``(topic, data, stamp_ns)``, after it is in the bag.
+
+The callbacks only check a message's stamp, drop a repeat and hand it to
+:mod:`heli_bag_recorder.recording`, which writes it, the scene, the flushes and zstd: in the
+callback, or with ``writer_thread`` (the in-process graph) on a writer thread, off the executor
+thread that carries the whole flight. A write that fails (a full disk) stops the recorder at
+its next message (:class:`FatalNodeError`, one line).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Bool
 
+from heli_bag_recorder.recording import QueuedRecording
 from heli_bag_recorder.writer import BagWriteError, McapBagWriter
 from heli_common.paramspec import ParamSpec
 from heli_common.ros import qos, topics
@@ -32,15 +39,27 @@ from heli_common.ros.matching import MatchReporter
 from heli_common.ros.msgdefs import message_class
 from heli_common.ros.node_main import FatalNodeError, spin_node
 from heli_common.ros.ros_params import declare
-from heli_common.ros.scene import SceneDeriver
 
 NODE_NAME = "heli_bag_recorder"
 RECORDER_SPECS = [
     ParamSpec("output", "str", "flight.mcap", "Bag file to write (.mcap)", read_only=True),
     ParamSpec("flush_interval_s", "float", 1.0, "Sim seconds between chunk flushes (crash safety)", 0.001, 3600.0, read_only=True),
+    ParamSpec("writer_thread", "bool", False, "Write the bag on a thread of its own, off the executor thread (the in-process graph "
+              "sets it: its executor thread carries the whole flight)", read_only=True),
     ParamSpec("flight_info", "str", "", "YAML describing the flight (controller, scenario), stored in the bag's heli_afsmc metadata",
               read_only=True),
 ]
+
+
+class _Recorded:
+    """One recorded topic: what its callback needs without a lookup by topic name."""
+
+    __slots__ = ("topic", "stamped", "last_data", "last_stamp")
+
+    def __init__(self, topic: str) -> None:
+        self.topic, self.stamped = topic, topic not in topics.UNSTAMPED
+        self.last_data: bytes | None = None
+        self.last_stamp: int | None = None
 
 
 class HeliBagRecorder(Node):
@@ -51,28 +70,33 @@ class HeliBagRecorder(Node):
         self.params = declare(self, RECORDER_SPECS)
         self.bag = McapBagWriter(Path(self.params["output"]))
         self.bag.add_flight_info(self.params["flight_info"])
-        self.flush_ns = int(self.params["flush_interval_s"] * 1e9)
-        self._next_flush = self.flush_ns
-        self.last_stamp: dict[str, int] = {}  # per topic, of the last message written
-        self.last_data: dict[str, bytes] = {}
         self.error: str | None = None
-        self.subs = []
+        self.listeners: list = []
+        self.recorded: dict[str, _Recorded] = {}
         for topic in topics.RECORDED:
-            typ = topics.TYPES[topic]
-            self.bag.add_topic(topic, typ)
-            self.subs.append(self.create_subscription(message_class(typ), topic, lambda data, t=topic: self._on_raw(t, data), qos.for_topic(topic),
-                                                      raw=True, event_callbacks=qos.subscription_events()))
-        self.scene = SceneDeriver()
+            self.bag.add_topic(topic, topics.TYPES[topic])
         self.bag.add_scene_topics()
+        self.recording = QueuedRecording(self.bag, int(self.params["flush_interval_s"] * 1e9), self.listeners,
+                                         threaded=self.params["writer_thread"])
+        self.subs = [self.create_subscription(message_class(topics.TYPES[topic]), topic, self._receiver(topic), qos.for_topic(topic),
+                                              raw=True, event_callbacks=qos.subscription_events()) for topic in topics.RECORDED]
         # Not part of readiness: latched, so it arrives whenever its publisher and we match.
         self.sub_path = self.create_subscription(message_class(topics.SCENE_TYPES[topics.PATH]), topics.PATH,
-                                                 lambda data: self._on_raw(topics.PATH, data), qos.REFERENCE_PATH, raw=True,
+                                                 self._receiver(topics.PATH), qos.REFERENCE_PATH, raw=True,
                                                  event_callbacks=qos.subscription_events())
-        self.listeners: list = []
         self.pub_ready = self.create_publisher(Bool, topics.RECORDER_READY, qos.LATCHED)
         self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.log = ThrottledLog(self)
         self.matches = MatchReporter(self)
+
+    @property
+    def last_stamp(self) -> dict[str, int]:
+        """Per topic, the stamp of the last message taken (queued to be written)."""
+        return {t: r.last_stamp for t, r in self.recorded.items() if r.last_stamp is not None}
+
+    @property
+    def last_data(self) -> dict[str, bytes]:
+        return {t: r.last_data for t, r in self.recorded.items() if r.last_data is not None}
 
     def _check_ready(self) -> None:
         """Announce (latched) once every recorded topic has a matched publisher, so that a plant
@@ -81,46 +105,49 @@ class HeliBagRecorder(Node):
             self.pub_ready.publish(Bool(data=True))
             self._ready_timer.cancel()
 
-    def _on_raw(self, topic: str, data: bytes) -> None:
+    def _receiver(self, topic: str):
+        """The raw callback of ``topic``: a repeat of its last message byte for byte is dropped,
+        anything else queued with its stamp (None for an unstamped topic: the writer's newest)."""
+        rec = self.recorded[topic] = _Recorded(topic)
+        recording = self.recording
+
+        def on_raw(data: bytes) -> None:
+            if self.error or recording.error:
+                self._fail()
+                return
+            if rec.stamped:
+                try:
+                    ns = stamp_ns(data)
+                except CdrError as exc:  # a foreign publisher's garbage: it has no time to be logged at
+                    self.log(topic, f"{topic}: not recorded: {exc}")
+                    return
+            else:
+                ns = None
+            if data == rec.last_data:
+                return  # a retried step (the same bytes again): already recorded
+            rec.last_data, rec.last_stamp = data, ns
+            recording.put(topic, data, ns)
+
+        return on_raw
+
+    def _fail(self) -> None:
+        """The writer failed: say it once and stop the node (FatalNodeError); later messages are dropped."""
         if self.error:
             return
-        try:
-            ns = self.bag.last_ns if topic in topics.UNSTAMPED else stamp_ns(data)
-        except CdrError as exc:  # a foreign publisher's garbage: it has no time to be logged at
-            self.log(topic, f"{topic}: not recorded: {exc}")
-            return
-        if self.last_data.get(topic) == data:
-            return  # a retried step (the same bytes again): already recorded
-        self.last_data[topic] = data
-        self.last_stamp[topic] = ns
-        try:
-            self._write(topic, data, ns)
-            if topic == topics.POSE:
-                try:
-                    for scene_topic, scene_data, scene_ns in self.scene.from_pose(data):
-                        self._write(scene_topic, scene_data, scene_ns)
-                except CdrError:
-                    pass  # not a PoseStamped: recorded as it came, with no scene
-            if ns >= self._next_flush:
-                self.bag.flush()
-                self._next_flush = ns + self.flush_ns
-        except BagWriteError as exc:
-            self.error = str(exc)
-            self.get_logger().error(self.error)
-            raise FatalNodeError(self.error) from exc
-
-    def _write(self, topic: str, data: bytes, ns: int) -> None:
-        self.bag.write(topic, data, ns)
-        for listener in self.listeners:
-            listener(topic, data, ns)
+        self.error = self.recording.error
+        self.get_logger().error(self.error)
+        raise FatalNodeError(self.error)
 
     def destroy_node(self) -> None:
         try:
-            self.bag.close()
+            self.recording.close()
         except BagWriteError as exc:
-            if not self.error:  # the failing write was already reported once
+            if not self.error:
                 self.error = str(exc)
                 self.get_logger().error(self.error)
+        if self.recording.error and not self.error:  # a failed write no callback saw
+            self.error = self.recording.error
+            self.get_logger().error(self.error)
         super().destroy_node()
 
 

@@ -114,6 +114,28 @@ def test_offline_bag_carries_the_graph_bags_payloads(graph_flights, tmp_path):
         assert offline[topic] == graph[topic], topic
 
 
+def _messages(bag: Path) -> dict[str, list[tuple[int, int, int, bytes]]]:
+    out: dict[str, list[tuple[int, int, int, bytes]]] = {}
+    with open(bag, "rb") as f:
+        for _, channel, msg in make_reader(f).iter_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append((msg.log_time, msg.publish_time, msg.sequence, msg.data))
+    return out
+
+
+def test_graph_bag_holds_the_offline_bags_messages_with_their_stamps(graph_flights, tmp_path):
+    """Message by message in file order: the same stamps (log and publish time), sequence numbers and
+    bytes as the offline engine's bag, which is written in one loop with no recorder, no queue and no
+    writer thread: what the recorder's writer thread writes is what a synchronous writer writes."""
+    from heli_afsmc.offline_bag import write_offline_bag
+
+    off = fly_scenario(SHORT, ControllerConfig.from_file(), "afsmc")
+    offline = _messages(write_offline_bag(tmp_path / "offline.mcap", off.record, SHORT, "afsmc"))
+    for graph in graph_flights:
+        messages = _messages(graph.bag_path)
+        for topic in offline:
+            assert messages[topic] == offline[topic], topic
+
+
 def test_graph_bag_opens_as_a_3d_scene(graph_flights):
     check_scene_bag(graph_flights[0].bag_path, SHORT.duration_s, SHORT.rates.control_hz)
 

@@ -72,7 +72,7 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
                                                        "use_sim_time": False}},
         "trajectory_node": {"ros__parameters": {"scenario.trajectory": scenario.trajectory, "scenario.duration_s": float(scenario.duration_s)}},
         "heli_controller_node": {"ros__parameters": {"controller": controller}},
-        "heli_bag_recorder": {"ros__parameters": {"output": str(bag), "flight_info": yaml.safe_dump(
+        "heli_bag_recorder": {"ros__parameters": {"output": str(bag), "writer_thread": not processes, "flight_info": yaml.safe_dump(
             {"controller": controller, "engine": "processes" if processes else "graph", "pace": float(pace),
              "scenario": scenario.to_dict()}, sort_keys=False)}},
     }

@@ -102,6 +102,7 @@ heli_bag_recorder:
   ros__parameters:
     output: "flight.mcap"        # bag file to write
     flush_interval_s: 1.0        # sim seconds between chunk flushes (crash safety: at most this much is lost on SIGKILL)
+    writer_thread: false         # write on a thread of its own (the in-process graph sets it: off its executor thread)
     flight_info: ""              # YAML describing the flight (controller, scenario), stored in the bag (engines fill it in)
 
 heli_inverter_node:

@@ -1,0 +1,127 @@
+"""The recorder's writing, on a thread of its own (pure: no ROS runtime needed).
+
+A message the recorder takes is queued as ``(topic, data, stamp_ns)``; a writer thread writes
+the queue in order: each message into the bag, the scene derived from each ``/heli/pose``
+(:mod:`heli_common.ros.scene`: ``/tf`` and, a few times a second, the markers) right after it,
+a chunk flush every ``flush_ns`` of sim time (where zstd compresses it), and every message
+written to the listeners. Exactly what the recorder wrote in its callbacks before, in the same
+order, so the bag is the same; the executor thread that carries the flight only appends to a
+deque. The queue is bounded (``max_queued``): a writer that falls that far behind (a slow disk)
+holds the recorder's callbacks until it catches up, so memory stays bounded.
+
+The thread wakes once ``batch`` messages are queued, and within ``linger_s`` (wall) for fewer,
+so a live view and a crash-safe flush lag the flight by at most that.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+
+from heli_bag_recorder.writer import BagWriteError, McapBagWriter
+from heli_common.ros import topics
+from heli_common.ros.cdr import CdrError
+from heli_common.ros.scene import SceneDeriver
+
+BATCH = 256  # about 20 ticks of the flight's 12 messages
+MAX_QUEUED = 60_000  # about 10 s of the flight at 500 Hz: what a slow disk may lag by
+LINGER_S = 0.05
+
+
+class QueuedRecording:
+    """Writes queued messages into ``bag`` on a writer thread, with the scene and the flushes.
+
+    Parameters
+    ----------
+    bag : McapBagWriter
+        Owned from here on: closed by :meth:`close`.
+    flush_ns : int
+        Sim time between chunk flushes, ns.
+    listeners : list
+        Called with every message written, ``(topic, data, stamp_ns)``, on the writer thread
+        (the list may grow while the thread runs).
+    """
+
+    def __init__(self, bag: McapBagWriter, flush_ns: int, listeners: list, batch: int = BATCH, max_queued: int = MAX_QUEUED,
+                 linger_s: float = LINGER_S, threaded: bool = True) -> None:
+        self.bag, self.flush_ns, self.listeners = bag, flush_ns, listeners
+        self.batch, self.max_queued, self.linger_s = batch, max_queued, linger_s
+        self.scene = SceneDeriver()
+        self.error: str | None = None  # the first write that failed; nothing is written after it
+        self._next_flush = flush_ns
+        self._queue: deque = deque()
+        self._cond = threading.Condition()
+        self._idle = False
+        self._closing = False
+        self._thread = threading.Thread(target=self._run, name="heli_bag_recorder writer", daemon=True)
+        if threaded:
+            self._thread.start()
+        else:
+            self.put = self._put_inline
+
+    def _put_inline(self, topic: str, data: bytes, ns: int | None) -> None:
+        try:
+            self._write(topic, data, ns)
+        except BagWriteError as exc:
+            self.error = str(exc)
+
+    def put(self, topic: str, data: bytes, ns: int | None) -> None:
+        """Queue a message; ``ns`` None: stamped with the newest sim time written before it."""
+        q = self._queue
+        q.append((topic, data, ns))
+        n = len(q)
+        if n >= self.batch and self._idle or n > self.max_queued:
+            with self._cond:
+                self._cond.notify_all()
+                while len(q) > self.max_queued and self._thread.is_alive():
+                    self._cond.wait(timeout=self.linger_s)
+
+    def _run(self) -> None:
+        q = self._queue
+        while True:
+            with self._cond:
+                if len(q) < self.batch and not self._closing:
+                    self._idle = True
+                    self._cond.wait(timeout=self.linger_s)
+                    self._idle = False
+                closing = self._closing
+            try:
+                while q:
+                    self._write(*q.popleft())
+            except BagWriteError as exc:
+                self.error = str(exc)
+                q.clear()
+            with self._cond:
+                self._cond.notify_all()  # a put held back by a full queue
+            if self.error or (closing and not q):
+                return
+
+    def _write(self, topic: str, data: bytes, ns: int | None) -> None:
+        bag = self.bag
+        if ns is None:
+            ns = bag.last_ns
+        self._emit(topic, data, ns)
+        if topic == topics.POSE:
+            try:
+                for scene_topic, scene_data, scene_ns in self.scene.from_pose(data):
+                    self._emit(scene_topic, scene_data, scene_ns)
+            except CdrError:
+                pass  # not a PoseStamped: recorded as it came, with no scene
+        if ns >= self._next_flush:
+            bag.flush()
+            self._next_flush = ns + self.flush_ns
+
+    def _emit(self, topic: str, data: bytes, ns: int) -> None:
+        self.bag.write(topic, data, ns)
+        for listener in self.listeners:
+            listener(topic, data, ns)
+
+    def close(self) -> None:
+        """Write what is queued, then finish the bag (:meth:`McapBagWriter.close`: raises
+        BagWriteError if that fails; a write that failed before is in :attr:`error`)."""
+        with self._cond:
+            self._closing = True
+            self._cond.notify_all()
+        if self._thread.is_alive():
+            self._thread.join()
+        self.bag.close()

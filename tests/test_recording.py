@@ -1,0 +1,98 @@
+"""The recorder's writer thread writes the bag the recorder wrote in its callbacks: byte for byte."""
+
+from pathlib import Path
+
+import pytest
+
+from heli_bag_recorder.recording import QueuedRecording
+from heli_bag_recorder.writer import BagWriteError, McapBagWriter
+from heli_common.ros import messages, topics
+from heli_common.ros.scene import SceneDeriver
+
+PERIOD_NS = 2_000_000
+FLUSH_NS = 100_000_000  # ten flushes over the 2 s below: chunk boundaries are part of the bytes compared
+
+
+def _stream(ticks: int = 1000) -> list[tuple[str, bytes, int | None]]:
+    """A flight's messages as the recorder takes them: per tick the clock, the state, a command;
+    now and then an unstamped message (stamped by the writer with the newest sim time) and a
+    pose that is not a PoseStamped (recorded, no scene)."""
+    out = []
+    for k in range(ticks):
+        ns = k * PERIOD_NS
+        out += [(topics.CLOCK, messages.clock(ns), ns),
+                (topics.POSE, messages.pose(ns, (0.01 * k, 0.0, 1.0), (0.0, 0.0, 0.001 * k)), ns),
+                (topics.TWIST, messages.twist(ns, (0.1, 0.0, 0.0), (0.0, 0.0, 0.0)), ns),
+                (topics.ACTUATORS, messages.joint(ns, (0.8, 0.0, 0.01, -0.01)), ns)]
+        if k % 300 == 7:
+            out.append((topics.NODE_CONFIG, b"\x00\x01\x00\x00" + bytes(8), None))
+        if k == 500:
+            out.append((topics.POSE, messages.clock(ns), ns))
+    return out
+
+
+def _bag(path: Path) -> McapBagWriter:
+    bag = McapBagWriter(path)
+    bag.add_flight_info("controller: afsmc\n")
+    for topic, type_name in topics.TYPES.items():
+        bag.add_topic(topic, type_name)
+    bag.add_scene_topics()
+    return bag
+
+
+def _reference(path: Path, stream) -> None:
+    """What the recorder did in its callbacks: write, the scene after each pose, a flush every FLUSH_NS."""
+    bag, scene, next_flush = _bag(path), SceneDeriver(), FLUSH_NS
+    for topic, data, ns in stream:
+        ns = bag.last_ns if ns is None else ns
+        bag.write(topic, data, ns)
+        if topic == topics.POSE:
+            try:
+                for item in scene.from_pose(data):
+                    bag.write(*item)
+            except ValueError:
+                pass
+        if ns >= next_flush:
+            bag.flush()
+            next_flush = ns + FLUSH_NS
+    bag.close()
+
+
+@pytest.mark.parametrize("threaded", [True, False], ids=["writer thread", "inline"])
+def test_queued_recording_writes_the_same_bytes_as_the_callbacks_did(tmp_path, threaded):
+    stream = _stream()
+    _reference(tmp_path / "reference.mcap", stream)
+    heard = []
+    rec = QueuedRecording(_bag(tmp_path / "queued.mcap"), FLUSH_NS, [lambda *m: heard.append(m)], batch=64, threaded=threaded)
+    for item in stream:
+        rec.put(*item)
+    rec.close()
+    assert (tmp_path / "queued.mcap").read_bytes() == (tmp_path / "reference.mcap").read_bytes()
+    # The listeners heard every message written, scene included, in the bag's order.
+    assert len(heard) == len(stream) + 1000 + 10 and heard[0][0] == topics.CLOCK and heard[2][0] == topics.TF
+
+
+def test_a_queue_at_its_bound_waits_for_the_writer_and_loses_nothing(tmp_path):
+    stream = _stream(300)
+    _reference(tmp_path / "reference.mcap", stream)
+    rec = QueuedRecording(_bag(tmp_path / "queued.mcap"), FLUSH_NS, [], batch=8, max_queued=16)
+    for item in stream:
+        rec.put(*item)
+        assert len(rec._queue) <= 16 + 1  # the one just put, before its put waited
+    rec.close()
+    assert (tmp_path / "queued.mcap").read_bytes() == (tmp_path / "reference.mcap").read_bytes()
+
+
+def test_a_failed_write_is_kept_for_the_recorder_and_ends_the_writing(tmp_path):
+    bag = _bag(tmp_path / "f.mcap")
+    rec = QueuedRecording(bag, FLUSH_NS, [], batch=1)
+
+    def fail(*_):
+        raise BagWriteError("writing bag f.mcap failed: No space left on device")
+
+    bag.write = fail
+    rec.put(topics.CLOCK, messages.clock(0), 0)
+    rec._thread.join(timeout=10)  # the writer ends at its first failure
+    assert not rec._thread.is_alive() and rec.error == "writing bag f.mcap failed: No space left on device"
+    rec.put(topics.CLOCK, messages.clock(PERIOD_NS), PERIOD_NS)  # dropped: the queue has no writer any more
+    rec.close()

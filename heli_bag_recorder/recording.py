@@ -16,6 +16,7 @@ so a live view and a crash-safe flush lag the flight by at most that.
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
 
 from heli_bag_recorder.writer import BagWriteError, McapBagWriter
@@ -26,6 +27,10 @@ from heli_common.ros.scene import SceneDeriver
 BATCH = 256  # about 20 ticks of the flight's 12 messages
 MAX_QUEUED = 60_000  # about 10 s of the flight at 500 Hz: what a slow disk may lag by
 LINGER_S = 0.05
+YIELD_EVERY = 4
+"""Messages written between two releases of the GIL: the executor thread, which carries the
+flight, waits for the writer no longer than that (a few tens of us), instead of the interpreter's
+switch interval (5 ms) that a thread writing a whole batch would hold it for."""
 
 
 class QueuedRecording:
@@ -87,7 +92,9 @@ class QueuedRecording:
                 closing = self._closing
             try:
                 while q:
-                    self._write(*q.popleft())
+                    for _ in range(min(len(q), YIELD_EVERY)):
+                        self._write(*q.popleft())
+                    time.sleep(0)  # hands the GIL back to the executor thread if it waits for it
             except BagWriteError as exc:
                 self.error = str(exc)
                 q.clear()

@@ -98,6 +98,9 @@ class QueuedRecording:
             except BagWriteError as exc:
                 self.error = str(exc)
                 q.clear()
+            except Exception as exc:  # a listener's or the writer's own bug: the bag would miss what follows, so it stops as a failed write does
+                self.error = f"writing bag {self.bag.path} failed: {type(exc).__name__}: {exc}"
+                q.clear()
             with self._cond:
                 self._cond.notify_all()  # a put held back by a full queue
             if self.error or (closing and not q):

@@ -96,3 +96,14 @@ def test_a_failed_write_is_kept_for_the_recorder_and_ends_the_writing(tmp_path):
     assert not rec._thread.is_alive() and rec.error == "writing bag f.mcap failed: No space left on device"
     rec.put(topics.CLOCK, messages.clock(PERIOD_NS), PERIOD_NS)  # dropped: the queue has no writer any more
     rec.close()
+
+
+def test_a_listener_that_raises_stops_the_writing_as_a_failed_write_does(tmp_path):
+    def broken(*_):
+        raise KeyError("channel")
+
+    rec = QueuedRecording(_bag(tmp_path / "f.mcap"), FLUSH_NS, [broken], batch=1)
+    rec.put(topics.CLOCK, messages.clock(0), 0)
+    rec._thread.join(timeout=10)
+    assert not rec._thread.is_alive() and rec.error.startswith("writing bag") and "KeyError" in rec.error
+    rec.close()

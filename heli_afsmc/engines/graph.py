@@ -73,7 +73,7 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
         "trajectory_node": {"ros__parameters": {k: common[k] for k in ("scenario.trajectory", "scenario.duration_s", "scenario.waypoints",
                                                                        "scenario.setpoints")}},
         "heli_controller_node": {"ros__parameters": {"controller": controller}},
-        "heli_bag_recorder": {"ros__parameters": {"output": str(bag), "flight_info": yaml.safe_dump(
+        "heli_bag_recorder": {"ros__parameters": {"output": str(bag), "writer_thread": not processes, "flight_info": yaml.safe_dump(
             {"controller": controller, "engine": "processes" if processes else "graph", "pace": float(pace),
              "scenario": scenario.to_dict()}, sort_keys=False)}},
     }

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from functools import lru_cache
 
 _LE = b"\x00\x01\x00\x00"
 _TIME = struct.Struct("<iI")
@@ -42,8 +43,14 @@ def _header_body(ns: int, frame: str) -> bytes:
 
 def _header(ns: int, frame: str) -> bytes:
     """Encapsulation + Header, padded so that a float64 may follow."""
-    body = _header_body(ns, frame)
-    return _LE + body + b"\x00" * _pad(len(body), 8)
+    return _LE + _TIME.pack(ns // 1_000_000_000, ns % 1_000_000_000) + _frame_field(frame)
+
+
+@lru_cache(maxsize=64)
+def _frame_field(frame: str) -> bytes:
+    """A Header's frame_id after its stamp, padded so that a float64 may follow (the same for every stamp)."""
+    body = _header_body(0, frame)
+    return body[_TIME.size:] + b"\x00" * _pad(len(body), 8)
 
 
 _DOUBLES = {n: struct.Struct(f"<{n}d") for n in (3, 6, 7)}
@@ -63,21 +70,34 @@ def encode_clock(ns: int) -> bytes:
 
 def encode_joint_state(ns: int, frame: str, names, position) -> bytes:
     """sensor_msgs/JointState with ``name`` and ``position``; ``velocity`` and ``effort`` empty."""
-    out = bytearray(_LE + _header_body(ns, frame))
+    middle, doubles, tail = _joint_layout(frame, tuple(names), len(position))
+    return _LE + _TIME.pack(ns // 1_000_000_000, ns % 1_000_000_000) + middle + doubles.pack(*position) + tail
+
+
+@lru_cache(maxsize=64)
+def _joint_layout(frame: str, names: tuple[str, ...], n: int) -> tuple[bytes, struct.Struct, bytes]:
+    """What a JointState of ``frame``, ``names`` and ``n`` positions holds besides its stamp and
+    positions: the bytes between the stamp and the positions, their format, the bytes after them
+    (every length and padding there follows from the frame, the names and ``n`` alone)."""
+    out = bytearray(_LE + _header_body(0, frame))
     out += b"\x00" * _pad(len(out) - 4, 4)
     out += _U32.pack(len(names))
-    for n in names:
+    for name in names:
         out += b"\x00" * _pad(len(out) - 4, 4)
-        raw = n.encode() + b"\x00"
+        raw = name.encode() + b"\x00"
         out += _U32.pack(len(raw)) + raw
     out += b"\x00" * _pad(len(out) - 4, 4)
-    out += _U32.pack(len(position))
-    if position:
+    out += _U32.pack(n)
+    if n:
         out += b"\x00" * _pad(len(out) - 4, 8)
-        out += struct.pack(f"<{len(position)}d", *position)
-    out += b"\x00" * _pad(len(out) - 4, 4)
-    out += _U32.pack(0) + _U32.pack(0)  # velocity, effort
-    return bytes(out)
+    middle = bytes(out[4 + _TIME.size:])
+    out += b"\x00" * (8 * n)
+    tail = b"\x00" * _pad(len(out) - 4, 4) + _U32.pack(0) + _U32.pack(0)  # velocity, effort
+    return middle, struct.Struct(f"<{n}d"), tail
+
+
+_HEADER_FIELDS = {e: struct.Struct(e + "iII") for e in "<>"}  # stamp (sec, nanosec), frame_id length
+_STAMP_FIELDS = {e: struct.Struct(e + "iI") for e in "<>"}
 
 
 def _endian(data: bytes) -> str:
@@ -91,7 +111,7 @@ def _read_header(data: bytes) -> tuple[str, int, str, int]:
     e = _endian(data)
     if len(data) < 16:
         raise CdrError(f"CDR buffer too short for a header ({len(data)} bytes)")
-    sec, nsec, n = struct.unpack_from(e + "iII", data, 4)
+    sec, nsec, n = _HEADER_FIELDS[e].unpack_from(data, 4)
     end = 16 + n
     if n < 1 or end > len(data) or data[end - 1] != 0:
         raise CdrError("CDR header: bad frame_id string")
@@ -107,7 +127,7 @@ def stamp_ns(data: bytes) -> int:
     e = _endian(data)
     if len(data) < 12:
         raise CdrError(f"CDR buffer too short for a stamp ({len(data)} bytes)")
-    sec, nsec = struct.unpack_from(e + "iI", data, 4)
+    sec, nsec = _STAMP_FIELDS[e].unpack_from(data, 4)
     return sec * 1_000_000_000 + nsec
 
 
@@ -129,8 +149,31 @@ def decode_clock(data: bytes) -> int:
     return stamp_ns(data)
 
 
+_seen_joint_layout: list = [None]  # (length, middle, doubles, tail, names) of the last JointState read as encode_joint_state lays it out
+
+
 def decode_joint_state(data: bytes) -> tuple[int, list[str], tuple[float, ...]]:
-    """(stamp ns, name, position) of a sensor_msgs/JointState (velocity and effort skipped)."""
+    """(stamp ns, name, position) of a sensor_msgs/JointState (velocity and effort skipped).
+
+    A buffer laid out byte for byte as the last one read was (its frame, names, position count,
+    zero padding and empty velocity and effort: what :func:`encode_joint_state` writes) is read
+    at the offsets known from it; any other is parsed field by field."""
+    layout = _seen_joint_layout[0]
+    if layout is not None and len(data) == layout[0] and data.startswith(_LE) and data.endswith(layout[3]) \
+            and data.startswith(layout[1], 4 + _TIME.size):
+        sec, nsec = _TIME.unpack_from(data, 4)
+        return sec * 1_000_000_000 + nsec, list(layout[4]), layout[2].unpack_from(data, 4 + _TIME.size + len(layout[1]))
+    ns, names, position = _parse_joint_state(data)
+    if data.startswith(_LE):
+        frame = _read_header(data)[2]
+        middle, doubles, tail = _joint_layout(frame, tuple(names), len(position))
+        length = 4 + _TIME.size + len(middle) + doubles.size + len(tail)
+        if length == len(data) and data.startswith(middle, 4 + _TIME.size) and data.endswith(tail):
+            _seen_joint_layout[0] = (length, middle, doubles, tail, tuple(names))
+    return ns, names, position
+
+
+def _parse_joint_state(data: bytes) -> tuple[int, list[str], tuple[float, ...]]:
     e, ns, _frame, off = _read_header(data)
     u32 = struct.Struct(e + "I")
 

@@ -3,7 +3,7 @@
 Sub-commands: ``fly`` (one flight, any engine), ``compare`` (SMC and AFSMC side by side, with
 comparison.md and the figures), ``sweep SPEC`` (a Monte Carlo
 study on Dask), ``metrics BAG`` (metrics.json from a bag alone), ``plot BAG...``
-(Figs 6-9 from bags), ``export BAG`` (one CSV or Parquet table per topic), ``recover BAG``, ``study actuators`` (the paper's flight on servo actuators),
+(Figs 6-9 from bags), ``export BAG`` (one CSV or Parquet table per topic), ``recover BAG``, ``study actuators|robustness|front`` (servo actuators; turbulence and noise; each controller over switching-gain scales and an ensemble of plants),
 ``bounds`` (the model-mismatch bounds behind the switching gains), and the ros2-CLI jobs: ``up``
 (start the graph), ``param get|set|describe``, ``graph``.
 Run ``heli-afsmc COMMAND --help`` for each one's options.
@@ -555,10 +555,20 @@ def _after_the_transient(args, what: str) -> None:
         raise CliError(f"--duration: {what} measures after t = {AFTER_S:g} s; give at least {AFTER_S + 1.0:g} s")
 
 
+FRONT_OPTIONS = ("scenario", "plants", "scales", "workers", "scheduler", "seed", "resume")
+
+
 def study_cmd(args) -> dict:
-    """Fly a study (offline) into OUT: ``actuators`` (its figures, actuators.md, actuators.json) or
-    ``robustness`` (robustness.md: turbulence and sensor noise); compare's comparison.md includes both."""
+    """Fly a study (offline) into OUT: ``actuators`` (its figures, actuators.md, actuators.json),
+    ``robustness`` (robustness.md: turbulence and sensor noise) or ``front`` (front.parquet,
+    front.md, fig12_front.png); compare's comparison.md includes them (the front's verdict first)."""
     _after_the_transient(args, f"the {args.study} study")
+    if args.study != "front":
+        given = [o for o in FRONT_OPTIONS if getattr(args, o) not in (None, False)]
+        if given:
+            raise CliError(f"--{given[0]} applies to study front")
+    else:
+        return _front_cmd(args)
     if args.study == "robustness":
         from heli_afsmc.robustness_report import write_robustness
 
@@ -575,6 +585,52 @@ def study_cmd(args) -> dict:
         summary = run_actuator_study(Path(args.out), args.params, args.smooth_params, args.duration)
     print(f"wrote {Path(args.out) / 'actuators.md'}, fig10_actuator_lag.png and fig11_control_servo.png")
     return summary
+
+
+def _front_cmd(args) -> dict:
+    from heli_afsmc.front import DEFAULT_PLANTS, DEFAULT_SCALES, FIGURE, FRONT_PARQUET, FrontError, front
+    from heli_afsmc.progress import TaskProgress
+    from heli_afsmc.report import FRONT_MD
+    from heli_afsmc.sweep import SweepError
+
+    if args.smooth_params is not None or args.soak:
+        raise CliError(f"--{'smooth-params' if args.smooth_params is not None else 'soak'} does not apply to study front "
+                       "(give the smooth laws' file as --params)")
+    for flag, path in (("--params", args.params), ("--scenario", args.scenario)):
+        if path is not None and not Path(path).is_file():
+            raise CliError(f"{flag}: no such file {path}")
+    out = _prepare_out(Path(args.out))
+    progress = TaskProgress("front")
+    try:
+        with _as_cli_error(FrontError, SweepError):
+            run = front(out, scheduler=args.scheduler, workers=args.workers, plants=args.plants or DEFAULT_PLANTS,
+                        scales=args.scales or DEFAULT_SCALES, params=args.params, scenario=args.scenario, duration_s=args.duration,
+                        seed=args.seed, resume=args.resume, progress=progress.update)
+    finally:
+        progress.done()
+    print(f"wrote {out / FRONT_MD}, {FRONT_PARQUET} and {FIGURE} ({len(run.rows)} flights, {run.flown} flown now, "
+          f"{run.wall_s:.1f} s on {run.workers} worker(s))")
+    return {"front": str(out / FRONT_MD), "flights": len(run.rows), "wall_s": run.wall_s}
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return n
+
+
+def _scale(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive finite factor, got {text!r}")
+    return x
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -666,13 +722,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--settle", type=float, default=2.0, help="seconds of discovery before listing")
     p.set_defaults(func=graph_cmd)
 
-    p = sub.add_parser("study", help="offline studies: actuators (servo lags, the servo profile), robustness (turbulence, sensor noise)")
-    p.add_argument("study", choices=("actuators", "robustness"))
+    p = sub.add_parser("study", help="offline studies: actuators (servo lags, the servo profile), robustness (turbulence, sensor "
+                       "noise), front (each controller at several switching-gain scales over an ensemble of plants)")
+    p.add_argument("study", choices=("actuators", "robustness", "front"))
     p.add_argument("--out", type=_path, required=True)
     p.add_argument("--duration", type=float, default=None, help="flight length, s (default: the paper's 120 s)")
     p.add_argument("--params", type=_path, default=None, help="parameter file of the sign(S) laws (default: config/heli_afsmc.yaml)")
     p.add_argument("--smooth-params", type=_path, default=None, help="parameter file of the smooth laws (default: config/servo.yaml)")
     p.add_argument("--soak", action="store_true", help="robustness: also the 30-minute soak flight's adaptation under noise (about 4 min)")
+    p.add_argument("--scenario", type=_path, default=None, help="front: the base scenario (default: the paper's); plants and starts are drawn")
+    p.add_argument("--plants", type=_positive_int, default=None, help="front: plants of the ensemble (default 50)")
+    p.add_argument("--scales", type=_scale, nargs="+", default=None, metavar="S",
+                   help="front: factors on the switching gains (default: 9 on a log grid from 1/8 to 8)")
+    p.add_argument("--seed", type=_non_negative_int, default=None, help="front: the ensemble's seed (default: config/sweeps/robustness.yaml's)")
+    p.add_argument("--resume", action="store_true", help="front: keep the flights OUT already has for this front, fly the rest")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None, help="front: an existing Dask scheduler, tcp://HOST:PORT (default: an embedded LocalCluster)")
+    where.add_argument("--workers", type=_positive_int, default=None, help="front: LocalCluster worker processes (default: one per core)")
     p.set_defaults(func=study_cmd)
 
     p = sub.add_parser("bounds", help="check each switching gain against its mismatch bound over the design class")

@@ -15,6 +15,8 @@ PAPER = {  # Table 3 of the paper, as printed
 
 STUDY_MD = "actuators.md"
 """The actuator study's markdown (:mod:`heli_afsmc.study`), included in comparison.md when present."""
+FRONT_MD = "front.md"
+"""The front study's per-point tables (:mod:`heli_afsmc.front`); comparison.md leads with its verdict."""
 ROBUSTNESS_MD = "robustness.md"
 """The turbulence and sensor-noise flights (:mod:`heli_afsmc.robustness_report`), included when present."""
 
@@ -145,15 +147,22 @@ def _what_is_reproduced(s: dict, a: dict, adaptation: dict | None) -> list[str]:
     return lines
 
 
-def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None, sections: Sequence[str] = ()) -> str:
+def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None, sections: Sequence[str] = (),
+                        verdict: str | None = None) -> str:
     """The report from both controllers' metrics.json; ``adaptation`` is AFSMC's
     :func:`~heli_afsmc.analysis.metrics.adaptation_metrics` when its metrics lack them (bags do
     not carry f_hat); ``sections`` (markdown) are appended before the definitions, e.g. the
-    actuator study's :func:`study_section`."""
+    actuator study's :func:`study_section`; ``verdict`` (markdown, the front study's
+    :func:`heli_afsmc.front.verdict_section`) leads, before the one gain point flown here."""
     s, a = metrics.get("smc", {}), metrics.get("afsmc", {})
     scenario = (s or a).get("scenario") or {}
     paper = is_papers_scenario(scenario)
     lines = [f"# SMC vs AFSMC: {scenario_summary(scenario)}", ""]
+    if verdict:
+        lines += [verdict.rstrip(), "", "## One gain point: the parameter file's switching gains (scale 1 of the front)", ""]
+    lines += ["The tables below are one flight per controller at the parameter file's gains: one gain point, not a comparison "
+              "of the laws (" + ("the verdict above compares them over their fronts)." if verdict else
+                                 "`heli-afsmc study front --out` this directory puts the comparison over their fronts first)."), ""]
     eng = {m.get("engine") for m in metrics.values()}
     sim = {m.get("sim_time_s") for m in metrics.values()}
     bags = all(m.get("bag") for m in metrics.values())
@@ -234,11 +243,14 @@ def study_section(study_dir: Path, name: str = STUDY_MD) -> str | None:
 
 
 def write_comparison(metrics: dict[str, dict], out: Path, adaptation: dict | None = None, sections: Sequence[str] = ()) -> Path:
-    """Write ``out/comparison.md``; the studies found in ``out`` (:func:`study_section`) are included."""
+    """Write ``out/comparison.md``; the studies found in ``out`` (:func:`study_section`) are included, and
+    the front study's verdict leads when ``out/front.parquet`` is there."""
     path = out / "comparison.md"
     robustness = study_section(out, ROBUSTNESS_MD)
     if robustness:  # a document of its own: its headings one level down inside comparison.md
         robustness = "\n".join("#" + line if line.startswith("#") else line for line in robustness.splitlines())
     studies = [text for text in (study_section(out, STUDY_MD), robustness) if text]
-    path.write_text(comparison_markdown(metrics, adaptation, list(sections) + studies))
+    from heli_afsmc.front import verdict_section
+
+    path.write_text(comparison_markdown(metrics, adaptation, list(sections) + studies, verdict_section(out)))
     return path

@@ -32,8 +32,10 @@ order in which flights complete; only ``wall_time_s`` differs between runs.
 
 Engine: a ``distributed.Client`` on an embedded ``LocalCluster`` (processes, one thread each,
 127.0.0.1, no dashboard) or on an existing scheduler. A worker plugin warms the compiled kernels
-on every worker (also on one that joins or restarts later) before it flies. One task per
-(sample, controller); results stream back with ``as_completed`` and each row is appended to
+on every worker (also on one that joins or restarts later) before it flies. One task per batch
+of (sample, controller) flights (:func:`batches`: guided sizes, large first and single flights
+last, so that a worker's share of Dask's overhead stays small and no worker idles long at the
+end); results stream back with ``as_completed`` and each row is appended to
 ``DIR/rows.jsonl`` as it arrives (the journal ``--resume`` reads); at the end the rows, sorted by
 sample and controller, go to ``DIR/sweep.parquet`` and ``DIR/sweep.csv``, and the report to
 ``DIR/sweep.md`` with its figures.
@@ -462,6 +464,31 @@ def fly_task(task: FlightTask) -> dict[str, Any]:
     return row
 
 
+def fly_batch(tasks: list[FlightTask]) -> list[dict[str, Any]]:
+    """The rows of several flights flown one after another on one worker (one Dask task)."""
+    return [fly_task(t) for t in tasks]
+
+
+BATCHES_PER_WORKER = 4
+"""Guided self-scheduling: each batch takes 1 / (BATCHES_PER_WORKER x workers) of the flights not yet batched."""
+MAX_BATCH = 32
+"""Flights in one batch at most (a sweep killed mid-batch flies that batch again on --resume)."""
+
+
+def batches(tasks: list[FlightTask], workers: int, per_worker: int = BATCHES_PER_WORKER, largest: int = MAX_BATCH) -> list[list[FlightTask]]:
+    """``tasks`` in order, cut into batches of guided sizes: ``ceil(remaining / (per_worker x
+    workers))``, at most ``largest``, so sizes fall to 1 at the end. Early batches amortise the
+    per-task cost (scheduling, pickling a config and a row, a journal write); the small last ones
+    leave each worker at most about one flight of idle time at the end. A sweep of fewer than
+    ``per_worker x workers + 1`` flights is one flight per task."""
+    out, i, share = [], 0, max(1, per_worker * workers)
+    while i < len(tasks):
+        size = min(largest, -(-(len(tasks) - i) // share))
+        out.append(tasks[i:i + size])
+        i += size
+    return out
+
+
 def engine_error_row(task: FlightTask, exc: BaseException) -> dict[str, Any]:
     """The row of a task Dask could not complete (e.g. ``KilledWorker`` after its retries)."""
     row = _row_head(task)
@@ -637,8 +664,9 @@ def run_sweep(spec: SweepSpec, out: Path | str, client, resume: bool = False,
         except Exception as exc:  # noqa: BLE001 - e.g. a remote worker without this package
             raise SweepError(f"the Dask workers cannot load the flight code: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from exc
     nonce = uuid.uuid4().hex[:8]
-    by_key = {f"flight-{spec.digest[:10]}-{nonce}-{t.sample}-{t.label}": t for t in tasks}
-    futures = [client.submit(fly_task, t, key=k, pure=False, retries=0) for k, t in by_key.items()]
+    workers = max(1, len(client.scheduler_info()["workers"]))
+    by_key = {f"flights-{spec.digest[:10]}-{nonce}-{b[0].sample}-{b[0].label}-{len(b)}": b for b in batches(tasks, workers)}
+    futures = [client.submit(fly_batch, b, key=k, pure=False, retries=0) for k, b in by_key.items()]
     rows = list(kept)
     if progress:
         progress(len(rows), total, counts)
@@ -646,18 +674,19 @@ def run_sweep(spec: SweepSpec, out: Path | str, client, resume: bool = False,
         with journal.open("a") as f:
             for fut in as_completed(futures):
                 try:
-                    row = fut.result()
-                except Exception as exc:  # noqa: BLE001 - the engine gave up on this task: an error row
-                    row = engine_error_row(by_key[fut.key], exc)
+                    batch_rows = fut.result()
+                except Exception as exc:  # noqa: BLE001 - the engine gave up on this task: an error row per flight
+                    batch_rows = [engine_error_row(t, exc) for t in by_key[fut.key]]
                 fut.release()
-                f.write(json.dumps(row) + "\n")
-                f.flush()
-                rows.append(row)
-                counts[row["status"]] += 1
-                if progress:
-                    progress(len(rows), total, counts)
-                if on_row:
-                    on_row(row)
+                for row in batch_rows:
+                    f.write(json.dumps(row) + "\n")
+                    f.flush()
+                    rows.append(row)
+                    counts[row["status"]] += 1
+                    if progress:
+                        progress(len(rows), total, counts)
+                    if on_row:
+                        on_row(row)
     finally:
         try:
             client.cancel([f for f in futures if not f.done()])

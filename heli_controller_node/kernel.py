@@ -21,7 +21,9 @@ Layouts (the controller packs and unpacks them; see :class:`~.sliding.SlidingCon
 ``filter_state`` (3, 3)
     Command-filter state: rows value, rate, acceleration; columns phi, theta, psi.
 ``outputs`` (OUTPUTS_SIZE,)
-    ``U (4) [Tm N, Q N m], e (6), e_dot (6), S (6), gamma_dot (3), attitude command (3)``.
+    ``U (4) [Tm N, Q N m], e (6), e_dot (6), S (6), gamma_dot (3), attitude command (3),
+    demanded force (3)``: the world-frame force ``m (a + g e3)`` the position loop asks for, N,
+    before the tilt limiter (its z after the floor at 0.1 m g): what the saturation metrics read.
 """
 
 from __future__ import annotations
@@ -36,10 +38,10 @@ C, K, ETA, BL, TAN_TILT, MASS, GRAV, IXX, IYY, IZZ, IXZ, GAIN, THETA_MAX, DT_ADA
     0, 6, 12, 18, 19, 20, 21, 22, 23, 24, 25, 26, 32, 38, 39, 40, 41, 47)
 PARAMS_SIZE = 53
 # Offsets into ``outputs``, and the slices a caller reads.
-U, E, ED, S, GDOT, CMD = 0, 4, 10, 16, 22, 25
-OUTPUTS_SIZE = 28
+U, E, ED, S, GDOT, CMD, FORCE = 0, 4, 10, 16, 22, 25, 28
+OUTPUTS_SIZE = 31
 OUT_U, OUT_E, OUT_E_DOT, OUT_S = slice(U, U + 4), slice(E, E + 6), slice(ED, ED + 6), slice(S, S + 6)
-OUT_GAMMA_DOT, OUT_ATTITUDE_COMMAND = slice(GDOT, GDOT + 3), slice(CMD, CMD + 3)
+OUT_GAMMA_DOT, OUT_ATTITUDE_COMMAND, OUT_FORCE = slice(GDOT, GDOT + 3), slice(CMD, CMD + 3), slice(FORCE, FORCE + 3)
 # Bits of ``loops``.
 ADAPT, APPROX, CONTROL, RESTART = 1, 2, 4, 8
 
@@ -138,6 +140,7 @@ def control(meas, ref, params, filter_state, transition, input_gain, f_hat, outp
     fy = m * (ref[7] + v[1])
     fz = m * (ref[8] + v[2]) + m * g
     fz = max(fz, 0.1 * m * g)
+    outputs[FORCE], outputs[FORCE + 1], outputs[FORCE + 2] = fx, fy, fz
     h = math.hypot(fx, fy)
     hmax = fz * params[TAN_TILT]
     if h > hmax:

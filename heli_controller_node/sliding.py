@@ -67,6 +67,7 @@ class ControlOutput:
     errors: TrackingErrors
     f_hat: np.ndarray
     attitude_command: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    demanded_force: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world frame, N, before the tilt limiter
 
 
 def loop_bits(loops: Loops) -> int:
@@ -165,9 +166,9 @@ class SlidingController:
 
         Returns
         -------
-        ndarray, shape (28,)
+        ndarray, shape (kernel.OUTPUTS_SIZE,)
             The controller's own output buffer (overwritten by the next call), read with
-            ``kernel.OUT_U`` (U), ``OUT_E``, ``OUT_E_DOT``, ``OUT_S``, ``OUT_GAMMA_DOT``, ``OUT_ATTITUDE_COMMAND``.
+            ``kernel.OUT_U`` (U), ``OUT_E``, ``OUT_E_DOT``, ``OUT_S``, ``OUT_GAMMA_DOT``, ``OUT_ATTITUDE_COMMAND``, ``OUT_FORCE``.
         """
         if self._restart:
             loops |= kernel.RESTART
@@ -181,7 +182,8 @@ class SlidingController:
         if not loops.control:
             return None
         errs = TrackingErrors(out[kernel.OUT_E].copy(), out[kernel.OUT_E_DOT].copy(), out[kernel.OUT_S].copy(), out[kernel.OUT_GAMMA_DOT].copy())
-        return ControlOutput(out[kernel.OUT_U].copy(), errs, self.f_hat.copy(), out[kernel.OUT_ATTITUDE_COMMAND].copy())
+        return ControlOutput(out[kernel.OUT_U].copy(), errs, self.f_hat.copy(), out[kernel.OUT_ATTITUDE_COMMAND].copy(),
+                             out[kernel.OUT_FORCE].copy())
 
 
 class SMC(SlidingController):

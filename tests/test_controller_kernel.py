@@ -155,3 +155,26 @@ def test_run_time_gains_keep_what_was_learned_and_new_fuzzy_sets_start_afresh():
     fresh = reconfigured(ctrl, replace(cfg, fuzzy_e_sigma=np.asarray(cfg.fuzzy_e_sigma) * 2.0))
     assert fresh is not ctrl and not np.any(fresh.theta)
     assert isinstance(reconfigured(ctrl, replace(cfg, controller="smc")), SMC)
+
+
+@pytest.mark.parametrize("error_x", [0.5, 5.0, 50.0])
+def test_demanded_force_is_the_force_before_the_tilt_limiter(error_x):
+    # The position loop's force m (a + g e3) with a = P_dd_d + c e_dot + k S + eta sw(S) (f_hat 0
+    # for SMC); the attitude command points body z along it, clipped onto the tilt cone when its
+    # tilt exceeds tilt_max: cos(tilt) = cos(phi_c) cos(theta_c) for ZYX angles at zero yaw.
+    cfg = ControllerConfig.from_file()
+    ctrl = SMC(cfg)
+    zero = np.zeros(3)
+    x = VehicleState(zero, zero, zero, zero)
+    ref = Reference(np.array([error_x, 0.0, 0.0]), zero, zero, 0.0)
+    out = ctrl.step(x, ref)
+    s = ctrl.c[0] * error_x
+    sw = min(max(s / ctrl.gains.boundary_layer, -1.0), 1.0) if ctrl.gains.boundary_layer > 0 else math.copysign(1.0, s)
+    m, g = ctrl.params.m, ctrl.params.g
+    expected = [m * (ctrl.k[0] * s + ctrl.eta[0] * sw), 0.0, m * g]
+    np.testing.assert_allclose(out.demanded_force, expected, rtol=1e-15, atol=1e-12)
+    demanded_tilt = math.atan2(expected[0], expected[2])
+    commanded_tilt = math.acos(math.cos(out.attitude_command[0]) * math.cos(out.attitude_command[1]))
+    limit = math.radians(cfg.tilt_max_deg)
+    # acos near 1 loses half the digits: 1e-7 rad covers it.
+    assert commanded_tilt == pytest.approx(min(demanded_tilt, limit), abs=1e-7)

@@ -109,3 +109,30 @@ def test_adaptation_metrics_of_a_known_estimate():
     assert a["at_bound_before_rise_s"] == pytest.approx(0.5, abs=0.002)  # one tick
     assert a["wind_gain"]["z"] == pytest.approx(0.3, rel=1e-6)
     assert a["wind_gain"]["x"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_saturation_fractions_of_a_known_record():
+    # 10 ticks before 15 s (ignored), 20 after: the demanded force leans 20 deg on ticks 0-4,
+    # 60 deg on ticks 5-19 of the window; the tilt limit is 35 deg -> 15/20 limited, mean tilt
+    # (5 * 20 + 15 * 60) / 20 = 50 deg. theta_m sits on its inverter limit on 4 ticks, a_s beyond
+    # the servo range on 2 (and at its edge on 1).
+    from heli_afsmc.analysis.metrics import saturation
+
+    t = np.concatenate([np.linspace(0.0, 14.0, 10), 15.0 + 0.01 * np.arange(20)])
+    tilt = np.radians(np.concatenate([np.full(10, 80.0), np.full(5, 20.0), np.full(15, 60.0)]))
+    force = np.column_stack([np.sin(tilt) * 100.0, np.zeros(30), np.cos(tilt) * 100.0])
+    limits = np.array([[-1.0, 2.0], [-10.0, 10.0], [-1.5, 1.5], [-1.5, 1.5]])
+    servo = np.array([[-1.0, 2.0], [-1.0, 1.0], [-0.2, 0.2], [-np.inf, np.inf]])
+    ua = np.zeros((30, 4))
+    ua[:10, 0] = 2.0  # before the window: not counted
+    ua[10:14, 0] = [2.0, -1.0, 2.0, 2.0]
+    ua[20:23, 2] = [0.3, -0.25, 0.2]
+    s = saturation(t, ua, force, 35.0, limits, servo)
+    assert s["tilt_limited_fraction"] == pytest.approx(15 / 20)
+    assert s["demanded_tilt_mean_deg"] == pytest.approx(50.0)
+    frac = s["at_limit_fraction"]
+    assert frac["theta_m"]["inverter"] == pytest.approx(4 / 20) and frac["theta_m"]["servo"] == pytest.approx(4 / 20)
+    assert frac["a_s"]["inverter"] == 0.0 and frac["a_s"]["servo"] == pytest.approx(3 / 20)
+    assert frac["b_s"]["servo"] == 0.0
+    none = saturation(t, ua)  # a record without the force or the limits
+    assert none["tilt_limited_fraction"] is None and none["at_limit_fraction"]["theta_m"] == {"inverter": None, "servo": None}

@@ -22,6 +22,15 @@ Definitions (also in the README):
   frequency below which half of the high-passed power lies (Welch estimate), Hz.
 * ``range_after_15s``: per actuator the [min, max] of the command over t >= 15 s, rad.
 * ``diverged``: any non-finite state, an error above 50 m, or a flight that stopped early.
+* ``saturation`` (:func:`saturation`), over the control ticks at t >= 15 s:
+  ``tilt_limited_fraction``, the fraction of ticks whose demanded force ``m (a + g e3)`` lies
+  beyond the tilt limit (the controller clipped it onto the ``tilt_max_deg`` cone; the kernel's
+  own test ``hypot(fx, fy) > fz tan(tilt_max)``); ``demanded_tilt_mean_deg``, the mean tilt of the
+  demanded force from vertical (before the clip); and per actuator ``at_limit_fraction``:
+  ``inverter``, the fraction of commands the inverter clamped (the command equals one of its
+  limits: a clamp writes the limit itself), and ``servo``, where the actuator profile has a
+  finite range, the fraction of commands at or beyond it (the servo clamps them; None for the
+  ideal profile). A figure whose inputs the record lacks is None.
 """
 
 from __future__ import annotations
@@ -79,6 +88,10 @@ class FlightRecord:
     sliding: np.ndarray | None = None  # (m, 6) the sliding variables S at the control ticks (offline engine)
     measured: np.ndarray | None = None  # (m, 12) the state the controller read at each tick (offline engine)
     turbulence: np.ndarray | None = None  # (m, 3) the turbulence's disturbance at each tick, m/s^2 (offline engine, when flown)
+    demanded_force: np.ndarray | None = None  # (m, 3) world-frame force the position loop demanded, N, before the tilt limiter
+    tilt_max_deg: float | None = None  # the controller's tilt limit, deg
+    actuator_limits: np.ndarray | None = None  # (4, 2) the inverter's [min, max] per actuator, rad
+    servo_range: np.ndarray | None = None  # (4, 2) the servo profile's range per actuator, rad (None: ideal actuators)
 
 
 def error_norm(rec: FlightRecord) -> np.ndarray:
@@ -165,6 +178,54 @@ def chattering(t: np.ndarray, u: np.ndarray, after_s: float = AFTER_S, virtual_c
     return {"tv_per_s": tv, "hf_rms": hf, "hf_rms_norm": norm, "range_after_15s": rng, "hf_rms_u": hf_u, "hf_median_hz_u": med_u}
 
 
+def servo_range(actuators) -> np.ndarray | None:
+    """The (4, 2) ``[min, max]`` range of a :class:`heli_common.scenario.Actuators` profile, or None
+    when it has none (the ideal profile, or every bound infinite)."""
+    rng = np.array(actuators.range, dtype=float)
+    if actuators.profile == "ideal" or not np.isfinite(rng).any():
+        return None
+    return rng
+
+
+def saturation(t: np.ndarray, actuators: np.ndarray, demanded_force: np.ndarray | None = None, tilt_max_deg: float | None = None,
+               actuator_limits: np.ndarray | None = None, servo_limits: np.ndarray | None = None, after_s: float = AFTER_S) -> dict:
+    """How often the loop runs into its limits over ``t >= after_s`` (see module doc).
+
+    Parameters
+    ----------
+    t : (m,) array
+        Control-tick times, s.
+    actuators : (m, 4) array
+        The commands Ua after the inverter's clamp, rad.
+    demanded_force : (m, 3) array or None
+        The force the position loop demanded before the tilt limiter, world frame, N.
+    tilt_max_deg : float or None
+        The controller's tilt limit, deg.
+    actuator_limits, servo_limits : (4, 2) arrays or None
+        The inverter's clamp and the servo profile's range per actuator, ``[min, max]`` rad.
+    """
+    mask = t >= after_s - 1e-9
+    n = int(mask.sum())
+    out: dict = {"tilt_limited_fraction": None, "demanded_tilt_mean_deg": None,
+                 "at_limit_fraction": {a: {"inverter": None, "servo": None} for a in ACTUATORS}}
+    if n == 0:
+        return out
+    if demanded_force is not None and tilt_max_deg is not None and len(demanded_force) == len(t):
+        f = demanded_force[mask]
+        h = np.hypot(f[:, 0], f[:, 1])
+        out["tilt_limited_fraction"] = _f(np.count_nonzero(h > f[:, 2] * math.tan(math.radians(tilt_max_deg))) / n)
+        out["demanded_tilt_mean_deg"] = _f(np.degrees(np.arctan2(h, f[:, 2])).mean())
+    ua = actuators[mask]
+    for i, name in enumerate(ACTUATORS):
+        if actuator_limits is not None:
+            lo, hi = actuator_limits[i]
+            out["at_limit_fraction"][name]["inverter"] = _f(np.count_nonzero((ua[:, i] == lo) | (ua[:, i] == hi)) / n)
+        if servo_limits is not None:
+            lo, hi = servo_limits[i]
+            out["at_limit_fraction"][name]["servo"] = _f(np.count_nonzero((ua[:, i] <= lo) | (ua[:, i] >= hi)) / n)
+    return out
+
+
 def compute_metrics(rec: FlightRecord) -> dict:
     """All indices of the module doc as a JSON-ready dict (non-finite values become None)."""
     t = rec.t
@@ -196,6 +257,7 @@ def compute_metrics(rec: FlightRecord) -> dict:
         "diverged": diverged,
         "sim_time_s": _f(t[-1]),
         "chattering": chattering(rec.t_command, rec.actuators, virtual_control=rec.virtual_control),
+        "saturation": saturation(rec.t_command, rec.actuators, rec.demanded_force, rec.tilt_max_deg, rec.actuator_limits, rec.servo_range),
         # Only the offline engine counts clamps in its record (a bag does not carry them).
         "actuator_clamps": int(rec.actuator_clamps) if rec.states is not None else None,
     }

@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from heli_common.signals import measure
-from heli_controller_node.kernel import S, U, step
+from heli_controller_node.kernel import FORCE, S, U, step
 from heli_inverter_node.inverter import REFUSED, invert_clamp
 from heli_sim_node.actuators import applied_now
 from heli_sim_node.dynamics import rk4_steps
@@ -30,7 +30,8 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
               law, filter_state, transition, input_gain, theta, f_hat, e_centers, e_inv, edot_centers, edot_inv, xi, outputs,
               inv_params, limits, ua_log, u_log, fhat_log,
               plant_state, held_ua, step0, physics_hz, plant_params, wind_code, stop_distance, counters,
-              extra, act, act_state, delay_buf, applied_log, sliding_log, measured_log, sensing, normals, bias, sigma, hold_every, delay_ticks, line, held):
+              extra, act, act_state, delay_buf, applied_log, sliding_log, force_log, measured_log,
+              sensing, normals, bias, sigma, hold_every, delay_ticks, line, held):
     """Fly control ticks ``k0 .. k1 - 1``.
 
     Parameters
@@ -57,7 +58,8 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         The turbulence's disturbance of every physics step of these ticks (:func:`rk4_steps`'s ``extra``).
     act, act_state, delay_buf
         The actuators (:func:`rk4_steps`); ``applied_log`` (n_ctrl, 4) gets the applied Ua at each
-        tick, ``sliding_log`` (n_ctrl, 6) the sliding variables S, ``measured_log`` (n_ctrl, 12) what
+        tick, ``sliding_log`` (n_ctrl, 6) the sliding variables S, ``force_log`` (n_ctrl, 3) the force
+        the position loop demanded before the tilt limiter, ``measured_log`` (n_ctrl, 12) what
         the controller read (the true state without sensors).
     sensing : bool
         Whether the controller reads sensors: then tick k's reading is
@@ -106,6 +108,8 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         for i in range(6):
             fhat_log[k, i] = f_hat[i]
             sliding_log[k, i] = outputs[S + i]
+        for i in range(3):
+            force_log[k, i] = outputs[FORCE + i]
         rows = extra if no_extra else extra[(k - k0) * substeps:(k - k0 + 1) * substeps]
         rk4_steps(plant_state, held_ua, substeps, step_k, physics_hz, plant_params, wind_code,
                   states[k * substeps + 1:(k + 1) * substeps + 1], rows, act, act_state, delay_buf)

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from heli_afsmc.analysis.metrics import DIVERGENCE_M, ExitStatus, FlightRecord
+from heli_afsmc.analysis.metrics import DIVERGENCE_M, ExitStatus, FlightRecord, servo_range
 from heli_afsmc.engines.loop import RUNNING, STOP_BAD_COMMAND, STOP_REFUSED, fly_ticks
 from heli_common.params import NOMINAL
 from heli_common.scenario import Scenario
@@ -72,6 +72,7 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
     fhat_log = np.empty((n_ctrl, 6))
     applied_log = np.empty((n_ctrl, 4))
     sliding_log = np.empty((n_ctrl, 6))
+    force_log = np.empty((n_ctrl, 3))
     measured_log = np.empty((n_ctrl, STATE_SIZE))
     turbulence_log = np.zeros((n_ctrl, 3))  # the turbulence's disturbance held over each tick's first physics step
     period_ns = rates.control_period_ns
@@ -107,7 +108,7 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
             stop = fly_ticks(k0, k1, first_loops if k0 == 0 else 0, states, substeps, ref_rows, loops_due, *args,
                              inv_params, limits, ua_log, u_log, fhat_log, plant_state, held_ua, sim.step_index, rates.physics_hz,
                              plant_params, wind_code, STOP_DISTANCE_M, counters,
-                             extra, act, act_state, delay_buf, applied_log, sliding_log, measured_log,
+                             extra, act, act_state, delay_buf, applied_log, sliding_log, force_log, measured_log,
                              sensing, normals, bias, sigma, hold_every, delay_ticks, line, held)
             sim.step_index += (int(counters[0]) - before) * substeps
             if sensing:
@@ -131,6 +132,8 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
         actuators=ua_log[:ticks_done].copy(), virtual_control=u_log[:ticks_done].copy(), f_hat=fhat_log[:ticks_done].copy(),
         duration_s=duration_s, status=status, actuator_clamps=clamps, actuators_applied=applied_log[:ticks_done].copy(),
         sliding=sliding_log[:ticks_done].copy(), measured=measured_log[:ticks_done].copy(),
+        demanded_force=force_log[:ticks_done].copy(), tilt_max_deg=controller.config.tilt_max_deg,
+        actuator_limits=None if inverter.limits is None else inverter.limits.packed(), servo_range=servo_range(sim.scenario.actuators),
         turbulence=turbulence_log[:ticks_done].copy() if sim.turbulence is not None else None,
     )
     return OfflineResult(rec, status, wall, interrupt)

@@ -11,7 +11,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export MPLBACKEND ?= Agg
 
-.PHONY: venv demo test lint bench soak sweep clean
+.PHONY: venv demo test lint bench soak sweep study clean
 
 venv: $(STAMP)
 
@@ -23,8 +23,10 @@ $(STAMP): requirements.txt pyproject.toml setup.py
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
 	@touch $@
 
-# The studies write into out/paper first: compare's comparison.md includes what it finds there.
+# The studies write into out/paper first: compare's comparison.md includes what it finds there
+# (and leads with the verdict of the front: here a small one, 2 laws x 7 scales x 8 plants).
 demo: venv
+	$(VENV)/bin/heli-afsmc study front --plants 8 --scales 0.125 0.25 0.5 1 2 4 8 --out out/paper
 	$(VENV)/bin/heli-afsmc study actuators --out out/paper
 	$(VENV)/bin/heli-afsmc study robustness --out out/paper
 	$(VENV)/bin/heli-afsmc compare --engine graph --out out/paper
@@ -41,6 +43,11 @@ soak: venv
 sweep: venv
 	$(VENV)/bin/heli-afsmc sweep config/sweeps/robustness.yaml --out out/sweep
 	@cat out/sweep/sweep.md
+
+# The full front: every controller at 9 scales of its switching gains (1/8 to 8) over 50 plants, 900 flights.
+study: venv
+	$(VENV)/bin/heli-afsmc study front --out out/study
+	@cat out/study/front.md
 
 bench: venv
 	$(PY) -m benchmarks.bench

@@ -489,6 +489,37 @@ def _sweep(samples: int, duration: float, workers: int, noop_tasks: int = 400) -
             "rows_identical": drop(serial) == drop(parallel)}
 
 
+def _front(plants: int, scales: int, duration: float, workers: int) -> dict:
+    """Front throughput: the flights of a front (every controller, ``scales`` scales from 1/8 to 8,
+    ``plants`` plants, ``duration`` s) one after another in this process, then in the batches
+    ``run_sweep`` submits (:func:`heli_afsmc.sweep.batches`) on a LocalCluster of ``workers``."""
+    import numpy as np
+    from distributed import as_completed
+
+    from heli_afsmc import front as fr
+    from heli_afsmc import sweep as sw
+
+    spec, _ = fr.front_spec(plants, [float(2.0 ** e) for e in np.linspace(-3.0, 3.0, scales)], duration_s=duration)
+    tasks = sw.flight_tasks(spec, sw.draw_samples(spec))
+    sw.warm_up()
+    t0 = time.perf_counter()
+    serial = sw.fly_batch(tasks)
+    serial_s = time.perf_counter() - t0
+    with sw.dask_client(workers=workers) as client:
+        client.register_plugin(sw._worker_plugin_class()(), name=sw.PLUGIN_NAME)
+        groups = sw.batches(tasks, workers)
+        t0 = time.perf_counter()
+        futures = [client.submit(sw.fly_batch, b, pure=False) for b in groups]
+        parallel = [row for f in as_completed(futures) for row in f.result()]
+        parallel_s = time.perf_counter() - t0
+    key = lambda r: (r["sample"], r["controller"])  # noqa: E731
+    drop = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in sorted(rows, key=key)]  # noqa: E731
+    return {"flights": len(tasks), "plants": plants, "scales": scales, "duration_s": duration, "workers": workers, "tasks": len(groups),
+            "serial_s": serial_s, "serial_flights_per_s": len(tasks) / serial_s, "parallel_s": parallel_s,
+            "parallel_flights_per_s": len(tasks) / parallel_s, "efficiency": serial_s / (workers * parallel_s),
+            "load_average": os.getloadavg(), "rows_identical": drop(serial) == drop(parallel)}
+
+
 LIVE_CLIENT = """
 import json, sys, time
 from pathlib import Path
@@ -588,6 +619,7 @@ def main() -> int:
             "processes": lambda: _processes(float(args[0]), float(args[1]), int(args[2]) if len(args) > 2 else 0,
                                             len(args) > 3 and args[3] == "in_process", int(args[4]) if len(args) > 4 else None),
             "sweep": lambda: _sweep(int(args[0]), float(args[1]), int(args[2])),
+            "front": lambda: _front(int(args[0]), int(args[1]), float(args[2]), int(args[3])),
             "live": lambda: _live(args[0], float(args[1])),
         }
         print(json.dumps(funcs[kind]()))
@@ -611,6 +643,7 @@ def main() -> int:
         ("realtime_processes_250", "processes", ("120", "1.0", "250")), ("realtime_processes_100", "processes", ("120", "1.0", "100")),
         ("floor_processes_500", "pattern_processes", ("500", "60")), ("floor_processes_250", "pattern_processes", ("250", "60")),
         ("sweep_2_workers", "sweep", ("12", "120", "2")),
+        ("front_2_workers", "front", ("10", "4", "120", "2")),
         ("live_off", "live", ("off", "10")), ("live_server", "live", ("server", "10")), ("live_client", "live", ("client", "10")),
     ]
     for key, kind, args in steps:
@@ -749,6 +782,17 @@ def report(r: dict) -> str:
                   f"per worker {', '.join(f'{v:.2f}' for v in w['worker_warm_s'])} s (in this process "
                   f"{w['warm_in_process_s']:.2f} s), registering the warm-up plugin {w['plugin_register_s']:.1f} s. "
                   "Throughput excludes the start and the warm-up."]
+    if "front_2_workers" in r:
+        f = r["front_2_workers"]
+        lines += ["", f"## Front throughput ({f['flights']} flights of {f['duration_s']:.0f} s: both controllers x {f['scales']} scales "
+                  f"x {f['plants']} plants of `heli-afsmc study front`)", "",
+                  "| engine | wall (s) | flights per s |", "|---|---|---|",
+                  f"| one after another in one process | {f['serial_s']:.2f} | {f['serial_flights_per_s']:.2f} |",
+                  f"| LocalCluster, {f['workers']} workers, {f['tasks']} batched tasks | {f['parallel_s']:.2f} | "
+                  f"{f['parallel_flights_per_s']:.2f} |", "",
+                  f"Parallel efficiency (serial / (workers x parallel)): {100 * f['efficiency']:.0f} %; rows identical: "
+                  f"{f['rows_identical']}; load average during the run {', '.join(f'{v:.1f}' for v in f['load_average'])} "
+                  "(1, 5, 15 min). Excludes the cluster's start and the kernels' warm-up."]
     lines += ["", "## Live view (in-process graph, lockstep, AFSMC, 10 s; ticks of sim seconds 1-10)", "",
               "| configuration | wall us per tick | process CPU us per tick |", "|---|---|---|"]
     for key, label in (("live_off", "no live view"), ("live_server", "`--live`, no client connected"),

@@ -338,3 +338,19 @@ def test_seed_keys_seed_the_turbulence_and_the_sensors_of_every_sample():
     samples = sw.draw_samples(spec)  # each seed in the scenarios' range (a 32-bit seed was refused for half of them)
     assert all(s.scenario.turbulence.seed == s.scenario.sensors.seed == s.seed for s in samples)
     assert len({s.seed for s in samples}) == len(samples)
+
+
+@pytest.mark.parametrize("n, workers", [(6, 2), (112, 2), (900, 2), (900, 1), (50, 7)])
+def test_batches_are_guided_and_keep_the_order(n, workers):
+    tasks = list(range(n))
+    got = sw.batches(tasks, workers)
+    assert [t for b in got for t in b] == tasks
+    sizes = [len(b) for b in got]
+    assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1 and max(sizes) <= sw.MAX_BATCH
+    share = sw.BATCHES_PER_WORKER * workers
+    done = 0
+    for s in sizes:  # each batch is its share of what was left
+        assert s == min(sw.MAX_BATCH, -(-(n - done) // share))
+        done += s
+    if n <= share:
+        assert sizes == [1] * n  # a small sweep: one flight per task, as before

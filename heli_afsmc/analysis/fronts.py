@@ -213,7 +213,7 @@ def ensemble_from_rows(rows: Sequence[Mapping]) -> Ensemble:
         for k in U_CHANNELS:
             v = r.get(f"chattering.hf_rms_u.{k}")
             chans[k][at] = v if ok and v is not None else math.nan
-        v = r.get(TILT_KEY)
+        v = None if r["status"] == "error" else r[TILT_KEY]  # a flight that raised has no metrics; None: no tick after 15 s
         tilt[at] = math.nan if v is None else v
     if not seen.all():
         c, s, p = (int(i[0]) for i in np.nonzero(~seen))

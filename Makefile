@@ -26,7 +26,7 @@ $(STAMP): requirements.txt pyproject.toml setup.py
 # The studies write into out/paper first: compare's comparison.md includes what it finds there
 # (and leads with the verdict of the front: here a small one, 2 laws x 7 scales x 8 plants).
 demo: venv
-	$(VENV)/bin/heli-afsmc study front --plants 8 --scales 0.125 0.25 0.5 1 2 4 8 --out out/paper
+	$(VENV)/bin/heli-afsmc study front --plants 8 --scales 0.03125 0.0625 0.125 0.25 0.5 1 2 --out out/paper
 	$(VENV)/bin/heli-afsmc study actuators --out out/paper
 	$(VENV)/bin/heli-afsmc study robustness --out out/paper
 	$(VENV)/bin/heli-afsmc compare --engine graph --out out/paper
@@ -44,7 +44,7 @@ sweep: venv
 	$(VENV)/bin/heli-afsmc sweep config/sweeps/robustness.yaml --out out/sweep
 	@cat out/sweep/sweep.md
 
-# The full front: every controller at 9 scales of its switching gains (1/8 to 8) over 50 plants, 900 flights.
+# The full front: every controller at 9 scales of its switching gains (1/32 to 8) over 50 plants, 900 flights.
 study: venv
 	$(VENV)/bin/heli-afsmc study front --out out/study
 	@cat out/study/front.md

@@ -490,7 +490,7 @@ def _sweep(samples: int, duration: float, workers: int, noop_tasks: int = 400) -
 
 
 def _front(plants: int, scales: int, duration: float, workers: int) -> dict:
-    """Front throughput: the flights of a front (every controller, ``scales`` scales from 1/8 to 8,
+    """Front throughput: the flights of a front (every controller, ``scales`` scales on a log grid from 1/32 to 8,
     ``plants`` plants, ``duration`` s) one after another in this process, then in the batches
     ``run_sweep`` submits (:func:`heli_afsmc.sweep.batches`) on a LocalCluster of ``workers``."""
     import numpy as np
@@ -499,7 +499,7 @@ def _front(plants: int, scales: int, duration: float, workers: int) -> dict:
     from heli_afsmc import front as fr
     from heli_afsmc import sweep as sw
 
-    spec, _ = fr.front_spec(plants, [float(2.0 ** e) for e in np.linspace(-3.0, 3.0, scales)], duration_s=duration)
+    spec, _ = fr.front_spec(plants, [float(2.0 ** e) for e in np.linspace(-5.0, 3.0, scales)], duration_s=duration)
     tasks = sw.flight_tasks(spec, sw.draw_samples(spec))
     sw.warm_up()
     t0 = time.perf_counter()

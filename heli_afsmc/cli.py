@@ -3,7 +3,9 @@
 Sub-commands: ``fly`` (one flight, any engine), ``compare`` (SMC and AFSMC side by side, with
 comparison.md and the figures), ``sweep SPEC`` (a Monte Carlo
 study on Dask), ``metrics BAG`` (metrics.json from a bag alone), ``plot BAG...``
-(Figs 6-9 from bags), ``export BAG`` (one CSV or Parquet table per topic), ``recover BAG``, ``study actuators|robustness|front`` (servo actuators; turbulence and noise; each controller over switching-gain scales and an ensemble of plants),
+(Figs 6-9 from bags), ``export BAG`` (one CSV or Parquet table per topic), ``recover BAG``,
+``study actuators|robustness|front`` (servo actuators; turbulence and noise; each controller over
+switching-gain scales and an ensemble of plants),
 ``bounds`` (the model-mismatch bounds behind the switching gains), and the ros2-CLI jobs: ``up``
 (start the graph), ``param get|set|describe``, ``graph``.
 Run ``heli-afsmc COMMAND --help`` for each one's options.
@@ -733,7 +735,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", type=_path, default=None, help="front: the base scenario (default: the paper's); plants and starts are drawn")
     p.add_argument("--plants", type=_positive_int, default=None, help="front: plants of the ensemble (default 50)")
     p.add_argument("--scales", type=_scale, nargs="+", default=None, metavar="S",
-                   help="front: factors on the switching gains (default: 9 on a log grid from 1/8 to 8)")
+                   help="front: factors on the switching gains (default: 9 on a log grid from 1/32 to 8)")
     p.add_argument("--seed", type=_non_negative_int, default=None, help="front: the ensemble's seed (default: config/sweeps/robustness.yaml's)")
     p.add_argument("--resume", action="store_true", help="front: keep the flights OUT already has for this front, fly the rest")
     where = p.add_mutually_exclusive_group()

@@ -3,7 +3,7 @@
 The switching gain decides how hard a sliding-mode law pushes, and so both its tracking and its
 chattering; one gain point cannot say which law is better. A front flies each controller of
 :data:`heli_controller_node.CONTROLLERS` at every scale s of a log grid (default
-:data:`DEFAULT_SCALES`, 1/8 to 8) over the same N plants and starts, and compares the laws at
+:data:`DEFAULT_SCALES`, 1/32 to 8) over the same N plants and starts, and compares the laws at
 matched activity (:mod:`heli_afsmc.analysis.fronts`).
 
 What a scale does (:func:`scaled_overrides`), for controller ``c`` of the parameter file:
@@ -40,8 +40,19 @@ from typing import Any
 
 import numpy as np
 
-from heli_afsmc.analysis.fronts import (BOOTSTRAP, SATURATED, TRIM_SCALES_U, Ensemble, activity, ensemble_from_rows, pareto,
-                                        point_table, resamples, verdict, verdict_lines)
+from heli_afsmc.analysis.fronts import (
+    BOOTSTRAP,
+    SATURATED,
+    TRIM_SCALES_U,
+    Ensemble,
+    activity,
+    ensemble_from_rows,
+    pareto,
+    point_table,
+    resamples,
+    verdict,
+    verdict_lines,
+)
 from heli_afsmc.analysis.metrics import U_CHANNELS
 from heli_afsmc.report import FRONT_MD
 from heli_common.files import read_yaml
@@ -49,8 +60,10 @@ from heli_common.paramspec import DEFAULT_PARAMS_FILE
 
 ENSEMBLE_SPEC = DEFAULT_PARAMS_FILE.parent / "sweeps" / "robustness.yaml"
 """The sweep SPEC whose dimensions (plants, starts) and seed are the front's ensemble."""
-DEFAULT_SCALES = tuple(float(2.0 ** e) for e in np.linspace(-3.0, 3.0, 9))
-"""1/8 to 8, four points per factor of 8 (2^-3, 2^-2.25, ..., 2^3)."""
+DEFAULT_SCALES = tuple(float(2.0 ** e) for e in range(-5, 4))
+"""1/32 to 8 in factors of 2 (9 points). The grid reaches below 1/8 because over the first 8
+plants AFSMC's MAE after 15 s still falls from s = 1/4 to 1/8 (2.86 to 2.62 mm: front.md of
+``heli-afsmc study front --plants 8 --scales 0.125 0.25 0.5 1 2 4 8`` at commit 508863b)."""
 DEFAULT_PLANTS = 50
 FRONT_PARQUET = "front.parquet"
 FIGURE = "fig12_front.png"
@@ -165,15 +178,15 @@ def run_front(out: Path | str, client, plants: int = DEFAULT_PLANTS, scales: Seq
 
     pq.write_table(rows_table(rows), out / FRONT_PARQUET)
     ens = ensemble_from_rows(rows)
-    meta = {"plants": plants, "seed": spec.seed, "params": str(params or DEFAULT_PARAMS_FILE), "scenario": str(scenario or "the paper's"),
-            "duration_s": json_duration(rows), "flights": len(rows), "wall_s": run.wall_s, "workers": run.workers, "flown": run.flown}
+    meta = {"plants": plants, "seed": spec.seed, "params": str(params) if params else "config/heli_afsmc.yaml", "scenario": str(scenario or "the paper's"),
+            "duration_s": _flight_duration(rows), "flights": len(rows), "wall_s": run.wall_s, "workers": run.workers, "flown": run.flown}
     v, table = study_verdict(ens)
     (out / FRONT_MD).write_text(front_markdown(ens, meta, v, table))
     figure(ens, table, out / FIGURE)
     return FrontRun(rows, run.flown, run.wall_s, run.workers, out)
 
 
-def json_duration(rows: list[dict]) -> float | None:
+def _flight_duration(rows: list[dict]) -> float | None:
     import json
 
     return json.loads(rows[0]["scenario"]).get("duration_s") if rows else None

@@ -45,10 +45,10 @@ def test_the_ensemble_is_every_table_2_parameter_at_the_design_uncertainty():
     assert {k: v for k, v in dims.items() if k.startswith("plant_scale.")} == {f"plant_scale.{p}": {"uniform": [1 - u, 1 + u]} for p in SCALABLE}
 
 
-def test_default_scales_are_a_log_grid_from_an_eighth_to_eight():
+def test_default_scales_are_a_log_grid_from_a_32nd_to_eight_through_one():
     s = np.array(fr.DEFAULT_SCALES)
-    assert len(s) >= 7 and s[0] == 0.125 and s[-1] == 8.0
-    np.testing.assert_allclose(np.diff(np.log(s)), np.log(64) / (len(s) - 1), rtol=1e-12)
+    assert len(s) >= 7 and s[0] == 1 / 32 and s[-1] == 8.0 and 1.0 in s
+    np.testing.assert_allclose(np.diff(np.log(s)), np.log(256) / (len(s) - 1), rtol=1e-12)
 
 
 def test_a_scale_multiplies_every_eta_and_a_smooth_laws_boundary_layer():

@@ -74,7 +74,15 @@ def test_fronts_that_do_not_overlap_give_no_ratio():
     smc, afsmc = curve([1, 2], [1.0, 0.5]), curve([3, 4], [0.2, 0.1])
     assert fr.matched(afsmc, smc)["mae_ratio"] is None
     assert fr.matched(afsmc, smc)["activity_ratio"] is None
-    assert fr.matched(curve([1], [1.0]), smc) == {"mae_ratio": None, "activity_ratio": None}  # one point is no curve
+    assert fr.matched(curve([0.5], [0.1]), smc) == {"mae_ratio": None, "activity_ratio": None}  # a point left of SMC's range
+
+
+def test_a_front_of_one_point_is_matched_where_it_lies():
+    smc = curve([1, 2, 5, 10], [1.0, 0.5, 0.2, 0.1])  # MAE = 1 / A
+    afsmc = curve([2.5, 4, 8], [0.1, 0.2, 0.4])  # only its first point is non-dominated: MAE 0.1 at A = 2.5
+    m = fr.matched(afsmc, smc)
+    assert m["mae_ratio"] == pytest.approx((0.25, 0.25, 0.25, 2.5, 2.5), rel=EXACT)  # SMC's MAE at 2.5 is 0.4
+    assert m["activity_ratio"] == pytest.approx((0.25, 0.25, 0.25, 0.1, 0.1), rel=EXACT)  # SMC needs A = 10 for 0.1
 
 
 def test_median_interval():

@@ -124,13 +124,14 @@ def _log_mean_ratio(xa: np.ndarray, ya: np.ndarray, xb: np.ndarray, yb: np.ndarr
 
     Over the overlap of their x ranges: (exp of the mean of ya - yb over x, exp of its min, exp
     of its max, overlap low, overlap high) in the original units, or None when they do not
-    overlap. ya - yb is linear between the merged breakpoints, so the trapezoid rule is exact."""
+    overlap. ya - yb is linear between the merged breakpoints, so the trapezoid rule is exact.
+    A curve of one point covers that x alone: the overlap is the point, the ratio the one there."""
     lo, hi = max(xa[0], xb[0]), min(xa[-1], xb[-1])
-    if not hi > lo:
+    if hi < lo:
         return None
     grid = np.unique(np.concatenate([[lo, hi], xa[(xa > lo) & (xa < hi)], xb[(xb > lo) & (xb < hi)]]))
     d = np.interp(grid, xa, ya) - np.interp(grid, xb, yb)
-    mean = float(np.sum((d[1:] + d[:-1]) * np.diff(grid)) / 2.0 / (hi - lo))
+    mean = float(d[0]) if hi == lo else float(np.sum((d[1:] + d[:-1]) * np.diff(grid)) / 2.0 / (hi - lo))
     return math.exp(mean), math.exp(d.min()), math.exp(d.max()), math.exp(lo), math.exp(hi)
 
 
@@ -145,7 +146,7 @@ def matched(a: Curve, b: Curve) -> dict[str, tuple | None]:
         ratio a / b at matched MAE, over MAE low, high.
     """
     pa, pb = pareto(a.activity, a.mae), pareto(b.activity, b.mae)
-    if len(pa) < 2 or len(pb) < 2:
+    if len(pa) == 0 or len(pb) == 0:
         return {"mae_ratio": None, "activity_ratio": None}
     la, ma = np.log(a.activity[pa]), np.log(a.mae[pa])
     lb, mb = np.log(b.activity[pb]), np.log(b.mae[pb])

@@ -305,7 +305,10 @@ def verdict_section(out: Path) -> str | None:
         return None
     import pyarrow.parquet as pq
 
-    ens = ensemble_from_rows(pq.read_table(path).to_pylist())
+    try:
+        ens = ensemble_from_rows(pq.read_table(path).to_pylist())
+    except (OSError, ValueError, KeyError) as exc:  # not a front's table: say so where the verdict would be
+        return f"## Verdict\n\nNo verdict: {path} is not the table of a front ({type(exc).__name__}: {str(exc)[:200]}).\n"
     v, _ = study_verdict(ens)
     return "\n".join(["## Verdict: AFSMC against SMC over their fronts", "",
                       f"From `heli-afsmc study front` ({FRONT_PARQUET} in this directory): both controllers at "

@@ -104,6 +104,9 @@ def test_comparison_leads_with_the_verdict_of_the_front(two_workers):
     md = comparison_markdown({}, verdict=section)
     assert md.index("## Verdict") < md.index("## One gain point") < md.index("## Whole flight")
     assert fr.verdict_section(two_workers / "nothing") is None
+    (tmp := two_workers / "broken").mkdir(exist_ok=True)
+    (tmp / fr.FRONT_PARQUET).write_bytes(b"not parquet")
+    assert "No verdict: " in fr.verdict_section(tmp)  # a damaged table is said, compare still writes its report
 
 
 @pytest.mark.parametrize("args, words", [

@@ -295,7 +295,9 @@ def verdict_lines(v: Verdict | None, ens: Ensemble) -> list[str]:
         lo, hi = v.activity_overlap
         word = "lower" if v.mae_ratio_interval and v.mae_ratio_interval[1] < 1 else (
             "higher" if v.mae_ratio_interval and v.mae_ratio_interval[0] > 1 else "not distinguishable from SMC's")
-        lines.append(f"- At matched activity ({lo:.3g} to {hi:.3g}, the range both fronts cover): AFSMC's MAE after 15 s is "
+        where = (f"({lo:.3g} to {hi:.3g}, the range both fronts cover)" if hi > lo else
+                 f"(activity {lo:.3g} only: one front has a single non-dominated point)")
+        lines.append(f"- At matched activity {where}: AFSMC's MAE after 15 s is "
                      f"{v.mae_ratio:.3g} x SMC's (geometric mean over the range; 95 % interval "
                      + (f"{v.mae_ratio_interval[0]:.3g} to {v.mae_ratio_interval[1]:.3g}" if v.mae_ratio_interval else "n/a")
                      + f"; from {v.mae_ratio_span[0]:.3g} to {v.mae_ratio_span[1]:.3g} across the range): {word}"
@@ -304,7 +306,8 @@ def verdict_lines(v: Verdict | None, ens: Ensemble) -> list[str]:
         lines.append("- Matched MAE: the fronts share no range of MAE, so no activity ratio at matched MAE exists.")
     else:
         lo, hi = v.mae_overlap
-        lines.append(f"- At matched MAE ({1e3 * lo:.3g} to {1e3 * hi:.3g} mm): AFSMC's activity is {v.activity_ratio:.3g} x SMC's "
+        where = f"({1e3 * lo:.3g} to {1e3 * hi:.3g} mm)" if hi > lo else f"({1e3 * lo:.3g} mm only: one front has a single point)"
+        lines.append(f"- At matched MAE {where}: AFSMC's activity is {v.activity_ratio:.3g} x SMC's "
                      "(95 % interval " + (f"{v.activity_ratio_interval[0]:.3g} to {v.activity_ratio_interval[1]:.3g}"
                                            if v.activity_ratio_interval else "n/a")
                      + f"; from {v.activity_ratio_span[0]:.3g} to {v.activity_ratio_span[1]:.3g} across the range).")

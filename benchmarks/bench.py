@@ -671,6 +671,19 @@ def _by_hand(path: Path) -> str:
     return "\n" + text[i:] if i >= 0 else ""
 
 
+def front_section(f: dict) -> list[str]:
+    """BENCHMARKS.md's lines for one :func:`_front` result."""
+    return ["", f"## Front throughput ({f['flights']} flights of {f['duration_s']:.0f} s: both controllers x {f['scales']} scales "
+            f"x {f['plants']} plants of `heli-afsmc study front`)", "",
+            "| engine | wall (s) | flights per s |", "|---|---|---|",
+            f"| one after another in one process | {f['serial_s']:.2f} | {f['serial_flights_per_s']:.2f} |",
+            f"| LocalCluster, {f['workers']} workers, {f['tasks']} batched tasks | {f['parallel_s']:.2f} | "
+            f"{f['parallel_flights_per_s']:.2f} |", "",
+            f"Parallel efficiency (serial / (workers x parallel)): {100 * f['efficiency']:.0f} %; rows identical: "
+            f"{f['rows_identical']}; load average at the end of the run {', '.join(f'{v:.1f}' for v in f['load_average'])} "
+            "(1, 5, 15 min). Excludes the cluster's start and the kernels' warm-up."]
+
+
 def report(r: dict) -> str:
     m = r["machine"]
     g = r["graph_split"]
@@ -783,16 +796,7 @@ def report(r: dict) -> str:
                   f"{w['warm_in_process_s']:.2f} s), registering the warm-up plugin {w['plugin_register_s']:.1f} s. "
                   "Throughput excludes the start and the warm-up."]
     if "front_2_workers" in r:
-        f = r["front_2_workers"]
-        lines += ["", f"## Front throughput ({f['flights']} flights of {f['duration_s']:.0f} s: both controllers x {f['scales']} scales "
-                  f"x {f['plants']} plants of `heli-afsmc study front`)", "",
-                  "| engine | wall (s) | flights per s |", "|---|---|---|",
-                  f"| one after another in one process | {f['serial_s']:.2f} | {f['serial_flights_per_s']:.2f} |",
-                  f"| LocalCluster, {f['workers']} workers, {f['tasks']} batched tasks | {f['parallel_s']:.2f} | "
-                  f"{f['parallel_flights_per_s']:.2f} |", "",
-                  f"Parallel efficiency (serial / (workers x parallel)): {100 * f['efficiency']:.0f} %; rows identical: "
-                  f"{f['rows_identical']}; load average during the run {', '.join(f'{v:.1f}' for v in f['load_average'])} "
-                  "(1, 5, 15 min). Excludes the cluster's start and the kernels' warm-up."]
+        lines += front_section(r["front_2_workers"])
     lines += ["", "## Live view (in-process graph, lockstep, AFSMC, 10 s; ticks of sim seconds 1-10)", "",
               "| configuration | wall us per tick | process CPU us per tick |", "|---|---|---|"]
     for key, label in (("live_off", "no live view"), ("live_server", "`--live`, no client connected"),

@@ -1,15 +1,20 @@
 """Network defaults applied by every heli-afsmc process before it touches DDS, and the executor choice.
 
 DDS must never leave this machine: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps discovery
-and traffic on loopback. A value already set in the environment wins, except that an empty
-value is treated as unset. Pure: imports nothing from ROS.
+and traffic on loopback. ``FASTRTPS_DEFAULT_PROFILES_FILE`` is the project's Fast DDS profile
+(:data:`FASTDDS_PROFILE`), which keeps Fast DDS's busy-waiting sender thread off SCHED_FIFO
+(:mod:`heli_common.scheduling`). A value already set in the environment wins, except that an
+empty value is treated as unset. Pure: imports nothing from ROS.
 """
 
 from __future__ import annotations
 
 import os
+from importlib.resources import files
 
-DEFAULTS = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+FASTDDS_PROFILE = str(files("heli_common").joinpath("config", "fastdds.xml"))
+"""The Fast DDS XML profile every heli-afsmc process loads (its comment says why)."""
+DEFAULTS = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "FASTRTPS_DEFAULT_PROFILES_FILE": FASTDDS_PROFILE}
 
 EXECUTOR_ENV = "HELI_AFSMC_EXECUTOR"
 """``single`` spins the node on rclpy's SingleThreadedExecutor; unset (or anything else), on

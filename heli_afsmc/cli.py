@@ -17,6 +17,7 @@ import math
 import signal
 import sys
 import threading
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -180,22 +181,31 @@ def fly(args) -> dict:
             with _as_cli_error(ValueError, BagWriteError):
                 write_offline_bag(out / "flight.mcap", record, scenario, args.controller)
     else:
-        from heli_afsmc.engines.graph import fly_graph
+        from heli_afsmc.engines.graph import FlightStalledError, fly_graph
 
         try:
-            with _as_cli_error(RuntimeError, OSError, ValueError, ArithmeticError):
+            with _as_cli_error(OSError, ValueError, ArithmeticError):
                 res = fly_graph(scenario, args.controller, out, params_file=args.params, pace=args.pace,
                                 processes=args.engine == "processes", progress=progress.update, executor=args.executor,
                                 live_port=args.live, fifo_priority=fifo_priority)
+        except FlightStalledError as exc:  # its nodes were stopped and the bag finalised: keep what was flown, say so
+            progress.done()
+            metrics = _metrics_of_interrupted(out, scenario.rates.control_hz, exc.stall.to_dict(), quiet=True)
+            rt = ((metrics or {}).get("realtime") or {}).get("realtime_factor")
+            raise CliError(str(exc) + (f"; {rt:.2f}x real time over the whole flight" if rt is not None else "")
+                           + (f"; wrote {out / 'metrics.json'}" if metrics else "")) from None
+        except RuntimeError as exc:
+            raise CliError(str(exc)) from exc
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the bag was finalised; keep what was flown
             progress.done()
-            _metrics_of_interrupted(out)
+            _metrics_of_interrupted(out, scenario.rates.control_hz)
             raise
         progress.done()
         from heli_afsmc.bag import flight_info, metrics_from_bag
 
         # Exactly what `heli-afsmc metrics BAG` computes (the record was just read from the bag).
         metrics = metrics_from_bag(res.bag_path, (res.record, flight_info(res.bag_path)))
+        _whole_flight_realtime(out, metrics, scenario.rates.control_hz)
         metrics["wall_time_s"] = res.wall_time_s
         if res.memory:
             metrics["memory"] = res.memory
@@ -221,19 +231,48 @@ def fly(args) -> dict:
     return metrics
 
 
-def _metrics_of_interrupted(out: Path) -> None:
-    """metrics.json from the bag of an interrupted graph flight, marked ``interrupted``; nothing if it has no flight yet."""
+def _metrics_of_interrupted(out: Path, control_hz: int, stalled: dict | None = None, quiet: bool = False) -> dict | None:
+    """metrics.json from the bag of an interrupted (or, with ``stalled``, a stalled) graph flight,
+    marked ``interrupted``, its real-time figures over its whole wall time up to now; None if it has
+    no flight yet. ``quiet``: no summary line (the caller says what happened)."""
     from heli_afsmc.bag import BagError, load_flight, metrics_from_bag
 
+    end_ns = time.monotonic_ns()
     bag = out / "flight.mcap"
     try:
         record, info = load_flight(bag)
     except BagError:
-        return
+        return None
     record.duration_s = None  # what was flown, not a flight that stopped early by itself
     metrics = metrics_from_bag(bag, (record, info)) | {"interrupted": True}
+    _whole_flight_realtime(out, metrics, control_hz, end_ns, stalled)
     _write_json(out / "metrics.json", metrics)
-    print(_summary(out, metrics))
+    if not quiet:
+        print(_summary(out, metrics))
+    return metrics
+
+
+def _whole_flight_realtime(out: Path, metrics: dict, control_hz: int, end_ns: int | None = None, stalled: dict | None = None) -> None:
+    """``metrics["realtime"]`` over the flight's whole wall time, from the plant's progress board:
+    first step to last for a flight that ended by itself, to ``end_ns`` for one that was stopped (a
+    stalled or interrupted flight never reads as keeping time); ``stalled`` goes in as ``realtime.stalled``."""
+    from heli_afsmc.engines.graph import PROGRESS_FILE
+    from heli_common.flightwatch import ProgressBoard, whole_flight_timing
+
+    realtime = metrics.get("realtime")
+    path = out / PROGRESS_FILE
+    if realtime is None or not path.exists() or path.stat().st_size == 0:
+        return
+    board = ProgressBoard(path)
+    try:
+        figures = whole_flight_timing(board.read(), control_hz, end_ns or time.monotonic_ns())
+    finally:
+        board.close()
+    if figures is not None:
+        realtime.update(ticks=figures["ticks"], sim_time_s=figures["sim_time_s"], wall_time_s=figures["wall_time_s"],
+                        realtime_factor=figures["realtime_factor"])
+    if stalled is not None:
+        realtime["stalled"] = stalled
 
 
 def _adaptation(record, config, scenario, rise_time_s) -> dict:

@@ -21,5 +21,8 @@ SIM_SPECS = scenario_specs() + [
     ParamSpec("stale_hold_s", "float", 0.02, "Paced: sim seconds without a command before the failsafe warns that it holds the last one",
               0.0, 3600.0),
     ParamSpec("max_command_age_s", "float", 0.1, "Paced: commands older than this (sim s) are dropped, never applied", 0.0, 3600.0),
+    ParamSpec("stall_timeout_s", "float", 2.0, "Paced: wall seconds without a step before the flight ends as stalled", 0.1, 3600.0),
+    ParamSpec("progress_file", "str", "", "Where the plant keeps its tick and step times for its supervisor "
+              "(heli_common.flightwatch.ProgressBoard; empty: nowhere)", read_only=True),
     ParamSpec("stale_trim_s", "float", 0.05, "Paced: sim seconds without a command before the failsafe applies hover trim", 0.0, 3600.0),
 ]

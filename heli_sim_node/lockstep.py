@@ -15,6 +15,8 @@ from enum import Enum
 
 import numpy as np
 
+from heli_common.flightwatch import Stall
+
 
 class StartDecision(Enum):
     WAIT = "wait"
@@ -185,14 +187,17 @@ class LatencyLog:
                 f"over {len(lat)} ticks")
 
 
-def timekeeping(pace: float, ticks: int, control_hz: int, wall_s: float, latency: LatencyLog, failsafe: FailsafeCounts) -> dict:
+def timekeeping(pace: float, ticks: int, control_hz: int, wall_s: float, latency: LatencyLog, failsafe: FailsafeCounts,
+                stalled: dict | None = None) -> dict:
     """How a flight kept time: the figures the plant reports on ``/diagnostics`` and a flight's
     ``metrics.json`` carries as ``realtime`` (names and units in the README).
 
-    ``wall_s`` is the wall time from the first step to the last; ``ticks`` the control ticks stepped."""
+    ``wall_s`` is the wall time from the first step to the last (for a stalled flight, to when the
+    stall was found); ``ticks`` the control ticks stepped; ``stalled`` None, or where and for how
+    long the flight stopped stepping (:meth:`heli_common.flightwatch.Stall.to_dict`)."""
     sim_s = ticks / control_hz
     figures = {"pace": float(pace), "ticks": int(ticks), "sim_time_s": sim_s, "wall_time_s": float(wall_s),
-               "realtime_factor": sim_s / wall_s if wall_s > 0 else None}
+               "realtime_factor": sim_s / wall_s if wall_s > 0 else None, "stalled": stalled}
     figures |= latency.figures(1_000_000_000 // control_hz)
     figures |= {"failsafe_hold_events": failsafe.hold_events, "failsafe_hold_s": failsafe.hold_s,
                 "failsafe_trim_events": failsafe.trim_events, "failsafe_trim_s": failsafe.trim_s}
@@ -204,6 +209,8 @@ def behind(figures: dict, tolerance: float = 0.99) -> str | None:
     ``tolerance`` x pace) or some ticks got no command; None otherwise, and for lockstep."""
     if not figures.get("pace") or figures.get("realtime_factor") is None:
         return None
+    if figures.get("stalled"):
+        return Stall(**figures["stalled"]).message() + f"; {figures['realtime_factor']:.2f}x real time over the whole flight"
     missing = figures["ticks"] - figures["ticks_commanded"]
     if figures["realtime_factor"] >= tolerance * figures["pace"] and missing <= 0 and not figures["failsafe_hold_events"]:
         return None
@@ -232,6 +239,7 @@ class FlightTiming:
     start_timeout_s: float
     retry_s: float
     lockstep_timeout_s: float
+    stall_timeout_s: float
     stale_hold_s: float
     stale_trim_s: float
     max_command_age_s: float
@@ -264,6 +272,8 @@ class PlantFlight:
         self.failsafe = PacedFailsafe(rates.control_hz, timing.stale_hold_s, timing.stale_trim_s, timing.max_command_age_s)
         self.latency = LatencyLog(self.n_ticks)
         self._wall_span: list[float] = []  # wall time of the first step, and of the last once the flight ends
+        self._last_step_wall = now_wall
+        self.stalled: dict | None = None  # paced: where and for how long the flight stopped stepping (check_stall)
 
     def stamp_ns(self) -> int:
         """Sim time of the current tick, ns."""
@@ -281,6 +291,7 @@ class PlantFlight:
         if decision is StartDecision.START:
             self.started = True
             self._wall_span = [now_wall]
+            self._last_step_wall = now_wall
             self.watchdog.progressed(now_wall)
             self.failsafe.restart(self.tick)
         elif decision is StartDecision.TIMEOUT:
@@ -294,6 +305,20 @@ class PlantFlight:
             self.fail(f"lockstep: no actuator command for t = {self.stamp_ns() / 1e9:.3f} s within "
                       f"{self.timing.lockstep_timeout_s} s; a node of the graph is missing or dead")
         return decision
+
+    def check_stall(self, now_wall: float) -> bool:
+        """Paced, before a timer step at ``now_wall``: True (the flight ended, :attr:`error` and
+        :attr:`stalled` say where) if no step was taken for ``stall_timeout_s`` of wall time; the
+        plant then holds its failsafe, the hover trim."""
+        quiet = now_wall - self._last_step_wall
+        self._last_step_wall = now_wall
+        if quiet < self.timing.stall_timeout_s:
+            return False
+        stall = Stall(self.tick / self.control_hz, quiet, self.timing.stall_timeout_s)
+        self.stalled = stall.to_dict()
+        self.sim.set_command(self.sim.trim)
+        self.fail(stall.message().split(";")[0])
+        return True
 
     def command(self, ns: int, ua, wall_ns: int) -> CommandOutcome:
         """An actuator command ``ua`` (4,) stamped ``ns`` arrived at ``wall_ns``."""
@@ -310,6 +335,7 @@ class PlantFlight:
             return CommandOutcome.IGNORED
         self.sim.set_command(ua)
         self.watchdog.progressed(wall_ns / 1e9)
+        self._last_step_wall = wall_ns / 1e9
         return CommandOutcome.STEP
 
     def paced_failsafe(self) -> FailsafeMode | None:
@@ -333,6 +359,11 @@ class PlantFlight:
         self.error = reason
         self.finished = True
 
+    def wall_span_ns(self) -> tuple[int, int]:
+        """Wall times (ns) of the first step and of the last one so far."""
+        span = self._wall_span
+        return int(span[0] * 1e9), int((span[1] if len(span) > 1 else self._last_step_wall) * 1e9)
+
     def close_wall_span(self, now_wall: float) -> None:
         """The flight has ended and its last messages are out: the wall time it took ends now."""
         if self.finished and len(self._wall_span) == 1:
@@ -342,7 +373,7 @@ class PlantFlight:
         """How the flight keeps (kept) time so far: :func:`timekeeping`."""
         span = self._wall_span
         wall_s = 0.0 if not span else (span[1] if len(span) > 1 else now_wall) - span[0]
-        return timekeeping(self.pace, self.tick, self.control_hz, wall_s, self.latency, self.failsafe.counts)
+        return timekeeping(self.pace, self.tick, self.control_hz, wall_s, self.latency, self.failsafe.counts, self.stalled)
 
     def summary(self, now_wall: float) -> str:
         """The flight's end, one log line: how it kept time."""

@@ -24,6 +24,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
+from heli_common.flightwatch import STALLED_EXIT, ProgressBoard
 from heli_common.ros import messages, qos, topics
 from heli_common.ros.diagnostics import InputGuard
 from heli_common.ros.matching import MatchTable, parse_required
@@ -51,6 +52,7 @@ class HeliSimNode(Node):
                                   self._wall())
         self._waiting: list[tuple[int, Future]] = []
         self._reported = False  # the end of the flight logged and published
+        self.board = ProgressBoard(self.params["progress_file"], writer=True) if self.params["progress_file"] else None
 
         def publisher(msg_type, topic, profile=qos.FLIGHT_DATA):
             return self.create_publisher(msg_type, topic, profile, event_callbacks=qos.publisher_events())
@@ -108,7 +110,15 @@ class HeliSimNode(Node):
         self.flight.advance()
         if not self.flight.error:
             self._publish_state()
+        self._post_progress()
         self._ended()
+
+    def _post_progress(self) -> None:
+        """The tick and step times on the progress board (the supervisor's stall watch reads them)."""
+        if self.board is not None and self.flight.started:
+            first, last = self.flight.wall_span_ns()
+            stalled = int(self.flight.stalled["for_s"] * 1e9) if self.flight.stalled else 0
+            self.board.write(self.flight.tick, first, last, self.flight.finished, stalled)
 
     def _ended(self) -> None:
         """Once the flight has ended: its timekeeping goes out on /diagnostics (the recorder keeps
@@ -116,6 +126,7 @@ class HeliSimNode(Node):
         if self.flight.finished and not self._reported:
             self._reported = True
             self.flight.close_wall_span(self._wall())
+            self._post_progress()
             if self.flight.error:
                 self.get_logger().error(self.flight.error)
             self.guard.publish()
@@ -144,6 +155,7 @@ class HeliSimNode(Node):
         if decision is StartDecision.START:
             self.get_logger().info(f"flight started: {self.flight.n_ticks} ticks, pace {self.flight.pace:g}")
             self._publish_state()
+            self._post_progress()
         self._ended()
 
     def _lockstep_watch(self) -> None:
@@ -177,6 +189,10 @@ class HeliSimNode(Node):
         if not self.flight.started:
             self._start()
             return
+        if self.flight.check_stall(self._wall()):
+            self._post_progress()
+            self._ended()
+            return
         began = self.flight.paced_failsafe()
         if began is not None:
             age = f"no actuator command for {self.flight.failsafe.age_s(self.flight.tick):.2f} s of sim time"
@@ -193,6 +209,8 @@ def _fly(node: HeliSimNode, executor) -> int:
         executor.spin_once(timeout_sec=0.1)
     node.flush_outputs()
     node.get_logger().info(node.flight.latency.summary())
+    if node.flight.stalled:
+        return STALLED_EXIT
     return 1 if node.flight.error else 0
 
 

@@ -81,7 +81,7 @@ def test_latency_log_counts_each_tick_once_and_keeps_the_first_send():
 
 # -- PlantFlight: the whole flight's rules on a real (pure) simulator, wall times given by hand --
 
-TIMING = FlightTiming(start_settle_s=0.3, start_timeout_s=5.0, retry_s=1.0, lockstep_timeout_s=10.0, stale_hold_s=0.02,
+TIMING = FlightTiming(start_settle_s=0.3, start_timeout_s=5.0, retry_s=1.0, lockstep_timeout_s=10.0, stall_timeout_s=2.0, stale_hold_s=0.02,
                       stale_trim_s=0.05, max_command_age_s=0.1)
 UA = (0.9, 2.9, 0.01, -0.01)
 

@@ -32,11 +32,12 @@ import psutil
 import yaml
 
 from heli_afsmc.analysis.metrics import FlightRecord
-from heli_common.paramspec import DEFAULT_PARAMS_FILE, FLIGHT_NODES
+from heli_common.flightwatch import STALLED_EXIT, ProgressBoard, Stall, StallWatch, demote
+from heli_common.paramspec import DEFAULT_PARAMS_FILE, FLIGHT_NODES, load_node_parameters
 from heli_common.ros import rosenv, topics
 from heli_common.ros.rosenv import apply_network_defaults
 from heli_common.scenario import Scenario, scenario_to_parameters
-from heli_common.scheduling import DEFAULT_FIFO_PRIORITY, FIFO_ENV, fifo_refused, parse_priority, set_default, set_fifo
+from heli_common.scheduling import DEFAULT_FIFO_PRIORITY, FIFO_ENV, fifo_refused, parse_priority, set_fifo
 
 # Every consumer of every topic (recorder included) must be there before the first step.
 REQUIRED = ",".join(f"{t}={n}" for t, n in (
@@ -45,10 +46,90 @@ REQUIRED = ",".join(f"{t}={n}" for t, n in (
     (topics.REF_ACCEL, 2), (topics.VIRTUAL_CONTROL, 2), (topics.ACTUATORS, 2), (topics.DIAGNOSTICS, 1),
     (topics.ACTUATORS_APPLIED, 1)))
 NODES = FLIGHT_NODES
-# Paced, the nodes of a tick's chain run on SCHED_FIFO; the recorder (and a live view) stay on the
-# default scheduler: off the chain, and the recorder's 1 s of history (qos.FLIGHT_DATA) covers the
-# time it waits behind it.
+# Paced, the nodes of a tick's chain run on SCHED_FIFO, and the recorder one level below them: it
+# runs whenever the chain waits. On the default scheduler, behind a loaded machine's other jobs, it
+# fell seconds behind, the writers' shared-memory buffers it still held filled up, and the writers'
+# deliveries went to Fast DDS's sender thread, whose retries then held the writers' locks
+# (heli_common/config/fastdds.xml). A live view stays on the default scheduler.
 FIFO_NODES = NODES[:4]
+RECORDER = NODES[4]
+
+
+PROGRESS_FILE = "flight.progress"  # the plant's progress board in a flight's directory (heli_common.flightwatch)
+GUARD_PRIORITY_ABOVE = 1  # the starvation guard runs this many SCHED_FIFO levels above the flight's nodes
+
+
+class FlightStalledError(RuntimeError):
+    """A paced flight stopped stepping (:class:`heli_common.flightwatch.Stall`); its nodes were stopped."""
+
+    def __init__(self, stall: Stall) -> None:
+        super().__init__(stall.message())
+        self.stall = stall
+
+
+class PacedWatch:
+    """A supervisor's watch over a flight: the stall watch on the plant's progress board (paced
+    flights) and the starvation guard process beside SCHED_FIFO nodes (:mod:`heli_common.flightwatch`).
+
+    ``poll()`` between supervision steps raises :class:`FlightStalledError` after putting ``fifo_pids()``
+    back on the default scheduler; ``close()`` ends the guard."""
+
+    def __init__(self, board: Path, pace: float, control_hz: int, stall_s: float, fifo_priority: int) -> None:
+        self.board_path, self.pace, self.control_hz = board, pace, control_hz
+        self.watch = StallWatch(stall_s, control_hz)
+        self.fifo_priority = fifo_priority
+        self._board: ProgressBoard | None = None
+        self._guard: subprocess.Popen | None = None
+        self.fifo_pids: list[int] = []
+
+    def guard(self, pids: list[int], window_s: float) -> None:
+        """Start the starvation guard over ``pids`` (only if they run on SCHED_FIFO)."""
+        self.fifo_pids = list(pids)
+        if not self.fifo_priority or not pids:
+            return
+        priority = min(99, self.fifo_priority + GUARD_PRIORITY_ABOVE)
+        self._guard = subprocess.Popen([sys.executable, "-m", "heli_common.flightwatch", "--priority", str(priority),
+                                        "--window", str(window_s), *map(str, pids)], stdin=subprocess.DEVNULL)
+
+    def read(self) -> tuple[int, int, int, bool] | None:
+        if self._board is None:
+            if not self.board_path.exists() or self.board_path.stat().st_size == 0:
+                return None
+            self._board = ProgressBoard(self.board_path)
+        return self._board.read()
+
+    def poll(self) -> None:
+        board = self.read()
+        if self.pace <= 0.0 or board is None:
+            return
+        tick, first, _last, finished = board
+        stall = self.watch.poll(tick, first != 0, finished, time.monotonic_ns())
+        if stall is not None:
+            demote(self.fifo_pids)
+            raise FlightStalledError(stall)
+
+    def plant_stalled(self) -> None:
+        """The plant ended its flight as stalled (it found no step for its stall time itself): raise :class:`FlightStalledError`."""
+        board = self.read()
+        tick = board[0] if board else 0
+        for_s = self._board.stalled_ns() / 1e9 if self._board is not None else self.watch.stall_s
+        raise FlightStalledError(Stall(tick / self.control_hz, for_s, self.watch.stall_s))
+
+    def close(self) -> None:
+        if self._guard is not None and self._guard.poll() is None:
+            self._guard.terminate()
+            self._guard.wait()
+        if self._board is not None:
+            self._board.close()
+
+
+def stall_timeout(params_file: Path, overrides: dict | None) -> float:
+    """The plant's ``stall_timeout_s`` for a flight: its parameter file's, or the override's, or the default."""
+    from heli_sim_node.config import SIM_SPECS
+
+    value = {s.name: s.default for s in SIM_SPECS}["stall_timeout_s"]
+    value = load_node_parameters("heli_sim_node", params_file).get("stall_timeout_s", value)
+    return float(((overrides or {}).get("heli_sim_node") or {}).get("stall_timeout_s", value))
 
 
 @dataclass
@@ -67,7 +148,8 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
     common = scenario_to_parameters(scenario)
     doc = {
         "/**": {"ros__parameters": {k: v for k, v in common.items() if k.startswith("rates.")} | {"use_sim_time": True}},
-        "heli_sim_node": {"ros__parameters": common | {"pace": float(pace), "min_state_subscribers": 2 if recorder else 1,
+        "heli_sim_node": {"ros__parameters": common | {"pace": float(pace), "progress_file": str(out / PROGRESS_FILE),
+                                                       "min_state_subscribers": 2 if recorder else 1,
                                                        "require_subscribers": REQUIRED if recorder else "", "wait_for_recorder": recorder,
                                                        "use_sim_time": False}},
         "trajectory_node": {"ros__parameters": {"scenario.trajectory": scenario.trajectory, "scenario.duration_s": float(scenario.duration_s)}},
@@ -129,17 +211,23 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     base = Path(params_file) if params_file else DEFAULT_PARAMS_FILE
     flight = write_flight_params(out, scenario, controller, pace, bag, processes=processes, overrides=overrides)
     fifo = paced_fifo_priority(fifo_priority, pace)
+    (out / PROGRESS_FILE).unlink(missing_ok=True)
+    watch = PacedWatch(out / PROGRESS_FILE, pace, scenario.rates.control_hz, stall_timeout(base, overrides), fifo)
     start = time.perf_counter()
     memory = None
-    if processes:
-        _run_processes(base, flight, scenario, progress, domain_id, fault, pace, live_port, fifo)
-    else:
-        set_fifo(fifo)
-        try:
-            memory = _run_in_process(base, flight, scenario, progress, domain_id, fault, executor, live_port, on_live)
-        finally:
-            if fifo:
-                set_default()
+    try:
+        if processes:
+            _run_processes(base, flight, scenario, progress, domain_id, fault, pace, live_port, fifo, watch)
+        else:
+            set_fifo(fifo)
+            try:
+                watch.guard([os.getpid()] if fifo else [], watch.watch.stall_s)
+                memory = _run_in_process(base, flight, scenario, progress, domain_id, fault, executor, live_port, on_live, watch)
+            finally:
+                if fifo:
+                    demote([os.getpid()])
+    finally:
+        watch.close()
     wall = time.perf_counter() - start
     return GraphResult(read_record(bag, scenario.duration_s), wall, bag, memory)
 
@@ -156,8 +244,18 @@ def paced_fifo_priority(priority: int, pace: float) -> int:
 
 
 def node_process_env(env: dict, name: str, fifo_priority: int) -> dict:
-    """A node process's environment: ``fifo_priority`` for the nodes of the tick's chain."""
-    return env | {FIFO_ENV: str(fifo_priority if name in FIFO_NODES else 0)}
+    """A node process's environment: ``fifo_priority`` for the nodes of the tick's chain, one
+    level less for the recorder (0 stays 0: the default scheduler)."""
+    return env | {FIFO_ENV: str(node_fifo_priority(name, fifo_priority))}
+
+
+def node_fifo_priority(name: str, fifo_priority: int) -> int:
+    """The SCHED_FIFO priority of node ``name`` in a flight at ``fifo_priority`` (0: the default scheduler)."""
+    if not fifo_priority:
+        return 0
+    if name == RECORDER:
+        return max(1, fifo_priority - 1)
+    return fifo_priority if name in FIFO_NODES else 0
 
 
 def resolve_executor(executor: str | None) -> str:
@@ -205,7 +303,7 @@ def _deliver(signum: int, before: dict) -> None:
 
 
 def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None,
-                    executor: str = "events", live_port: int | None = None, on_live=None) -> dict:
+                    executor: str = "events", live_port: int | None = None, on_live=None, watch: PacedWatch | None = None) -> dict:
     import rclpy
     from rclpy.context import Context
 
@@ -252,6 +350,8 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
                     ex.spin_until_future_complete(milestone, timeout_sec=0.1)
                 while pending:
                     _deliver(pending.pop(0), before)
+                if watch is not None:
+                    watch.poll()
                 if fault is not None:
                     fault(by_name, ex)
                 last_topics = (topics.POSE, topics.GROUND_TRUTH_POSE, topics.REF_POSE, topics.DIAGNOSTICS)
@@ -262,6 +362,8 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
                     rss.append(proc.memory_info().rss)
                     if progress is not None:
                         progress(plant_flight.tick / scenario.rates.control_hz, time.perf_counter() - wall0)
+            if plant_flight.stalled and watch is not None:
+                watch.plant_stalled()
             if plant_flight.error:
                 raise RuntimeError(f"flight stopped: {plant_flight.error}")
             if not plant_flight.finished:
@@ -302,7 +404,7 @@ def console_script(name: str) -> list[str]:
 
 
 def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domain_id: int | None, fault=None, pace: float = 0.0,
-                   live_port: int | None = None, fifo_priority: int = 0) -> None:
+                   live_port: int | None = None, fifo_priority: int = 0, watch: PacedWatch | None = None) -> None:
     env = apply_network_defaults(dict(os.environ))
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
@@ -324,9 +426,13 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
             print(f"live view: ws://127.0.0.1:{live_port} (Foxglove: Open connection -> Foxglove WebSocket)", file=sys.stderr, flush=True)
         for name in NODES:
             spawn(name)
+        if watch is not None:
+            watch.guard([p.pid for n, p in procs.items() if node_fifo_priority(n, fifo_priority)], watch.watch.stall_s)
         sim = procs["heli_sim_node"]
         deadline = time.monotonic() + 3600.0
         while sim.poll() is None:
+            if watch is not None:
+                watch.poll()
             if fault is not None:
                 fault(procs, spawn)
             for name, p in procs.items():
@@ -335,10 +441,13 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
             if time.monotonic() > deadline:
                 raise RuntimeError("flight did not finish within an hour")
             time.sleep(0.05)  # supervising OS processes (not in the control path)
+        if watch is not None and sim.returncode == STALLED_EXIT:
+            watch.plant_stalled()
         if sim.returncode != 0:
             raise RuntimeError(f"heli_sim_node failed (status {sim.returncode}); see {flight.parent / 'heli_sim_node.log'}")
         time.sleep(0.5)  # let the recorder take the last messages before it is stopped
     finally:
+        demote(p.pid for p in procs.values())  # off SCHED_FIFO before anything else: a node that spins cannot hold a core while it is stopped
         stop_processes(procs.values())
         for f in logs.values():
             f.close()

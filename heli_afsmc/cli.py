@@ -739,6 +739,10 @@ def main(argv: list[str] | None = None) -> int:
         print("heli-afsmc: error: --duration must be positive", file=sys.stderr)
         return 2
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() else None
+    if previous is not None and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        # A shell starts a background job (`heli-afsmc up &` in a script) with SIGINT ignored:
+        # SIGINT stops a flight there as it does in the foreground, and as SIGTERM does.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         args.func(args)
     except CliError as exc:

@@ -1,7 +1,7 @@
 """The jobs of the ros2 CLI that the PyPI wheels lack: start the graph (a launch file), parameters, the graph's shape.
 
 ``heli-afsmc up`` starts every node as its own process (as ``ros2 launch`` would) with each log
-line prefixed by the node's name, until the flight ends or Ctrl-C stops them all;
+line prefixed by the node's name, until the flight ends or Ctrl-C (SIGINT or SIGTERM) stops them all;
 ``heli-afsmc param get|set|describe`` calls a running node's parameter services;
 ``heli-afsmc graph`` lists the nodes, topics, types, publishers and subscribers it discovers.
 """
@@ -19,7 +19,18 @@ from pathlib import Path
 
 import yaml
 
-from heli_afsmc.engines.graph import console_script, node_process_env, stop_processes
+from heli_afsmc.engines.graph import (
+    NODE_PROCESS_GROUP,
+    PROGRESS_FILE,
+    FlightStalledError,
+    PacedWatch,
+    console_script,
+    node_fifo_priority,
+    node_process_env,
+    stall_timeout,
+    stop_processes,
+)
+from heli_common.flightwatch import STALLED_EXIT, demote
 from heli_common.ros.rosenv import apply_network_defaults
 
 NODES_IN_START_ORDER = ("heli_bag_recorder", "trajectory_node", "heli_inverter_node", "heli_controller_node", "heli_sim_node")
@@ -46,6 +57,10 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
     env = apply_network_defaults(dict(os.environ))
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)  # each child sets up its own library path
     flight = Path(tempfile.mkdtemp(prefix="heli-afsmc-up-")) / "up_params.yaml"
+    sim_params = overrides.setdefault("heli_sim_node", {})
+    sim_params["progress_file"] = str(flight.parent / PROGRESS_FILE)
+    watch = PacedWatch(flight.parent / PROGRESS_FILE, float(sim_params.get("pace", 0.0)), int(sim_params.get("rates.control_hz", 500)),
+                       stall_timeout(params, overrides), fifo_priority)
     flight.write_text(yaml.safe_dump({node: {"ros__parameters": p} for node, p in overrides.items()}, sort_keys=False))
     args = ["--ros-args", "--params-file", str(params), "--params-file", str(flight)]
     names = [n for n in NODES_IN_START_ORDER if record is not None or n != "heli_bag_recorder"]
@@ -54,26 +69,33 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
     try:
         for name in names:
             procs[name] = subprocess.Popen([*console_script(name), *args], env=node_process_env(env, name, fifo_priority),
-                                           stdout=subprocess.PIPE,
-                                           stderr=subprocess.STDOUT, text=True)
+                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **NODE_PROCESS_GROUP)
             t = threading.Thread(target=_pump, args=(name, procs[name].stdout, out), daemon=True)
             t.start()
             pumps.append(t)
+        watch.guard([p.pid for n, p in procs.items() if node_fifo_priority(n, fifo_priority)], watch.watch.stall_s)
         sim = procs["heli_sim_node"]
         while sim.poll() is None:
+            watch.poll()
             for name, p in procs.items():
                 if p.poll() is not None and name != "heli_sim_node":
                     raise RosJobError(f"{name} exited with status {p.returncode} (its log lines above say why)")
             time.sleep(0.1)  # supervising processes, not the control path
         code = sim.returncode
+        if code == STALLED_EXIT:
+            watch.plant_stalled()
         time.sleep(0.5)  # the recorder takes the last messages
         return code
     except KeyboardInterrupt:
         return 130
+    except FlightStalledError as exc:
+        raise RosJobError(str(exc)) from None
     except RuntimeError as exc:  # a console script that is not installed
         raise RosJobError(str(exc)) from None
     finally:
+        demote(p.pid for p in procs.values())  # off SCHED_FIFO before they are stopped
         stop_processes(procs.values())
+        watch.close()
         for t in pumps:
             t.join(timeout=2)
 

@@ -15,6 +15,7 @@ from heli_sim_node.lockstep import (
     StartDecision,
     StartGate,
     WatchdogDecision,
+    behind,
 )
 from heli_sim_node.simulator import Simulator
 
@@ -148,3 +149,21 @@ def test_a_non_finite_plant_state_ends_the_flight_with_an_error():
     flight.advance()
     assert flight.finished and flight.error == "the plant state became non-finite"
     assert flight.timekeeping(1.0)["ticks"] == 1
+
+
+def test_a_paced_flight_that_stops_stepping_ends_as_stalled_on_its_failsafe():
+    flight = plant_flight(pace=1.0, duration_s=30.0)  # started at 0.4 s
+    assert flight.command(0, UA, 0) is CommandOutcome.HELD
+    for k in range(1, 101):  # steps every 2 ms of wall time
+        assert not flight.check_stall(0.4 + k * 0.002)
+        flight.advance()
+    assert not flight.check_stall(0.6 + 1.999)  # just under the stall time: late, not stalled
+    flight.advance()
+    assert flight.check_stall(2.599 + 2.5)
+    assert flight.finished and flight.error == "flight stalled at t = 0.20 s: no step for 2.0 s of wall time"
+    assert flight.stalled == {"at_s": pytest.approx(0.202), "for_s": pytest.approx(2.5), "limit_s": 2.0}
+    np.testing.assert_array_equal(flight.sim.applied(), flight.sim.trim)  # the plant holds its failsafe
+    flight.close_wall_span(5.1)
+    figures = flight.timekeeping(9.0)
+    assert figures["stalled"] == flight.stalled and figures["wall_time_s"] == pytest.approx(4.7)
+    assert behind(figures).startswith("flight stalled at t = 0.20 s: no step for 2.0 s of wall time; ")

@@ -417,8 +417,7 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
             logs[name] = open(flight.parent / f"{name}.log", "ab")
         extra = ["-p", f"port:={live_port}"] if name == "heli_foxglove_bridge" else []
         procs[name] = subprocess.Popen(console_script(name) + args + extra, env=node_process_env(env, name, fifo_priority),
-                                       stdout=logs[name],
-                                       stderr=subprocess.STDOUT)
+                                       stdout=logs[name], stderr=subprocess.STDOUT, **NODE_PROCESS_GROUP)
 
     try:
         if live_port is not None:  # first, so that it sees the latched path and the whole flight
@@ -453,13 +452,22 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
             f.close()
 
 
+# A node process gets a process group of its own: the terminal's Ctrl-C reaches the supervisor
+# only, which stops every node (stop_processes) whether it has finished starting or not.
+NODE_PROCESS_GROUP = {"process_group": 0}
+
+
 def stop_processes(procs) -> None:
-    """Ctrl-C every node process still running (each finalises what it owns: the recorder its bag),
-    then wait for it; one that does not end within 10 s is killed."""
+    """SIGTERM every node process still running (each finalises what it owns: the recorder its bag),
+    then wait for it; one that does not end within 10 s is killed.
+
+    SIGTERM, not SIGINT: a node still importing has no handler yet, and SIGTERM's default action
+    ends it silently where SIGINT's would print a KeyboardInterrupt traceback; once rclpy is
+    initialised its handler ends the node as cleanly as on SIGINT (ROS_NOTES)."""
     procs = list(procs)
     for p in procs:
         if p.poll() is None:
-            p.send_signal(signal.SIGINT)
+            p.send_signal(signal.SIGTERM)
     for p in procs:
         try:
             p.wait(timeout=10)

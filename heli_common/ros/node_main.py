@@ -75,12 +75,14 @@ def spin_node(node_factory, name: str, args=None, run=None) -> int:
         code = (run or spin_until_shutdown)(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:
-        print(f"{name}: {exc}", file=sys.stderr)
-        code = 2
-    except FatalNodeError as exc:
-        print(f"{name}: {exc}", file=sys.stderr)
-        code = 1
+    except Exception as exc:
+        if not rclpy.ok():
+            pass  # a signal shut the context down while the node was starting: what failed then is its echo
+        elif isinstance(exc, (ValueError, FatalNodeError)):
+            print(f"{name}: {exc}", file=sys.stderr)
+            code = 2 if isinstance(exc, ValueError) else 1
+        else:
+            raise
     finally:
         if node is not None:
             node.destroy_node()

@@ -44,6 +44,8 @@ def check_bag(path: Path | str) -> Path:
     A file that starts like MCAP but has no footer is what a killed recorder leaves:
     ``heli-afsmc recover`` rebuilds it."""
     path = Path(path)
+    if path.exists() and not path.is_file() and not path.is_dir():  # a FIFO would wait for a writer forever
+        raise BagError(f"{path} is not a regular file, not an .mcap bag file")
     try:
         with open(path, "rb") as f:
             head = f.read(len(MCAP_MAGIC))

@@ -32,6 +32,7 @@ from heli_afsmc.engines.graph import (
 )
 from heli_common.flightwatch import STALLED_EXIT, demote
 from heli_common.ros.rosenv import apply_network_defaults
+from heli_common.scheduling import hasten_start
 
 NODES_IN_START_ORDER = ("heli_bag_recorder", "trajectory_node", "heli_inverter_node", "heli_controller_node", "heli_sim_node")
 NO_PARAMETER_SERVICES = ("trajectory_node", "heli_bag_recorder")  # their parameters are read-only for a flight
@@ -70,6 +71,8 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
         for name in names:
             procs[name] = subprocess.Popen([*console_script(name), *args], env=node_process_env(env, name, fifo_priority),
                                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **NODE_PROCESS_GROUP)
+            if node_fifo_priority(name, fifo_priority):
+                hasten_start(procs[name].pid)
             t = threading.Thread(target=_pump, args=(name, procs[name].stdout, out), daemon=True)
             t.start()
             pumps.append(t)

@@ -41,6 +41,7 @@ sample and controller, go to ``DIR/sweep.parquet`` and ``DIR/sweep.csv``, and th
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import logging
@@ -241,9 +242,13 @@ def spec_from_dict(data: Any, where: Path | str = ".", source: str = "<spec>") -
     samples, seed = data["samples"], data.get("seed", 0)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise SpecError(f"SPEC key 'samples': expected a positive integer, got {samples!r}")
+    if samples > MAX_SAMPLES:
+        raise SpecError(f"SPEC key 'samples': {samples} is more than the {MAX_SAMPLES} a sweep takes "
+                        f"(checking each sample's scenario alone would take {samples * SAMPLE_CHECK_S / 3600:.0f} h)")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SpecError(f"SPEC key 'seed': expected a non-negative integer, got {seed!r}")
-    base = data.get("scenario") or {}
+    base = data.get("scenario")
+    base = {} if base is None else base  # `scenario:` with nothing after it; an empty list is not a scenario
     if isinstance(base, str):
         p = Path(base) if Path(base).is_absolute() else where / base
         try:
@@ -266,6 +271,11 @@ def spec_from_dict(data: Any, where: Path | str = ".", source: str = "<spec>") -
     if not isinstance(success, Mapping):
         raise SpecError(f"SPEC key 'success': expected a map of metric names to upper bounds, got {success!r}")
     success = {str(k): _finite(f"success.{k}", v) for k, v in success.items()}
+    for name in success:
+        if name not in metric_names():
+            close = difflib.get_close_matches(name, metric_names(), n=1)
+            raise SpecError(f"SPEC key 'success': {name!r} names no metric of a flight"
+                            + (f" (did you mean {close[0]!r}?)" if close else " (see a flight's metrics.json)"))
     controllers, fingerprint = _controllers(data["controllers"], where)
     spec_data = {"samples": samples, "seed": seed, "scenario": base, "dimensions": dims, "seed_keys": seed_keys,
                  "success": success, "controllers": fingerprint}
@@ -274,6 +284,22 @@ def spec_from_dict(data: Any, where: Path | str = ".", source: str = "<spec>") -
     if samples % spec.grid_cells:
         raise SpecError(f"SPEC key 'samples': {samples} is not a multiple of the {spec.grid_cells} grid cells")
     return spec
+
+
+MAX_SAMPLES = 100_000
+SAMPLE_CHECK_S = 0.0044  # drawing and checking one sample's scenario: 4.4 ms measured here (robustness.yaml, a loaded machine)
+
+
+@lru_cache(maxsize=1)
+def metric_names() -> frozenset[str]:
+    """The names a sweep row's metrics have (the SPEC's ``success`` bounds name them): those of a
+    0.05 s offline flight's metrics, flattened as in a row."""
+    from heli_afsmc.analysis.metrics import compute_metrics
+    from heli_afsmc.engines.offline import fly_scenario
+    from heli_controller_node.config import ControllerConfig
+
+    metrics = compute_metrics(fly_scenario(Scenario(duration_s=0.05), ControllerConfig.from_file(None), "smc").record)
+    return frozenset(flatten(metrics | {"wall_time_s": 0.0}))
 
 
 def load_spec(path: Path | str) -> SweepSpec:

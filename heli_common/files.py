@@ -14,10 +14,12 @@ def read_yaml(path: Path | str, what: str, error: type[ValueError] = ValueError)
     Raises
     ------
     error
-        One line when the file cannot be read, is not UTF-8 text or is not valid YAML (with the
+        One line when the file cannot be read (or is no regular file), is not UTF-8 text or is not valid YAML (with the
         line and column of the problem where YAML gives them).
     """
     path = Path(path)
+    if path.exists() and not path.is_file():  # a directory, a FIFO (reading one waits for a writer forever), a device
+        raise error(f"cannot read {what} {path}: not a regular file")
     try:
         return yaml.safe_load(path.read_text())
     except OSError as exc:

@@ -32,6 +32,8 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
+from heli_common.scheduling import reset_nice
+
 STALLED_EXIT = 3  # the plant's exit status when it ended its flight as stalled
 _LAYOUT = struct.Struct("<5q")  # tick, first step ns, last step ns, finished (0/1), stalled for ns (0: not stalled)
 
@@ -149,6 +151,7 @@ def demote(pids) -> int:
                     n += 1
                 except OSError:  # gone meanwhile
                     pass
+                reset_nice(tid)  # a start-up's weight (scheduling.hasten_start) does not come back with the default policy
     return n
 
 

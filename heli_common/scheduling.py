@@ -3,9 +3,14 @@
 Paced, the graph's five Python processes share two cores with everything else, and under the
 default scheduler a tick's chain (plant -> trajectory -> controller -> inverter -> plant) waits
 behind whatever else is runnable: BENCHMARKS.md has the flights with and without. On SCHED_FIFO
-a node runs as soon as its message arrives. It is safe to ask for: the nodes block in rcl_wait
-between messages, and the kernel's real-time throttling (``kernel.sched_rt_runtime_us``, 95 % by
-default) keeps a runaway process from starving the machine. Where the OS refuses (no
+a node runs as soon as its message arrives. The nodes block in rcl_wait between messages, but a
+thread that spins on SCHED_FIFO keeps its core from everything of lower or equal priority, and the
+kernel's real-time throttling (``kernel.sched_rt_runtime_us``, 95 % by default) leaves the rest of
+the machine 5 %: Fast DDS 2.14's sender thread (dds.asyn) does spin when a writer's sample is being
+removed while it delivers, and two such spinners on two cores kept the very threads they waited for
+off the CPU for 16 minutes (issue 22). So that thread runs on the default scheduler
+(``heli_common/config/fastdds.xml``), and whatever else might spin is bounded from outside: the
+starvation guard and the stall watch of :mod:`heli_common.flightwatch`. Where the OS refuses (no
 CAP_SYS_NICE, an RLIMIT_RTPRIO of 0), the process says so in one line and flies on the default
 scheduler.
 """
@@ -33,6 +38,7 @@ def parse_priority(text: str | int | None) -> int:
 def set_fifo(priority: int) -> str | None:
     """Put this process, and every thread it starts from now on, on SCHED_FIFO at ``priority``
     (0 leaves the scheduler alone). Returns None, or why the OS refused."""
+    reset_nice()  # the start-up's weight (hasten_start) ends here, whatever the policy
     if priority == 0:
         return None
     try:
@@ -40,6 +46,30 @@ def set_fifo(priority: int) -> str | None:
     except OSError as exc:
         return f"SCHED_FIFO priority {priority} is not permitted here ({exc.strerror or exc}); running on the default scheduler"
     return None
+
+
+START_NICE = -20
+"""The nice value a paced flight's node processes start with, until they take SCHED_FIFO
+(:func:`hasten_start`): a loaded machine (load 23) took 7.7 s of wall time for the 1.1 s of CPU a
+node's imports need at nice 0, which made a paced flight's start take 40 s."""
+
+
+def hasten_start(pid: int) -> None:
+    """Give a freshly started node process :data:`START_NICE` for its start-up (where the OS
+    permits it; else nothing). The default scheduler still shares the machine: the process is
+    weighted, not on a real-time policy. :func:`set_fifo` and :func:`reset_nice` end it."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, START_NICE)
+    except OSError:
+        pass
+
+
+def reset_nice(tid: int = 0) -> None:
+    """Thread ``tid`` (0: the calling one) back at nice 0 (raising a nice value needs no privilege)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, tid, 0)
+    except OSError:  # gone meanwhile
+        pass
 
 
 def set_default() -> None:

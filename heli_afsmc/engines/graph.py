@@ -37,7 +37,7 @@ from heli_common.paramspec import DEFAULT_PARAMS_FILE, FLIGHT_NODES, load_node_p
 from heli_common.ros import rosenv, topics
 from heli_common.ros.rosenv import apply_network_defaults
 from heli_common.scenario import Scenario, scenario_to_parameters
-from heli_common.scheduling import DEFAULT_FIFO_PRIORITY, FIFO_ENV, fifo_refused, parse_priority, set_fifo
+from heli_common.scheduling import DEFAULT_FIFO_PRIORITY, FIFO_ENV, fifo_refused, hasten_start, parse_priority, set_fifo
 
 # Every consumer of every topic (recorder included) must be there before the first step.
 REQUIRED = ",".join(f"{t}={n}" for t, n in (
@@ -81,15 +81,20 @@ class PacedWatch:
         self._board: ProgressBoard | None = None
         self._guard: subprocess.Popen | None = None
         self.fifo_pids: list[int] = []
+        self._window_s = stall_s
 
     def guard(self, pids: list[int], window_s: float) -> None:
-        """Start the starvation guard over ``pids`` (only if they run on SCHED_FIFO)."""
-        self.fifo_pids = list(pids)
-        if not self.fifo_priority or not pids:
+        """The starvation guard over ``pids`` (if they run on SCHED_FIFO), from the flight's first
+        step on: start-up (imports, discovery) is work that ends, not a spin, and the stall watch
+        has nothing to watch before the first step either."""
+        self.fifo_pids, self._window_s = list(pids), window_s
+
+    def _start_guard(self) -> None:
+        if not self.fifo_priority or not self.fifo_pids or self._guard is not None:
             return
         priority = min(99, self.fifo_priority + GUARD_PRIORITY_ABOVE)
         self._guard = subprocess.Popen([sys.executable, "-m", "heli_common.flightwatch", "--priority", str(priority),
-                                        "--window", str(window_s), *map(str, pids)], stdin=subprocess.DEVNULL)
+                                        "--window", str(self._window_s), *map(str, self.fifo_pids)], stdin=subprocess.DEVNULL)
 
     def read(self) -> tuple[int, int, int, bool] | None:
         if self._board is None:
@@ -103,6 +108,8 @@ class PacedWatch:
         if self.pace <= 0.0 or board is None:
             return
         tick, first, _last, finished = board
+        if first:
+            self._start_guard()
         stall = self.watch.poll(tick, first != 0, finished, time.monotonic_ns())
         if stall is not None:
             demote(self.fifo_pids)
@@ -418,6 +425,8 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
         extra = ["-p", f"port:={live_port}"] if name == "heli_foxglove_bridge" else []
         procs[name] = subprocess.Popen(console_script(name) + args + extra, env=node_process_env(env, name, fifo_priority),
                                        stdout=logs[name], stderr=subprocess.STDOUT, **NODE_PROCESS_GROUP)
+        if node_fifo_priority(name, fifo_priority):
+            hasten_start(procs[name].pid)
 
     try:
         if live_port is not None:  # first, so that it sees the latched path and the whole flight

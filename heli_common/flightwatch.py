@@ -32,7 +32,7 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
-from heli_common.scheduling import reset_nice
+from heli_common.scheduling import reset_start
 
 STALLED_EXIT = 3  # the plant's exit status when it ended its flight as stalled
 _LAYOUT = struct.Struct("<5q")  # tick, first step ns, last step ns, finished (0/1), stalled for ns (0: not stalled)
@@ -144,6 +144,7 @@ def demote(pids) -> int:
     """Every thread of ``pids`` that is on SCHED_FIFO or SCHED_RR goes back to SCHED_OTHER; returns how many did."""
     n = 0
     for pid in pids:
+        reset_start(pid)  # a start-up's weight (scheduling.hasten_start) does not come back with the default policy
         for tid, (_cpu, policy) in _thread_cpu_ns(pid).items():
             if policy in RT_POLICIES:
                 try:
@@ -151,7 +152,6 @@ def demote(pids) -> int:
                     n += 1
                 except OSError:  # gone meanwhile
                     pass
-                reset_nice(tid)  # a start-up's weight (scheduling.hasten_start) does not come back with the default policy
     return n
 
 

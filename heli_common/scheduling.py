@@ -18,6 +18,7 @@ scheduler.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 FIFO_ENV = "HELI_AFSMC_FIFO_PRIORITY"
 """A node process's SCHED_FIFO priority (1-99; 0 or unset: the default scheduler), set by the engines."""
@@ -38,7 +39,7 @@ def parse_priority(text: str | int | None) -> int:
 def set_fifo(priority: int) -> str | None:
     """Put this process, and every thread it starts from now on, on SCHED_FIFO at ``priority``
     (0 leaves the scheduler alone). Returns None, or why the OS refused."""
-    reset_nice()  # the start-up's weight (hasten_start) ends here, whatever the policy
+    reset_start()  # the start-up's weight (hasten_start) ends here, whatever the policy
     if priority == 0:
         return None
     try:
@@ -49,26 +50,29 @@ def set_fifo(priority: int) -> str | None:
 
 
 START_NICE = -20
-"""The nice value a paced flight's node processes start with, until they take SCHED_FIFO
-(:func:`hasten_start`): a loaded machine (load 23) took 7.7 s of wall time for the 1.1 s of CPU a
-node's imports need at nice 0, which made a paced flight's start take 40 s."""
+"""The nice value of a paced flight's node process's session (its CFS autogroup) until it takes
+SCHED_FIFO (:func:`hasten_start`). With autogroups on (``kernel.sched_autogroup_enabled``, 1
+here) the default scheduler shares the CPU between sessions first, and a thread's own nice value
+counts only within its session: beside about twenty busy sessions a node's imports and start
+(1.2 s of CPU) took 25 s of wall time, at nice -20 as at nice 0."""
 
 
 def hasten_start(pid: int) -> None:
-    """Give a freshly started node process :data:`START_NICE` for its start-up (where the OS
-    permits it; else nothing). The default scheduler still shares the machine: the process is
-    weighted, not on a real-time policy. :func:`set_fifo` and :func:`reset_nice` end it."""
+    """Give node process ``pid``, which leads a session of its own, :data:`START_NICE` for its
+    start-up, where the OS permits it (else nothing). The default scheduler still shares the
+    machine: the session is weighted, not on a real-time policy. :func:`set_fifo` (in the node)
+    and :func:`reset_start` end it."""
     try:
-        os.setpriority(os.PRIO_PROCESS, pid, START_NICE)
+        Path(f"/proc/{pid}/autogroup").write_text(str(START_NICE))
     except OSError:
         pass
 
 
-def reset_nice(tid: int = 0) -> None:
-    """Thread ``tid`` (0: the calling one) back at nice 0 (raising a nice value needs no privilege)."""
+def reset_start(pid: int | None = None) -> None:
+    """Process ``pid`` (None: this one) back at its session's usual weight (nice 0; raising a nice value needs no privilege)."""
     try:
-        os.setpriority(os.PRIO_PROCESS, tid, 0)
-    except OSError:  # gone meanwhile
+        Path(f"/proc/{pid or 'self'}/autogroup").write_text("0")
+    except OSError:  # gone meanwhile, or no autogroups
         pass
 
 

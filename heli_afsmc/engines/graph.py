@@ -35,7 +35,7 @@ from heli_afsmc.analysis.metrics import FlightRecord
 from heli_common.flightwatch import STALLED_EXIT, ProgressBoard, Stall, StallWatch, demote
 from heli_common.paramspec import DEFAULT_PARAMS_FILE, FLIGHT_NODES, load_node_parameters
 from heli_common.ros import rosenv, topics
-from heli_common.ros.rosenv import apply_network_defaults
+from heli_common.ros.rosenv import SUPERVISOR_ENV, apply_network_defaults
 from heli_common.scenario import Scenario, scenario_to_parameters
 from heli_common.scheduling import DEFAULT_FIFO_PRIORITY, FIFO_ENV, fifo_refused, hasten_start, parse_priority, set_fifo
 
@@ -253,7 +253,7 @@ def paced_fifo_priority(priority: int, pace: float) -> int:
 def node_process_env(env: dict, name: str, fifo_priority: int) -> dict:
     """A node process's environment: ``fifo_priority`` for the nodes of the tick's chain, one
     level less for the recorder (0 stays 0: the default scheduler)."""
-    return env | {FIFO_ENV: str(node_fifo_priority(name, fifo_priority))}
+    return env | {FIFO_ENV: str(node_fifo_priority(name, fifo_priority)), SUPERVISOR_ENV: str(os.getpid())}
 
 
 def node_fifo_priority(name: str, fifo_priority: int) -> int:
@@ -461,9 +461,11 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
             f.close()
 
 
-# A node process gets a process group of its own: the terminal's Ctrl-C reaches the supervisor
-# only, which stops every node (stop_processes) whether it has finished starting or not.
-NODE_PROCESS_GROUP = {"process_group": 0}
+# A node process leads a session of its own: the terminal's Ctrl-C reaches the supervisor only,
+# which stops every node (stop_processes) whether it has finished starting or not, and a paced
+# flight's node can be given its start-up's weight (scheduling.hasten_start). A node whose
+# supervisor dies is sent SIGTERM (node_main: PR_SET_PDEATHSIG).
+NODE_PROCESS_GROUP = {"start_new_session": True}
 
 
 def stop_processes(procs) -> None:

@@ -10,7 +10,7 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-from heli_common.ros.rosenv import EXECUTOR_ENV, EXECUTORS, apply_network_defaults
+from heli_common.ros.rosenv import EXECUTOR_ENV, EXECUTORS, SUPERVISOR_ENV, apply_network_defaults
 from heli_common.scheduling import FIFO_ENV, parse_priority, set_fifo
 
 
@@ -48,6 +48,20 @@ def spin_until_shutdown(node, executor) -> int:
     return 0
 
 
+def _follow_supervisor() -> bool:
+    """A node started by a supervisor gets SIGTERM when it dies (Linux PR_SET_PDEATHSIG): no node
+    of a flight outlives it. False if it is gone already."""
+    supervisor = os.environ.get(SUPERVISOR_ENV)
+    if not supervisor or not sys.platform.startswith("linux"):
+        return True
+    import ctypes
+    import signal
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+    return os.getppid() == int(supervisor)
+
+
 def spin_node(node_factory, name: str, args=None, run=None) -> int:
     """The standard main(): init, spin one node, clean shutdown.
 
@@ -56,6 +70,8 @@ def spin_node(node_factory, name: str, args=None, run=None) -> int:
     :class:`FatalNodeError` exits 1, each with one line on stderr.
     """
     apply_network_defaults()
+    if not _follow_supervisor():
+        return 143  # the supervisor that started this node is already gone
     try:  # before rclpy.init: the DDS threads it starts take the policy too
         refused = set_fifo(parse_priority(os.environ.get(FIFO_ENV)))
     except ValueError as exc:

@@ -22,6 +22,8 @@ its EventsExecutor (the in-process graph flies 3.6x faster on it, BENCHMARKS.md)
 the EventsExecutor fires sim-time timers wrongly; what it does here under a running 500 Hz clock
 is fire late now and then (README, "Time"), which the controller's tick assembly takes
 (:mod:`heli_controller_node.ticks`)."""
+SUPERVISOR_ENV = "HELI_AFSMC_SUPERVISOR"
+"""The process id of the ``heli-afsmc`` that started a node (``fly``, ``up``); unset when started by hand."""
 EXECUTORS = ("events", "single")  # rclpy executors a node or an in-process graph can spin on
 
 

@@ -579,9 +579,10 @@ def param_cmd(args) -> list:
 
 
 def graph_cmd(args) -> list:
-    from heli_afsmc.rosjobs import graph
+    from heli_afsmc.rosjobs import RosJobError, graph
 
-    lines = graph(args.settle)
+    with _as_cli_error(RosJobError):
+        lines = graph(args.settle, args.wait)
     print("\n".join(lines))
     return lines
 
@@ -698,11 +699,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("node")
     p.add_argument("name", nargs="?", default=None)
     p.add_argument("value", nargs="?", default=None, help="for set: a YAML value, e.g. 0.5 or '[1.0, 2.0, 3.0]'")
-    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node's parameter services")
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node's parameter services (discovery)")
     p.set_defaults(func=param_cmd)
 
     p = sub.add_parser("graph", help="list the running graph's nodes, topics, types, publishers and subscribers (ros2 node/topic list)")
-    p.add_argument("--settle", type=float, default=2.0, help="seconds of discovery before listing")
+    p.add_argument("--settle", type=float, default=2.0, help="list once the discovered nodes and endpoints stayed the same this long (s)")
+    p.add_argument("--wait", type=float, default=10.0, help="list at the latest after this long (s), with what was discovered")
     p.set_defaults(func=graph_cmd)
 
     p = sub.add_parser("study", help="offline studies: actuators (servo lags, the servo profile), robustness (turbulence, sensor noise)")

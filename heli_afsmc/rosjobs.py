@@ -8,6 +8,7 @@ line prefixed by the node's name, until the flight ends or Ctrl-C (SIGINT or SIG
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import subprocess
@@ -134,6 +135,16 @@ class _Client:
         self.rclpy.try_shutdown(context=self.ctx)
 
 
+def _shape(node) -> tuple:
+    """What a client has discovered: the other nodes, and each topic's publishers and subscribers."""
+    me = node.get_name()
+    nodes = tuple(sorted((n, ns) for n, ns in node.get_node_names_and_namespaces() if n != me))
+    endpoints = tuple((t, tuple(sorted(i.node_name for i in node.get_publishers_info_by_topic(t) if i.node_name != me)),
+                       tuple(sorted(i.node_name for i in node.get_subscriptions_info_by_topic(t) if i.node_name != me)))
+                      for t, _types in sorted(node.get_topic_names_and_types()))
+    return nodes, endpoints
+
+
 def _unavailable(node: str) -> RosJobError:
     if node in NO_PARAMETER_SERVICES:
         return RosJobError(f"{node} offers no parameter services: its parameters are read-only for a flight (see the parameter file)")
@@ -151,6 +162,7 @@ def param(action: str, node: str, name: str | None, value: str | None, timeout_s
 
     if not ROS_NODE_NAME.fullmatch(node):
         raise RosJobError(f"{node!r} is not a node name (letters, digits and _, e.g. heli_controller_node)")
+    _seconds("--timeout", timeout_s)  # the services' discovery waits this long: never forever
     service = f"/{node}/"
     with _Client() as c:
         if action == "get":
@@ -195,21 +207,32 @@ def param(action: str, node: str, name: str | None, value: str | None, timeout_s
         return lines
 
 
-def graph(settle_s: float = 2.0) -> list[str]:
-    """Nodes, and per topic its type, publishers and subscribers, after ``settle_s`` of discovery."""
+def _seconds(flag: str, value: float, allow_zero: bool = False) -> float:
+    """A time option, checked: finite, positive (or zero where it may be)."""
+    if not (math.isfinite(value) and (value > 0 or (allow_zero and value == 0))):
+        raise RosJobError(f"{flag}: expected a finite number of seconds{' >= 0' if allow_zero else ' > 0'}, got {value!r}")
+    return value
+
+
+def graph(settle_s: float = 2.0, wait_s: float = 10.0) -> list[str]:
+    """Nodes, and per topic its type, publishers and subscribers, once the discovered graph is stable.
+
+    Each call is a new DDS participant, which discovers the running graph over seconds on a loaded
+    machine: it lists once at least one node is discovered, every endpoint is named, and the
+    nodes and endpoints have stayed the same for ``settle_s``, or at ``wait_s`` with what it has."""
+    _seconds("--settle", settle_s, allow_zero=True)
+    _seconds("--wait", wait_s)
     with _Client() as c:
-        # Discovery takes its time: spin for settle_s, and on until the node list has been the same
-        # (no unnamed endpoint left) for half a second, at most three times settle_s.
         start = time.monotonic()
         seen, stable_since = None, start
-        while time.monotonic() - start < 3 * settle_s:
+        while time.monotonic() - start < wait_s:
             c.executor.spin_once(timeout_sec=0.1)
-            now = sorted(c.node.get_node_names_and_namespaces())
-            if now != seen:
-                seen, stable_since = now, time.monotonic()
-            unnamed = any(i.node_name == "_NODE_NAME_UNKNOWN_" for t, _ in c.node.get_topic_names_and_types()
-                          for i in c.node.get_subscriptions_info_by_topic(t))
-            if time.monotonic() - start >= settle_s and time.monotonic() - stable_since >= 0.5 and not unnamed:
+            shape = _shape(c.node)
+            if shape != seen:
+                seen, stable_since = shape, time.monotonic()
+            nodes, endpoints = shape
+            named = not any(n == "_NODE_NAME_UNKNOWN_" for _t, pubs, subs in endpoints for n in (*pubs, *subs))
+            if nodes and named and time.monotonic() - stable_since >= settle_s:
                 break
         me = c.node.get_name()
         nodes = sorted(f"{ns.rstrip('/')}/{n}" for n, ns in c.node.get_node_names_and_namespaces() if n != me)

@@ -117,7 +117,9 @@ def whole_flight_timing(board: tuple[int, int, int, bool], control_hz: int, end_
 # --- the starvation guard ------------------------------------------------------------------------
 
 RT_POLICIES = (os.SCHED_FIFO, os.SCHED_RR)
-DEFAULT_MAX_SHARE = 0.8  # of the whole machine (all CPUs): a pace-1.0 flight's four chain nodes take about half of two cores
+# Of the whole machine (all CPUs): a pace-1.0 flight's five SCHED_FIFO nodes took 80 % of two
+# cores over 2 s under load (load average 51); a livelock takes the 95 % that RT throttling leaves.
+DEFAULT_MAX_SHARE = 0.9
 DEFAULT_MAX_THREAD_SHARE = 0.95  # of one core: only a thread that never blocks stays above it for a whole window
 LOOK_S = 0.1  # the guard's period: it reads /proc and sleeps
 

@@ -123,12 +123,24 @@ class _Client:
         return self
 
     def call(self, srv_type, name: str, request, timeout_s: float):
+        """The response, or None if none came within ``timeout_s``.
+
+        A service is discovered before it has matched this new client's response reader, and a
+        request sent then gets no answer (seen under load): unanswered requests are sent again
+        after 0.5, 1, 2, ... s (the parameter services' requests are idempotent)."""
+        deadline = time.monotonic() + timeout_s
         client = self.node.create_client(srv_type, name)
         if not client.wait_for_service(timeout_sec=timeout_s):
             return None
-        future = client.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-        return future.result() if future.done() else None
+        patience = 0.5
+        while (left := deadline - time.monotonic()) > 0:
+            future = client.call_async(request)
+            self.executor.spin_until_future_complete(future, timeout_sec=min(left, patience))
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+            patience *= 2
+        return None
 
     def __exit__(self, *exc):
         self.node.destroy_node()

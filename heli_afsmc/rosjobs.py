@@ -20,20 +20,7 @@ from pathlib import Path
 
 import yaml
 
-from heli_afsmc.engines.graph import (
-    NODE_PROCESS_GROUP,
-    PROGRESS_FILE,
-    FlightStalledError,
-    PacedWatch,
-    console_script,
-    node_fifo_priority,
-    node_process_env,
-    stall_timeout,
-    stop_processes,
-)
-from heli_common.flightwatch import STALLED_EXIT, demote
 from heli_common.ros.rosenv import apply_network_defaults
-from heli_common.scheduling import hasten_start
 
 NODES_IN_START_ORDER = ("heli_bag_recorder", "trajectory_node", "heli_inverter_node", "heli_controller_node", "heli_sim_node")
 NO_PARAMETER_SERVICES = ("trajectory_node", "heli_bag_recorder")  # their parameters are read-only for a flight
@@ -55,6 +42,20 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
     ``overrides`` maps node names to parameters layered over ``params`` (a flight's own params
     file is written for them, as a user would pass ``-p``); ``fifo_priority``: the SCHED_FIFO
     priority of the tick's nodes (0: the default scheduler; :mod:`heli_common.scheduling`)."""
+    from heli_afsmc.engines.graph import (  # here: param and graph need none of it, and start faster without
+        NODE_PROCESS_GROUP,
+        PROGRESS_FILE,
+        FlightStalledError,
+        PacedWatch,
+        console_script,
+        node_fifo_priority,
+        node_process_env,
+        stall_timeout,
+        stop_processes,
+    )
+    from heli_common.flightwatch import STALLED_EXIT, demote
+    from heli_common.scheduling import hasten_start
+
     out = out or sys.stdout
     env = apply_network_defaults(dict(os.environ))
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)  # each child sets up its own library path

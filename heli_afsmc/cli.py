@@ -19,6 +19,7 @@ import math
 import signal
 import sys
 import threading
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -182,22 +183,31 @@ def fly(args) -> dict:
             with _as_cli_error(ValueError, BagWriteError):
                 write_offline_bag(out / "flight.mcap", record, scenario, args.controller)
     else:
-        from heli_afsmc.engines.graph import fly_graph
+        from heli_afsmc.engines.graph import FlightStalledError, fly_graph
 
         try:
-            with _as_cli_error(RuntimeError, OSError, ValueError, ArithmeticError):
+            with _as_cli_error(OSError, ValueError, ArithmeticError):
                 res = fly_graph(scenario, args.controller, out, params_file=args.params, pace=args.pace,
                                 processes=args.engine == "processes", progress=progress.update, executor=args.executor,
                                 live_port=args.live, fifo_priority=fifo_priority)
+        except FlightStalledError as exc:  # its nodes were stopped and the bag finalised: keep what was flown, say so
+            progress.done()
+            metrics = _metrics_of_interrupted(out, scenario.rates.control_hz, exc.stall.to_dict(), quiet=True)
+            rt = ((metrics or {}).get("realtime") or {}).get("realtime_factor")
+            raise CliError(str(exc) + (f"; {rt:.2f}x real time over the whole flight" if rt is not None else "")
+                           + (f"; wrote {out / 'metrics.json'}" if metrics else "")) from None
+        except RuntimeError as exc:
+            raise CliError(str(exc)) from exc
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the bag was finalised; keep what was flown
             progress.done()
-            _metrics_of_interrupted(out)
+            _metrics_of_interrupted(out, scenario.rates.control_hz)
             raise
         progress.done()
         from heli_afsmc.bag import flight_info, metrics_from_bag
 
         # Exactly what `heli-afsmc metrics BAG` computes (the record was just read from the bag).
         metrics = metrics_from_bag(res.bag_path, (res.record, flight_info(res.bag_path)))
+        _whole_flight_realtime(out, metrics, scenario.rates.control_hz)
         metrics["wall_time_s"] = res.wall_time_s
         if res.memory:
             metrics["memory"] = res.memory
@@ -223,19 +233,48 @@ def fly(args) -> dict:
     return metrics
 
 
-def _metrics_of_interrupted(out: Path) -> None:
-    """metrics.json from the bag of an interrupted graph flight, marked ``interrupted``; nothing if it has no flight yet."""
+def _metrics_of_interrupted(out: Path, control_hz: int, stalled: dict | None = None, quiet: bool = False) -> dict | None:
+    """metrics.json from the bag of an interrupted (or, with ``stalled``, a stalled) graph flight,
+    marked ``interrupted``, its real-time figures over its whole wall time up to now; None if it has
+    no flight yet. ``quiet``: no summary line (the caller says what happened)."""
     from heli_afsmc.bag import BagError, load_flight, metrics_from_bag
 
+    end_ns = time.monotonic_ns()
     bag = out / "flight.mcap"
     try:
         record, info = load_flight(bag)
     except BagError:
-        return
+        return None
     record.duration_s = None  # what was flown, not a flight that stopped early by itself
     metrics = metrics_from_bag(bag, (record, info)) | {"interrupted": True}
+    _whole_flight_realtime(out, metrics, control_hz, end_ns, stalled)
     _write_json(out / "metrics.json", metrics)
-    print(_summary(out, metrics))
+    if not quiet:
+        print(_summary(out, metrics))
+    return metrics
+
+
+def _whole_flight_realtime(out: Path, metrics: dict, control_hz: int, end_ns: int | None = None, stalled: dict | None = None) -> None:
+    """``metrics["realtime"]`` over the flight's whole wall time, from the plant's progress board:
+    first step to last for a flight that ended by itself, to ``end_ns`` for one that was stopped (a
+    stalled or interrupted flight never reads as keeping time); ``stalled`` goes in as ``realtime.stalled``."""
+    from heli_afsmc.engines.graph import PROGRESS_FILE
+    from heli_common.flightwatch import ProgressBoard, whole_flight_timing
+
+    realtime = metrics.get("realtime")
+    path = out / PROGRESS_FILE
+    if realtime is None or not path.exists() or path.stat().st_size == 0:
+        return
+    board = ProgressBoard(path)
+    try:
+        figures = whole_flight_timing(board.read(), control_hz, end_ns or time.monotonic_ns())
+    finally:
+        board.close()
+    if figures is not None:
+        realtime.update(ticks=figures["ticks"], sim_time_s=figures["sim_time_s"], wall_time_s=figures["wall_time_s"],
+                        realtime_factor=figures["realtime_factor"])
+    if stalled is not None:
+        realtime["stalled"] = stalled
 
 
 def _adaptation(record, config, scenario, rise_time_s) -> dict:
@@ -568,9 +607,10 @@ def setpoint_cmd(args) -> str:
 
 
 def graph_cmd(args) -> list:
-    from heli_afsmc.rosjobs import graph
+    from heli_afsmc.rosjobs import RosJobError, graph
 
-    lines = graph(args.settle)
+    with _as_cli_error(RosJobError):
+        lines = graph(args.settle, args.wait)
     print("\n".join(lines))
     return lines
 
@@ -743,7 +783,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("node")
     p.add_argument("name", nargs="?", default=None)
     p.add_argument("value", nargs="?", default=None, help="for set: a YAML value, e.g. 0.5 or '[1.0, 2.0, 3.0]'")
-    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node's parameter services")
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node's parameter services (discovery)")
     p.set_defaults(func=param_cmd)
 
     p = sub.add_parser("setpoint", help="send a running graph's trajectory_node a point to move to (/heli/setpoint)")
@@ -754,7 +794,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=setpoint_cmd)
 
     p = sub.add_parser("graph", help="list the running graph's nodes, topics, types, publishers and subscribers (ros2 node/topic list)")
-    p.add_argument("--settle", type=float, default=2.0, help="seconds of discovery before listing")
+    p.add_argument("--settle", type=float, default=2.0, help="list once the discovered nodes and endpoints stayed the same this long (s)")
+    p.add_argument("--wait", type=float, default=10.0, help="list at the latest after this long (s), with what was discovered")
     p.set_defaults(func=graph_cmd)
 
     p = sub.add_parser("study", help="offline studies: actuators (servo lags, the servo profile), robustness (turbulence, sensor "
@@ -801,6 +842,10 @@ def main(argv: list[str] | None = None) -> int:
         print("heli-afsmc: error: --duration must be positive", file=sys.stderr)
         return 2
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() else None
+    if previous is not None and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        # A shell starts a background job (`heli-afsmc up &` in a script) with SIGINT ignored:
+        # SIGINT stops a flight there as it does in the foreground, and as SIGTERM does.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         args.func(args)
     except CliError as exc:

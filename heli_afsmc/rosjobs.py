@@ -1,13 +1,14 @@
 """The jobs of the ros2 CLI that the PyPI wheels lack: start the graph (a launch file), parameters, the graph's shape.
 
 ``heli-afsmc up`` starts every node as its own process (as ``ros2 launch`` would) with each log
-line prefixed by the node's name, until the flight ends or Ctrl-C stops them all;
+line prefixed by the node's name, until the flight ends or Ctrl-C (SIGINT or SIGTERM) stops them all;
 ``heli-afsmc param get|set|describe`` calls a running node's parameter services;
 ``heli-afsmc graph`` lists the nodes, topics, types, publishers and subscribers it discovers.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import subprocess
@@ -19,7 +20,6 @@ from pathlib import Path
 
 import yaml
 
-from heli_afsmc.engines.graph import console_script, node_process_env, stop_processes
 from heli_common.ros.rosenv import apply_network_defaults
 
 NODES_IN_START_ORDER = ("heli_bag_recorder", "trajectory_node", "heli_inverter_node", "heli_controller_node", "heli_sim_node")
@@ -42,10 +42,28 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
     ``overrides`` maps node names to parameters layered over ``params`` (a flight's own params
     file is written for them, as a user would pass ``-p``); ``fifo_priority``: the SCHED_FIFO
     priority of the tick's nodes (0: the default scheduler; :mod:`heli_common.scheduling`)."""
+    from heli_afsmc.engines.graph import (  # here: param and graph need none of it, and start faster without
+        NODE_PROCESS_GROUP,
+        PROGRESS_FILE,
+        FlightStalledError,
+        PacedWatch,
+        console_script,
+        node_fifo_priority,
+        node_process_env,
+        stall_timeout,
+        stop_processes,
+    )
+    from heli_common.flightwatch import STALLED_EXIT, demote
+    from heli_common.scheduling import hasten_start
+
     out = out or sys.stdout
     env = apply_network_defaults(dict(os.environ))
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)  # each child sets up its own library path
     flight = Path(tempfile.mkdtemp(prefix="heli-afsmc-up-")) / "up_params.yaml"
+    sim_params = overrides.setdefault("heli_sim_node", {})
+    sim_params["progress_file"] = str(flight.parent / PROGRESS_FILE)
+    watch = PacedWatch(flight.parent / PROGRESS_FILE, float(sim_params.get("pace", 0.0)), int(sim_params.get("rates.control_hz", 500)),
+                       stall_timeout(params, overrides), fifo_priority)
     flight.write_text(yaml.safe_dump({node: {"ros__parameters": p} for node, p in overrides.items()}, sort_keys=False))
     args = ["--ros-args", "--params-file", str(params), "--params-file", str(flight)]
     names = [n for n in NODES_IN_START_ORDER if record is not None or n != "heli_bag_recorder"]
@@ -54,26 +72,35 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
     try:
         for name in names:
             procs[name] = subprocess.Popen([*console_script(name), *args], env=node_process_env(env, name, fifo_priority),
-                                           stdout=subprocess.PIPE,
-                                           stderr=subprocess.STDOUT, text=True)
+                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **NODE_PROCESS_GROUP)
+            if node_fifo_priority(name, fifo_priority):
+                hasten_start(procs[name].pid)
             t = threading.Thread(target=_pump, args=(name, procs[name].stdout, out), daemon=True)
             t.start()
             pumps.append(t)
+        watch.guard([p.pid for n, p in procs.items() if node_fifo_priority(n, fifo_priority)], watch.watch.stall_s)
         sim = procs["heli_sim_node"]
         while sim.poll() is None:
+            watch.poll()
             for name, p in procs.items():
                 if p.poll() is not None and name != "heli_sim_node":
                     raise RosJobError(f"{name} exited with status {p.returncode} (its log lines above say why)")
             time.sleep(0.1)  # supervising processes, not the control path
         code = sim.returncode
+        if code == STALLED_EXIT:
+            watch.plant_stalled()
         time.sleep(0.5)  # the recorder takes the last messages
         return code
     except KeyboardInterrupt:
         return 130
+    except FlightStalledError as exc:
+        raise RosJobError(str(exc)) from None
     except RuntimeError as exc:  # a console script that is not installed
         raise RosJobError(str(exc)) from None
     finally:
+        demote(p.pid for p in procs.values())  # off SCHED_FIFO before they are stopped
         stop_processes(procs.values())
+        watch.close()
         for t in pumps:
             t.join(timeout=2)
 
@@ -97,16 +124,38 @@ class _Client:
         return self
 
     def call(self, srv_type, name: str, request, timeout_s: float):
+        """The response, or None if none came within ``timeout_s``.
+
+        A service is discovered before it has matched this new client's response reader, and a
+        request sent then gets no answer (seen under load): unanswered requests are sent again
+        after 0.5, 1, 2, ... s (the parameter services' requests are idempotent)."""
+        deadline = time.monotonic() + timeout_s
         client = self.node.create_client(srv_type, name)
         if not client.wait_for_service(timeout_sec=timeout_s):
             return None
-        future = client.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-        return future.result() if future.done() else None
+        patience = 0.5
+        while (left := deadline - time.monotonic()) > 0:
+            future = client.call_async(request)
+            self.executor.spin_until_future_complete(future, timeout_sec=min(left, patience))
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+            patience *= 2
+        return None
 
     def __exit__(self, *exc):
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.ctx)
+
+
+def _shape(node) -> tuple:
+    """What a client has discovered: the other nodes, and each topic's publishers and subscribers."""
+    me = node.get_name()
+    nodes = tuple(sorted((n, ns) for n, ns in node.get_node_names_and_namespaces() if n != me))
+    endpoints = tuple((t, tuple(sorted(i.node_name for i in node.get_publishers_info_by_topic(t) if i.node_name != me)),
+                       tuple(sorted(i.node_name for i in node.get_subscriptions_info_by_topic(t) if i.node_name != me)))
+                      for t, _types in sorted(node.get_topic_names_and_types()))
+    return nodes, endpoints
 
 
 def _unavailable(node: str) -> RosJobError:
@@ -126,6 +175,7 @@ def param(action: str, node: str, name: str | None, value: str | None, timeout_s
 
     if not ROS_NODE_NAME.fullmatch(node):
         raise RosJobError(f"{node!r} is not a node name (letters, digits and _, e.g. heli_controller_node)")
+    _seconds("--timeout", timeout_s)  # the services' discovery waits this long: never forever
     service = f"/{node}/"
     with _Client() as c:
         if action == "get":
@@ -170,21 +220,32 @@ def param(action: str, node: str, name: str | None, value: str | None, timeout_s
         return lines
 
 
-def graph(settle_s: float = 2.0) -> list[str]:
-    """Nodes, and per topic its type, publishers and subscribers, after ``settle_s`` of discovery."""
+def _seconds(flag: str, value: float, allow_zero: bool = False) -> float:
+    """A time option, checked: finite, positive (or zero where it may be)."""
+    if not (math.isfinite(value) and (value > 0 or (allow_zero and value == 0))):
+        raise RosJobError(f"{flag}: expected a finite number of seconds{' >= 0' if allow_zero else ' > 0'}, got {value!r}")
+    return value
+
+
+def graph(settle_s: float = 2.0, wait_s: float = 10.0) -> list[str]:
+    """Nodes, and per topic its type, publishers and subscribers, once the discovered graph is stable.
+
+    Each call is a new DDS participant, which discovers the running graph over seconds on a loaded
+    machine: it lists once at least one node is discovered, every endpoint is named, and the
+    nodes and endpoints have stayed the same for ``settle_s``, or at ``wait_s`` with what it has."""
+    _seconds("--settle", settle_s, allow_zero=True)
+    _seconds("--wait", wait_s)
     with _Client() as c:
-        # Discovery takes its time: spin for settle_s, and on until the node list has been the same
-        # (no unnamed endpoint left) for half a second, at most three times settle_s.
         start = time.monotonic()
         seen, stable_since = None, start
-        while time.monotonic() - start < 3 * settle_s:
+        while time.monotonic() - start < wait_s:
             c.executor.spin_once(timeout_sec=0.1)
-            now = sorted(c.node.get_node_names_and_namespaces())
-            if now != seen:
-                seen, stable_since = now, time.monotonic()
-            unnamed = any(i.node_name == "_NODE_NAME_UNKNOWN_" for t, _ in c.node.get_topic_names_and_types()
-                          for i in c.node.get_subscriptions_info_by_topic(t))
-            if time.monotonic() - start >= settle_s and time.monotonic() - stable_since >= 0.5 and not unnamed:
+            shape = _shape(c.node)
+            if shape != seen:
+                seen, stable_since = shape, time.monotonic()
+            nodes, endpoints = shape
+            named = not any(n == "_NODE_NAME_UNKNOWN_" for _t, pubs, subs in endpoints for n in (*pubs, *subs))
+            if nodes and named and time.monotonic() - stable_since >= settle_s:
                 break
         me = c.node.get_name()
         nodes = sorted(f"{ns.rstrip('/')}/{n}" for n, ns in c.node.get_node_names_and_namespaces() if n != me)

@@ -92,20 +92,47 @@ def _reading(path: Path | str, read):
 
 def flight_info(path: Path | str) -> dict:
     """What flew a bag: the ``heli_afsmc`` metadata the engines write (controller, engine, scenario);
-    for a graph started by hand, what its nodes announced on ``/heli/node_config``; {} for a foreign bag."""
+    for a graph started by hand, what its nodes announced on ``/heli/node_config``; {} for a foreign bag.
+    ``node_config`` maps each node that announced its configuration (``/heli/node_config``) to the
+    digest, params files and parameters it started with."""
     def read(f):
         reader = make_reader(f)
-        for m in reader.iter_metadata():
-            if m.name == "heli_afsmc":
-                info = yaml.safe_load(m.metadata.get("flight", "")) or {}
-                return info if isinstance(info, dict) else {}
         configs = {}
         for _schema, _channel, message in reader.iter_messages(topics=[topics.NODE_CONFIG]):
             doc = json.loads(_ros_string(message.data))
             configs.setdefault(doc["node"], doc)  # the configuration each node started with
-        return _info_from_configs(configs)
+        f.seek(0)
+        for m in make_reader(f).iter_metadata():
+            if m.name == "heli_afsmc":
+                info = yaml.safe_load(m.metadata.get("flight", "")) or {}
+                info = info if isinstance(info, dict) else {}
+                break
+        else:
+            info = _info_from_configs(configs)
+        if configs:
+            info["node_config"] = node_config_summary(configs)
+        return info
 
     return _reading(path, read)
+
+
+def _limits_of_flight(record: FlightRecord, info: dict) -> None:
+    """Fill ``record``'s tilt limit, inverter limits and servo range from what flew it (its nodes'
+    announced parameters and its scenario), where the bag says."""
+    from heli_afsmc.analysis.metrics import servo_range
+    from heli_common.scenario import scenario_from_dict
+
+    configs = info.get("node_config") or {}
+    ctrl, inv = ((configs.get(n) or {}).get("parameters") or {} for n in ("heli_controller_node", "heli_inverter_node"))
+    if record.tilt_max_deg is None and "shared.tilt_max_deg" in ctrl:
+        record.tilt_max_deg = float(ctrl["shared.tilt_max_deg"])
+    if record.actuator_limits is None and all(f"limits.{n}" in inv for n in ACTUATOR_NAMES):
+        record.actuator_limits = np.array([inv[f"limits.{n}"] for n in ACTUATOR_NAMES], dtype=float)
+    if record.servo_range is None and info.get("scenario"):
+        try:
+            record.servo_range = servo_range(scenario_from_dict(info["scenario"]).actuators)
+        except (KeyError, ValueError, TypeError):
+            pass  # a scenario this version cannot read: no servo figures
 
 
 def _ros_string(data: bytes) -> str:
@@ -114,13 +141,17 @@ def _ros_string(data: bytes) -> str:
     return data[8:8 + n - 1].decode()
 
 
+def node_config_summary(configs: dict) -> dict:
+    """Per node of ``/heli/node_config`` documents: what flew it (digest, params files, parameters)."""
+    return {n: {k: c[k] for k in ("parameters_sha256", "params_files", "parameters")} for n, c in configs.items()}
+
+
 def _info_from_configs(configs: dict) -> dict:
     if not configs:
         return {}
     from heli_common.scenario import scenario_from_parameters
 
-    info: dict = {"engine": "nodes", "node_config": {n: {"parameters_sha256": c["parameters_sha256"], "params_files": c["params_files"]}
-                                                      for n, c in configs.items()}}
+    info: dict = {"engine": "nodes", "node_config": node_config_summary(configs)}
     ctrl = configs.get("heli_controller_node")
     if ctrl:
         info["controller"] = ctrl["parameters"].get("controller")
@@ -362,6 +393,11 @@ def _accept_wrench(values):
     return good, values[:, 2:6]  # U = (Tm, Q1, Q2, Q3)
 
 
+def _accept_force(values):
+    with np.errstate(invalid="ignore"):
+        return np.all(np.isfinite(values), axis=1), values
+
+
 # topic -> (probe, doubles on the wire, acceptance and conversion, width of a row)
 _RECORD_TOPICS = {
     topics.POSE: (_probe_stamped(7), 7, _pose_rows, 6),
@@ -370,6 +406,7 @@ _RECORD_TOPICS = {
     topics.ACTUATORS: (_probe_joint, 4, _accept_joint, 4),
     topics.ACTUATORS_APPLIED: (_probe_joint, 4, _accept_joint, 4),
     topics.VIRTUAL_CONTROL: (_probe_stamped(6), 6, _accept_wrench, 4),
+    topics.DEMANDED_FORCE: (_probe_stamped(3), 3, _accept_force, 3),
 }
 BATCH_MESSAGES = 65_536
 """Messages of one topic decoded at once: about 5 MB of bytes, bounded whatever the flight's length."""
@@ -431,6 +468,9 @@ def _read_record(path: Path | str, duration_s: float | None) -> FlightRecord:
     with_act = np.isin(ua_ns[:applied], act_ns)
     actuators_applied = act[np.searchsorted(act_ns, ua_ns[:applied][with_act])] if len(act_ns) else None
     without_u = int(np.count_nonzero(~np.isin(stamps[:-1], u_ns)))
+    force_ns, force = cols[topics.DEMANDED_FORCE].by_stamp()
+    # Bags recorded before the controller published it have none; a command's force shares its stamp.
+    demanded_force = force[np.searchsorted(force_ns, ua_ns[:applied])] if np.isin(ua_ns[:applied], force_ns).all() and len(force_ns) else None
     return FlightRecord(
         t=stamps / 1e9,
         position=pose[i_pose, 0:3],
@@ -443,6 +483,7 @@ def _read_record(path: Path | str, duration_s: float | None) -> FlightRecord:
         skipped_messages=skipped,
         ticks_without_u=without_u,
         actuators_applied=actuators_applied,
+        demanded_force=demanded_force,
     )
 
 
@@ -476,8 +517,10 @@ def metrics_from_bag(path: Path | str, loaded: tuple[FlightRecord, dict] | None 
     from heli_afsmc.analysis.metrics import compute_metrics
 
     record, info = loaded or load_flight(path)
+    _limits_of_flight(record, info)
     m = compute_metrics(record)
-    m.update(controller=info.get("controller"), engine=info.get("engine"), scenario=info.get("scenario"), bag=str(path))
+    m.update(controller=info.get("controller"), engine=info.get("engine"), scenario=info.get("scenario"), bag=str(path),
+             node_config=info.get("node_config"))
     realtime = timekeeping(path)
     if realtime is not None:
         m["realtime"] = realtime | {"controller_ticks_skipped": record.ticks_without_u}

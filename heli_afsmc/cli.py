@@ -178,7 +178,7 @@ def fly(args) -> dict:
             from heli_bag_recorder.writer import BagWriteError
 
             with _as_cli_error(ValueError, BagWriteError):
-                write_offline_bag(out / "flight.mcap", record, scenario, args.controller)
+                write_offline_bag(out / "flight.mcap", record, scenario, args.controller, args.params)
     else:
         from heli_afsmc.engines.graph import fly_graph
 
@@ -209,7 +209,11 @@ def fly(args) -> dict:
         return metrics
     progress.done()
     metrics = compute_metrics(record)
-    metrics.update(controller=args.controller, engine=args.engine, wall_time_s=wall, scenario=scenario.to_dict())
+    from heli_afsmc.bag import node_config_summary
+    from heli_afsmc.offline_bag import offline_node_configs
+
+    metrics.update(controller=args.controller, engine=args.engine, wall_time_s=wall, scenario=scenario.to_dict(),
+                   node_config=node_config_summary({d["node"]: d for d in offline_node_configs(scenario, args.controller, args.params)}))
     if res.interrupt is not None:
         metrics["interrupted"] = True
     if args.controller == "afsmc":

@@ -9,10 +9,14 @@ references, and for every tick that was commanded the controller's U and the inv
 final state (tick n) has no command, as in a graph bag. A flight that stopped early ends its bag
 at the last state it reached. Since the offline engine and the graph fly bit-identical states and
 commands (tests/test_graph.py), the payloads equal the graph's bag (tests/test_offline_bag.py).
+The bag also holds the ``/heli/node_config`` that the nodes flying the same flight announce at
+start (:func:`offline_node_configs`: the plant, the controller and the inverter, whose parameters
+the offline engine flies), so that it says what flew it as a graph bag does.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +24,8 @@ import yaml
 
 from heli_afsmc.analysis.metrics import FlightRecord
 from heli_bag_recorder.writer import McapBagWriter
-from heli_common.ros import messages, topics
+from heli_common.paramspec import DEFAULT_PARAMS_FILE, config_document, flatten, load_node_parameters, validate
+from heli_common.ros import cdr, messages, topics
 from heli_common.ros.scene import SceneDeriver, reference_path
 from heli_common.scenario import Scenario
 from heli_common.signals import ATTITUDE, BODY_RATES, POSITION, VELOCITY
@@ -30,10 +35,36 @@ from trajectory_node.reference import make_trajectory
 FLUSH_EVERY_S = 1.0
 """Sim seconds between chunk flushes, as the recorder's default ``flush_interval_s``."""
 
+OFFLINE_NODES = ("heli_sim_node", "heli_controller_node", "heli_inverter_node")
+"""The nodes whose parameters the offline engine flies (the trajectory is the scenario's; no recorder runs)."""
 
 
-def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, controller: str) -> Path:
-    """Write ``record`` (an offline flight of ``scenario``, with its physics-rate ``states``) to ``path``.
+def offline_node_configs(scenario: Scenario, controller: str, params_file: Path | str | None = None) -> list[dict]:
+    """The ``/heli/node_config`` documents the graph's nodes announce at start for this flight:
+    each node's parameters from the params file (default: the package's) with the flight's own
+    layered on top (:func:`heli_afsmc.engines.graph.flight_params`, as the graph engines pass
+    them), validated by the node's specs."""
+    from heli_afsmc.engines.graph import flight_params
+    from heli_controller_node.config import CONTROLLER_SPECS
+    from heli_inverter_node.config import INVERTER_SPECS
+    from heli_sim_node.config import SIM_SPECS
+
+    base = Path(params_file) if params_file is not None else DEFAULT_PARAMS_FILE
+    flight = flight_params(scenario, controller, 0.0, None, recorder=False, engine="offline")
+    specs = {"heli_sim_node": SIM_SPECS, "heli_controller_node": CONTROLLER_SPECS, "heli_inverter_node": INVERTER_SPECS}
+    docs = []
+    for node in OFFLINE_NODES:
+        values = load_node_parameters(node, base)
+        for section in ("/**", node):
+            values |= flatten(flight.get(section, {}).get("ros__parameters", {}))
+        docs.append(config_document(node, validate(specs[node], values, strict=False), "start", [str(base)]))
+    return docs
+
+
+def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, controller: str,
+                      params_file: Path | str | None = None) -> Path:
+    """Write ``record`` (an offline flight of ``scenario`` flown with ``params_file``, default the
+    package's, with its physics-rate ``states``) to ``path``.
 
     Returns the path. Raises ``ValueError`` for an unwritable path and
     :class:`~heli_bag_recorder.writer.BagWriteError` for a failing write (both one-line messages).
@@ -53,9 +84,12 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
     try:
         writer.add_flight_info(yaml.safe_dump({"controller": controller, "engine": "offline", "pace": 0.0,
                                                "scenario": scenario.to_dict()}, sort_keys=False))
-        for topic in topics.FLIGHT_TOPICS:  # no nodes ran: no diagnostics nor node configurations
+        for topic in topics.FLIGHT_TOPICS:  # no nodes ran: no diagnostics
             writer.add_topic(topic, topics.TYPES[topic])
+        writer.add_topic(topics.NODE_CONFIG, topics.TYPES[topics.NODE_CONFIG])  # as the recorder registers it
         writer.add_scene_topics()
+        for doc in offline_node_configs(scenario, controller, params_file):
+            writer.write(topics.NODE_CONFIG, cdr.encode_string(json.dumps(doc)), 0)
         writer.write(topics.PATH, reference_path(trajectory, scenario.duration_s), 0)
         scene = SceneDeriver()
         flush_ticks = max(1, int(round(FLUSH_EVERY_S * rates.control_hz)))
@@ -80,6 +114,8 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
                 writer.write(topics.REF_ACCEL, messages.accel(ns, ref.acceleration[:, k]), ns)
                 writer.write(topics.VIRTUAL_CONTROL, messages.wrench(ns, record.virtual_control[k]), ns)
                 writer.write(topics.ACTUATORS, messages.joint(ns, record.actuators[k]), ns)
+                if record.demanded_force is not None:
+                    writer.write(topics.DEMANDED_FORCE, messages.vector(ns, record.demanded_force[k]), ns)
                 if record.actuators_applied is not None:
                     writer.write(topics.ACTUATORS_APPLIED, messages.joint(ns, record.actuators_applied[k]), ns)
             if k % flush_ticks == flush_ticks - 1:

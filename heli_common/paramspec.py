@@ -8,6 +8,8 @@ offline engine validates the same YAML values with :func:`validate` so both see 
 from __future__ import annotations
 
 import difflib
+import hashlib
+import json
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -137,3 +139,12 @@ def validate(specs: Iterable[ParamSpec], values: Mapping[str, Any], strict: bool
         if unknown:
             raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
     return {s.name: s.check(values.get(s.name, s.default)) for s in specs}
+
+
+def config_document(node: str, values: Mapping[str, Any], reason: str, params_files: list[str]) -> dict:
+    """What a node announces on ``/heli/node_config`` (JSON): its name, why (``start`` or the change),
+    a digest of its parameter values (the first 16 hex digits of the SHA-256 of their sorted JSON),
+    the params files it was given and the values themselves."""
+    params = {k: values[k] for k in sorted(values)}
+    digest = hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
+    return {"node": node, "reason": reason, "parameters_sha256": digest, "params_files": list(params_files), "parameters": params}

@@ -4,20 +4,22 @@ The control, approximation and adaptation loops each have a timer at their own r
 time (the paper's Fig. 5). Timers and messages arrive in either order: :mod:`.ticks` matches
 them on stamps and says when tick k is due; the node then runs the due loops in the fixed order
 adaptation, approximation, control (the offline engine's order) and publishes ``U`` stamped t_k
-on ``/heli/virtual_control``. A repeated state for a finished tick re-publishes the same U.
+on ``/heli/virtual_control``, and the position loop's force before the tilt limiter on
+``/heli/demanded_force`` (what a bag's saturation figures need). A repeated state for a finished
+tick re-publishes the same U.
 """
 
 from __future__ import annotations
 
 import sys
 
-from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
 from rclpy.node import Node
 
 from heli_common.ros import qos, topics
 from heli_common.ros.diagnostics import InputGuard
 from heli_common.ros.matching import MatchReporter
-from heli_common.ros.messages import VALIDATORS, load_compiled, reference, vehicle_state, wrench
+from heli_common.ros.messages import VALIDATORS, load_compiled, reference, vector, vehicle_state, wrench
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
 from heli_common.validation import BadMessageError
@@ -41,6 +43,7 @@ class HeliControllerNode(Node):
         self.ticks = TickAssembly(rates)
         self.last_command: bytes | None = None
         self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.pub_force = self.create_publisher(Vector3Stamped, topics.DEMANDED_FORCE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.guard = InputGuard(self)
         for topic, typ, name, kind in SUBSCRIPTIONS:
             self.create_subscription(typ, topic, lambda m, n=name, t=topic, v=VALIDATORS[kind]: self._on_input(n, t, v, m),
@@ -86,6 +89,7 @@ class HeliControllerNode(Node):
         x = vehicle_state(inputs["pose"], inputs["twist"])
         ref = reference(inputs["ref_pose"], inputs["ref_twist"], inputs["ref_accel"])
         out = self.controller.step(x, ref, Loops(control=True, approximation=due.approximation, adaptation=due.adaptation))
+        self.pub_force.publish(vector(due.k * self.period_ns, out.demanded_force))
         self.last_command = wrench(due.k * self.period_ns, out.u)
         self.pub.publish(self.last_command)
         self.ticks.done(due.k)

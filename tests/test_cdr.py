@@ -49,6 +49,14 @@ def test_stamped_codecs_match_rclpy(cls, frame):
         assert cdr.stamp_ns(theirs) == ns
 
 
+@pytest.mark.parametrize("text", ["", "a", "abc", "abcd", '{"node": "heli_controller_node", "x": "\u00e9"}'])
+def test_string_encoder_matches_rclpy(text):
+    from std_msgs.msg import String
+
+    assert deserialize_message(cdr.encode_string(text), String).data == text
+    assert cdr.encode_string(text)[:8 + len(text.encode()) + 1] == serialize_message(String(data=text))[:8 + len(text.encode()) + 1]
+
+
 def test_clock_codec_matches_rclpy():
     for ns in (0, 1, 999_999_999, 1_000_000_000, 123 * 10**9 + 456):
         c = Clock()

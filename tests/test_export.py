@@ -39,7 +39,7 @@ def test_export_round_trips_the_bag(bag, tmp_path, fmt, capsys):
     assert main(["export", str(bag), "--format", fmt, "--out", str(out)]) == 0
     printed = capsys.readouterr().out
 
-    assert sorted(p.name for p in out.iterdir()) == sorted(f"{table_name(t)}.{fmt}" for t in (*topics.FLIGHT_TOPICS, *topics.SCENE_TYPES))
+    assert sorted(p.name for p in out.iterdir()) == sorted(f"{table_name(t)}.{fmt}" for t in (*topics.FLIGHT_TOPICS, *topics.SCENE_TYPES, topics.NODE_CONFIG))
     pose = _read(out / f"heli_pose.{fmt}")
     msgs = _independent(bag, topics.POSE)
     assert f"{topics.POSE}: {len(msgs)} rows" in printed

@@ -1,5 +1,6 @@
 """The node graph: same flight as the offline engine, reproducible bags in rosbag2's layout."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -108,10 +109,27 @@ def test_offline_bag_carries_the_graph_bags_payloads(graph_flights, tmp_path):
     bag = write_offline_bag(tmp_path / "offline.mcap", off.record, SHORT, "afsmc")
     graph, offline = _raw(graph_flights[0].bag_path), _raw(bag)
 
-    # No nodes ran offline: no diagnostics, no node configurations; every other topic byte for byte.
-    assert set(offline) == set(topics.FLIGHT_TOPICS) | set(topics.SCENE_TYPES) == set(graph) - {topics.DIAGNOSTICS, topics.NODE_CONFIG}
-    for topic in offline:
+    # No nodes ran offline: no diagnostics; every flight topic byte for byte.
+    assert set(offline) == set(topics.FLIGHT_TOPICS) | set(topics.SCENE_TYPES) | {topics.NODE_CONFIG} == set(graph) - {topics.DIAGNOSTICS}
+    for topic in set(offline) - {topics.NODE_CONFIG}:
         assert offline[topic] == graph[topic], topic
+    # The node configurations: the controller's and the inverter's parameters are the graph's; the
+    # plant's differ only where the graph waits for its recorder to start.
+    from heli_afsmc.bag import _ros_string
+
+    first = lambda raw: {d["node"]: d for d in map(json.loads, map(_ros_string, raw[topics.NODE_CONFIG])) if d["reason"] == "start"}  # noqa: E731
+    g_cfg, o_cfg = first(graph), first(offline)
+    assert set(o_cfg) == {"heli_sim_node", "heli_controller_node", "heli_inverter_node"}
+    for node in ("heli_controller_node", "heli_inverter_node"):
+        assert o_cfg[node]["parameters"] == g_cfg[node]["parameters"], node
+        assert o_cfg[node]["parameters_sha256"] == g_cfg[node]["parameters_sha256"], node
+    start = {"min_state_subscribers", "require_subscribers", "wait_for_recorder"}
+    differ = {k for k in g_cfg["heli_sim_node"]["parameters"] if g_cfg["heli_sim_node"]["parameters"][k] != o_cfg["heli_sim_node"]["parameters"].get(k)}
+    assert differ <= start, differ
+    # The saturation figures read from either bag are the flight's.
+    from heli_afsmc.bag import metrics_from_bag
+
+    assert metrics_from_bag(graph_flights[0].bag_path)["saturation"] == metrics_from_bag(bag)["saturation"] == compute_metrics(off.record)["saturation"]
 
 
 def test_graph_bag_opens_as_a_3d_scene(graph_flights):

@@ -35,6 +35,11 @@ def test_metrics_of_the_offline_bag_match_the_flight_within_the_sampling_note(of
         assert from_bag[key] == pytest.approx(flown[key], rel=1e-3), key
     assert abs(from_bag["rise_time_s"] - flown["rise_time_s"]) <= 0.002 + 1e-9
     assert from_bag["chattering"] == flown["chattering"]
+    # The same commands and demanded forces at the same ticks, the limits from the bag's node
+    # configurations: the saturation figures are equal, and the bag says what flew it as the flight does.
+    assert from_bag["saturation"] == flown["saturation"]
+    assert flown["saturation"]["tilt_limited_fraction"] is not None and flown["saturation"]["at_limit_fraction"]["a_s"]["inverter"] is not None
+    assert from_bag["node_config"] == flown["node_config"]
     assert from_bag["diverged"] is False
 
 

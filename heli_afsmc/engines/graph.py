@@ -64,6 +64,17 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
     """The flight's own params file (scenario, controller, pacing, bag), layered over the main one.
 
     ``overrides`` maps node names to extra parameters (tests use it for short timeouts)."""
+    doc = flight_params(scenario, controller, pace, bag, recorder, processes, overrides)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "flight_params.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def flight_params(scenario: Scenario, controller: str, pace: float, bag: Path | None, recorder: bool = True,
+                  processes: bool = False, overrides: dict | None = None, engine: str | None = None) -> dict:
+    """:func:`write_flight_params`' document (``engine`` names the flight in the recorder's info:
+    default ``graph`` or ``processes``)."""
     common = scenario_to_parameters(scenario)
     doc = {
         "/**": {"ros__parameters": {k: v for k, v in common.items() if k.startswith("rates.")} | {"use_sim_time": True}},
@@ -72,16 +83,13 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
                                                        "use_sim_time": False}},
         "trajectory_node": {"ros__parameters": {"scenario.trajectory": scenario.trajectory, "scenario.duration_s": float(scenario.duration_s)}},
         "heli_controller_node": {"ros__parameters": {"controller": controller}},
-        "heli_bag_recorder": {"ros__parameters": {"output": str(bag), "flight_info": yaml.safe_dump(
-            {"controller": controller, "engine": "processes" if processes else "graph", "pace": float(pace),
+        "heli_bag_recorder": {"ros__parameters": {"output": str(bag or ""), "flight_info": yaml.safe_dump(
+            {"controller": controller, "engine": engine or ("processes" if processes else "graph"), "pace": float(pace),
              "scenario": scenario.to_dict()}, sort_keys=False)}},
     }
     for node, params in (overrides or {}).items():
         doc.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "flight_params.yaml"
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    return path
+    return doc
 
 
 def _node_classes():

@@ -56,6 +56,12 @@ def encode_stamped(ns: int, frame: str, values) -> bytes:
     return _header(ns, frame) + _DOUBLES[len(values)].pack(*values)
 
 
+def encode_string(text: str) -> bytes:
+    """std_msgs/String."""
+    data = text.encode()
+    return _LE + _U32.pack(len(data) + 1) + data + b"\x00"
+
+
 def encode_clock(ns: int) -> bytes:
     """rosgraph_msgs/Clock."""
     return _LE + _TIME.pack(ns // 1_000_000_000, ns % 1_000_000_000)

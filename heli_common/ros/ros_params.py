@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import difflib
-import hashlib
 import json
 import sys
 from collections.abc import Callable, Iterable
@@ -12,7 +11,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
-from heli_common.paramspec import ROS_BUILTIN, ParamSpec
+from heli_common.paramspec import ROS_BUILTIN, ParamSpec, config_document
 from heli_common.ros import qos, topics
 
 SHARED_PREFIXES = ("rates.", "qos_overrides.")
@@ -119,8 +118,5 @@ class ConfigAnnouncer:
         self.pub = node.create_publisher(String, topics.NODE_CONFIG, qos.LATCHED)
 
     def __call__(self, values: dict, reason: str) -> None:
-        params = {k: values[k] for k in sorted(values)}
-        digest = hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
         files = [sys.argv[i + 1] for i, a in enumerate(sys.argv[:-1]) if a == "--params-file"]
-        doc = {"node": self.node.get_name(), "reason": reason, "parameters_sha256": digest, "params_files": files, "parameters": params}
-        self.pub.publish(self._string(data=json.dumps(doc)))
+        self.pub.publish(self._string(data=json.dumps(config_document(self.node.get_name(), values, reason, files))))

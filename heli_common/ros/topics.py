@@ -14,6 +14,7 @@ ACTUATORS = "/heli/actuators"
 DIAGNOSTICS = "/diagnostics"
 NODE_CONFIG = "/heli/node_config"
 ACTUATORS_APPLIED = "/heli/actuators_applied"  # the plant's actuator positions (servo profile: delayed, lagged)
+DEMANDED_FORCE = "/heli/demanded_force"  # world frame, N: the controller's position-loop force before the tilt limiter
 
 TYPES = {
     CLOCK: "rosgraph_msgs/msg/Clock",
@@ -30,6 +31,7 @@ TYPES = {
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     NODE_CONFIG: "std_msgs/msg/String",
     ACTUATORS_APPLIED: "sensor_msgs/msg/JointState",
+    DEMANDED_FORCE: "geometry_msgs/msg/Vector3Stamped",
 }
 RECORDED = tuple(TYPES)
 FLIGHT_TOPICS = tuple(t for t in RECORDED if t not in (DIAGNOSTICS, NODE_CONFIG))

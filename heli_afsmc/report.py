@@ -83,6 +83,28 @@ def _chattering_in_units(s: dict, a: dict) -> list[str]:
     return lines
 
 
+def _saturation(s: dict, a: dict) -> list[str]:
+    """How often each law runs into its limits (metrics.json ``saturation``), beside the chattering."""
+    rows = [(name, m.get("saturation")) for name, m in (("SMC", s), ("AFSMC", a)) if m and m.get("saturation")]
+    if not rows:
+        return []
+    lines = ["", "### Saturation (t >= 15 s)", "",
+             "| controller | on the tilt limit (fraction of ticks) | mean demanded tilt (deg) | limiter bias x, y (m/s^2) | "
+             + " | ".join(f"{n} clamped (inverter / servo)" for n in ACTUATOR_NAMES) + " |", "|---" * (4 + len(ACTUATOR_NAMES)) + "|"]
+    for name, sat in rows:
+        bias = sat.get("limiter_bias_m_s2") or {}
+        at = sat.get("at_limit_fraction") or {}
+        cells = [f"{_f((at.get(n) or {}).get('inverter'), '{:.3f}')} / {_f((at.get(n) or {}).get('servo'), '{:.3f}')}" for n in ACTUATOR_NAMES]
+        lines.append(f"| {name} | {_f(sat.get('tilt_limited_fraction'), '{:.3f}')} | {_f(sat.get('demanded_tilt_mean_deg'), '{:.1f}')} | "
+                     f"{_f(bias.get('x'), '{:+.2f}')}, {_f(bias.get('y'), '{:+.2f}')} | " + " | ".join(cells) + " |")
+    lines += ["", "On the tilt limit: the position loop's demanded force leans beyond the tilt limit from vertical and the "
+              "controller clips it onto that cone (its horizontal part is what the clip shortens); limiter bias: the mean "
+              "acceleration the clip adds to the command, which the loop sees as model mismatch. Clamped: the fraction of "
+              "commands the inverter clamped at its limits, and where the actuator profile has a range, at or beyond it "
+              "(n/a: the ideal profile has none)."]
+    return lines
+
+
 def _tail_side_acceleration() -> float:
     """Tt / m at the nominal hover trim, m/s^2: the body-y force the simplified model (2.10) drops."""
     from heli_common.params import NOMINAL
@@ -133,10 +155,18 @@ def _what_is_reproduced(s: dict, a: dict, adaptation: dict | None) -> list[str]:
                          "at the projection bound, an extra gain set by theta_max, not a learned model of the plant.")
         mean, std = adaptation.get("mean_after_15s") or {}, adaptation.get("std_after_15s") or {}
         if mean:
-            lines.append("- What the fuzzy system learns: after 15 s f_hat acts as a bias estimator, mean (std) "
-                         + ", ".join(f"{c} {mean[c]:+.2f} ({std[c]:.2f})" for c in ("x", "y", "z")) + " m/s^2; "
-                         "for scale, the tail rotor's side force that the nominal model leaves out is Tt / m = "
-                         f"{_tail_side_acceleration():+.2f} m/s^2 at the nominal hover trim.")
+            bias = (a.get("saturation") or {}).get("limiter_bias_m_s2") or {}
+            line = ("- What the fuzzy system learns: after 15 s f_hat acts as a bias estimator, mean (std) "
+                    + ", ".join(f"{c} {mean[c]:+.2f} ({std[c]:.2f})" for c in ("x", "y", "z")) + " m/s^2.")
+            if bias.get("x") is not None and bias.get("y") is not None:
+                line += (f" Most of that horizontal bias is the tilt limiter's: its clip adds {bias['x']:+.2f} (x) and "
+                         f"{bias['y']:+.2f} (y) m/s^2 to the command on average (the loop sees it as mismatch), against "
+                         f"{_tail_side_acceleration():+.2f} m/s^2 on y of the tail rotor's side force Tt / m that the nominal model "
+                         "leaves out (at the nominal hover trim).")
+            else:
+                line += (f" For scale, the tail rotor's side force the nominal model leaves out is Tt / m = {_tail_side_acceleration():+.2f} "
+                         "m/s^2 at the nominal hover trim; this record does not say how much the tilt limiter's clip adds.")
+            lines.append(line)
         wg = adaptation.get("wind_gain") or {}
         if wg and all(wg.get(c) is not None for c in ("x", "y", "z")):
             lines.append("- It does not learn the wind: the amplitude of f_hat at the wind's frequency is "
@@ -189,6 +219,7 @@ def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None
             total = sum(v for v in vals if v is not None)
             lines.append(f"| {name.upper()} | {key} ({unit}) | " + " | ".join(_f(v) for v in vals) + f" | {_f(total)} |")
     lines += _chattering_in_units(s, a)
+    lines += _saturation(s, a)
     lines += _what_is_reproduced(s, a, adaptation or a.get("adaptation"))
     for section in sections:
         lines += ["", section.rstrip()]

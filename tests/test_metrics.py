@@ -127,8 +127,12 @@ def test_saturation_fractions_of_a_known_record():
     ua[:10, 0] = 2.0  # before the window: not counted
     ua[10:14, 0] = [2.0, -1.0, 2.0, 2.0]
     ua[20:23, 2] = [0.3, -0.25, 0.2]
-    s = saturation(t, ua, force, 35.0, limits, servo)
+    s = saturation(t, ua, force, 35.0, limits, servo, mass_kg=2.0)
     assert s["tilt_limited_fraction"] == pytest.approx(15 / 20)
+    # The limiter puts a 60 deg force of 100 N onto the 35 deg cone at the same vertical force:
+    # its x shrinks from 100 sin 60 to 100 cos 60 tan 35; over 15 of 20 ticks, per 2 kg.
+    clip = 100.0 * (np.cos(np.radians(60)) * np.tan(np.radians(35)) - np.sin(np.radians(60)))
+    assert s["limiter_bias_m_s2"]["x"] == pytest.approx(15 / 20 * clip / 2.0) and s["limiter_bias_m_s2"]["y"] == 0.0
     assert s["demanded_tilt_mean_deg"] == pytest.approx(50.0)
     frac = s["at_limit_fraction"]
     assert frac["theta_m"]["inverter"] == pytest.approx(4 / 20) and frac["theta_m"]["servo"] == pytest.approx(4 / 20)

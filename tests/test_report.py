@@ -103,3 +103,25 @@ def test_plot_options_are_checked(compared, tmp_path, capsys, argv, why):
     assert main(["plot", str(compared / "smc" / "flight.mcap"), "--out", str(tmp_path), *argv]) == 2
     err = capsys.readouterr().err
     assert why in err and "Traceback" not in err
+
+
+def test_report_shows_saturation_beside_the_chattering_and_names_the_limiter_bias():
+    import numpy as np
+
+    from heli_afsmc.analysis.metrics import saturation
+    from heli_afsmc.report import comparison_markdown
+
+    # Two ticks after 15 s, the second leaning 60 deg against a 35 deg limit: half the ticks limited.
+    t = np.array([15.0, 15.002])
+    force = np.array([[0.0, 0.0, 100.0], [0.0, 100.0 * np.sin(np.radians(60)), 100.0 * np.cos(np.radians(60))]])
+    sat = saturation(t, np.zeros((2, 4)), force, 35.0, np.array([[-1.0, 2.0]] * 4), None, mass_kg=10.0)
+    chat = {k: dict.fromkeys(("theta_m", "theta_t", "a_s", "b_s"), 0.0) for k in ("tv_per_s", "hf_rms")}
+    m = {"mae_after_15s_m": 0.01, "max_error_after_15s_m": 0.02, "diverged": False, "chattering": chat, "saturation": sat,
+         "mse_m2": 0.1, "mae_m": 0.1, "iae_paper": 1.0, "iae_m_s": 1.0, "rise_time_s": 1.0, "overshoot_pct": 0.0}
+    adaptation = {"mean_after_15s": {"x": 0.1, "y": 4.0, "z": 0.0}, "std_after_15s": {"x": 0.1, "y": 0.1, "z": 0.1}}
+    md = comparison_markdown({"smc": m, "afsmc": m}, adaptation)
+    assert md.index("## Chattering") < md.index("### Saturation (t >= 15 s)")
+    row = next(line for line in md.splitlines() if line.startswith("| AFSMC | 0.500 |"))
+    bias_y = sat["limiter_bias_m_s2"]["y"]
+    assert f"+0.00, {bias_y:+.2f}" in row and "0.000 / n/a" in row
+    assert f"its clip adds +0.00 (x) and {bias_y:+.2f} (y) m/s^2" in md

@@ -26,7 +26,10 @@ Definitions (also in the README):
   ``tilt_limited_fraction``, the fraction of ticks whose demanded force ``m (a + g e3)`` lies
   beyond the tilt limit (the controller clipped it onto the ``tilt_max_deg`` cone; the kernel's
   own test ``hypot(fx, fy) > fz tan(tilt_max)``); ``demanded_tilt_mean_deg``, the mean tilt of the
-  demanded force from vertical (before the clip); and per actuator ``at_limit_fraction``:
+  demanded force from vertical (before the clip); ``limiter_bias_m_s2`` (x, y), the mean of
+  ``(f_limited - f_demanded) / m`` with the controller's (nominal) mass: the acceleration the
+  limiter adds to the command on average, which the loop sees as model mismatch (AFSMC's f_hat
+  absorbs it); and per actuator ``at_limit_fraction``:
   ``inverter``, the fraction of commands the inverter clamped (the command equals one of its
   limits: a clamp writes the limit itself), and ``servo``, where the actuator profile has a
   finite range, the fraction of commands at or beyond it (the servo clamps them; None for the
@@ -42,6 +45,7 @@ from enum import Enum
 import numpy as np
 from scipy.signal import butter, sosfiltfilt, welch
 
+from heli_common.params import NOMINAL
 from heli_common.signals import ACTUATOR_NAMES as ACTUATORS
 
 U_CHANNELS = ("Tm_N", "L_Nm", "M_Nm", "N_Nm")
@@ -49,6 +53,8 @@ ACTUATOR_CHANNEL = {"theta_m": 0, "theta_t": 3, "a_s": 2, "b_s": 1}
 """The channel of U each actuator mainly moves (eq 2.13): collective -> thrust, tail -> yaw,
 longitudinal flapping -> pitch, lateral flapping -> roll."""
 AFTER_S = 15.0
+CONTROLLER_MASS_KG = NOMINAL.m
+"""The mass the controllers compute their force with (they always use the nominal model), kg."""
 HIGHPASS_HZ = 5.0
 CLIMB_HEIGHT_M = 10.0
 DIVERGENCE_M = 50.0
@@ -106,7 +112,6 @@ def _f(x) -> float | None:
 def _trim_scales() -> dict[str, float]:
     """Per actuator, rad per unit (N or N m) of its own channel of U at the nominal hover trim:
     1 / |dU_j / dUa_i| by central differences of the nominal rotor map (2.13)."""
-    from heli_common.params import NOMINAL
     from heli_inverter_node.inverter import forward, hover_trim
 
     trim = np.array(hover_trim(NOMINAL))
@@ -188,7 +193,8 @@ def servo_range(actuators) -> np.ndarray | None:
 
 
 def saturation(t: np.ndarray, actuators: np.ndarray, demanded_force: np.ndarray | None = None, tilt_max_deg: float | None = None,
-               actuator_limits: np.ndarray | None = None, servo_limits: np.ndarray | None = None, after_s: float = AFTER_S) -> dict:
+               actuator_limits: np.ndarray | None = None, servo_limits: np.ndarray | None = None, mass_kg: float | None = None,
+               after_s: float = AFTER_S) -> dict:
     """How often the loop runs into its limits over ``t >= after_s`` (see module doc).
 
     Parameters
@@ -203,18 +209,26 @@ def saturation(t: np.ndarray, actuators: np.ndarray, demanded_force: np.ndarray 
         The controller's tilt limit, deg.
     actuator_limits, servo_limits : (4, 2) arrays or None
         The inverter's clamp and the servo profile's range per actuator, ``[min, max]`` rad.
+    mass_kg : float or None
+        The mass the controller's force is computed with (for ``limiter_bias_m_s2``).
     """
     mask = t >= after_s - 1e-9
     n = int(mask.sum())
-    out: dict = {"tilt_limited_fraction": None, "demanded_tilt_mean_deg": None,
+    out: dict = {"tilt_limited_fraction": None, "demanded_tilt_mean_deg": None, "limiter_bias_m_s2": None,
                  "at_limit_fraction": {a: {"inverter": None, "servo": None} for a in ACTUATORS}}
     if n == 0:
         return out
     if demanded_force is not None and tilt_max_deg is not None and len(demanded_force) == len(t):
         f = demanded_force[mask]
         h = np.hypot(f[:, 0], f[:, 1])
-        out["tilt_limited_fraction"] = _f(np.count_nonzero(h > f[:, 2] * math.tan(math.radians(tilt_max_deg))) / n)
+        hmax = f[:, 2] * math.tan(math.radians(tilt_max_deg))
+        limited = h > hmax
+        out["tilt_limited_fraction"] = _f(np.count_nonzero(limited) / n)
         out["demanded_tilt_mean_deg"] = _f(np.degrees(np.arctan2(h, f[:, 2])).mean())
+        if mass_kg:
+            scale = np.where(limited, hmax / np.where(limited, h, 1.0), 1.0)  # the kernel's clip onto the cone
+            bias = ((scale - 1.0)[:, None] * f[:, :2]).mean(axis=0) / mass_kg
+            out["limiter_bias_m_s2"] = {"x": _f(bias[0]), "y": _f(bias[1])}
     ua = actuators[mask]
     for i, name in enumerate(ACTUATORS):
         if actuator_limits is not None:
@@ -257,7 +271,8 @@ def compute_metrics(rec: FlightRecord) -> dict:
         "diverged": diverged,
         "sim_time_s": _f(t[-1]),
         "chattering": chattering(rec.t_command, rec.actuators, virtual_control=rec.virtual_control),
-        "saturation": saturation(rec.t_command, rec.actuators, rec.demanded_force, rec.tilt_max_deg, rec.actuator_limits, rec.servo_range),
+        "saturation": saturation(rec.t_command, rec.actuators, rec.demanded_force, rec.tilt_max_deg, rec.actuator_limits, rec.servo_range,
+                                 CONTROLLER_MASS_KG),
         # Only the offline engine counts clamps in its record (a bag does not carry them).
         "actuator_clamps": int(rec.actuator_clamps) if rec.states is not None else None,
     }

@@ -461,7 +461,7 @@ def bounds(args) -> dict:
     The procedure is :mod:`heli_afsmc.analysis.bounds`; ``--design`` runs its fixed-point
     iteration instead and prints the eta each controller's rule gives."""
 
-    from heli_afsmc.analysis.bounds import CHANNELS, DESIGN_MARGIN, DESIGN_STEP, design, design_corners, evaluate
+    from heli_afsmc.analysis.bounds import CHANNELS, DESIGN_MARGIN, DESIGN_STEP, TILT_LIMITED_WARN, design, design_corners, evaluate
     from heli_afsmc.analysis.metrics import HIGHPASS_HZ
     from heli_inverter_node.config import load_limits
 
@@ -484,12 +484,18 @@ def bounds(args) -> dict:
         else:
             b = evaluate(scenario, config, name, corners, limits=limits, progress=say)
             result[name] = b.to_dict()
-        pushing, peak = b.over_class("pushing"), b.over_class("peak")
-        print(f"\n{name.upper()}, r = {result[name]['r']}; bound = max |r| below {HIGHPASS_HZ:g} Hz; unfiltered: "
-              "max -sign(S) r and max |r|\n  channel   bound     D     eta   margin  pass | unfiltered: -sign(S) r    |r|  | bound set by")
+        plain = b.over_class("plain")
+        print(f"\n{name.upper()}, {result[name]['rho']}\n  bound = max LP(-sign(S) rho), LP {HIGHPASS_HZ:g} Hz over the whole record; "
+              f"beside it the plain max |LP r|, r = {'f - f_nominal' if name == 'smc' else 'f - f_nominal - f_hat'} alone\n"
+              "  channel   bound     D     eta   margin  pass | plain |LP r| | bound set by")
         for i, ch in enumerate(CHANNELS):
             print(f"  {ch:7s} {b.bound[i]:7.3f} {b.d[i]:5.2f} {b.eta[i]:7.3f} {b.margin[i]:+8.3f}  {'pass' if b.passed[i] else 'FAIL'} |"
-                  f"          {pushing[i]:9.3f} {peak[i]:8.3f} | {b.worst_corner[i]}")
+                  f" {plain[i]:12.3f} | {b.worst_corner[i]}")
+        tilt, at = b.tilt_limited
+        if tilt is not None:
+            print(f"  desired force on the tilt limit: at most {100 * tilt:.1f} % of the ticks after 15 s ({at})"
+                  + (f"; WARNING: above {100 * TILT_LIMITED_WARN:g} %, the position loop rides the tilt limiter at these gains"
+                     if tilt > TILT_LIMITED_WARN else ""))
         if args.design:
             print(f"  rounds (eta flown): {result[name]['design_rounds']}")
         failed += [f"{name} {ch}" for ch, ok in zip(CHANNELS, b.passed) if not ok]

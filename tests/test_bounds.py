@@ -9,12 +9,14 @@ from heli_afsmc.analysis.bounds import (
     CHANNELS,
     ControllerBounds,
     CornerFlight,
+    averaged_bound,
     design_corners,
     design_eta,
     disturbance_vector,
     evaluate,
     gains,
     model_mismatch,
+    sliding_residual,
 )
 from heli_common.params import NOMINAL
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
@@ -73,21 +75,69 @@ def test_design_rule_is_margin_then_round_up(bound, d, want):
 
 def test_a_channel_below_its_bound_fails_and_names_the_corner():
     b = ControllerBounds("smc", eta=np.array([2.0, 2.0, 2.0, 1.0, 1.0, 1.0]), d=np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]))
-    b.corners.append(CornerFlight("nominal", {}, np.array([0.5, 1.0, 1.5, 0.2, 0.2, 0.2]), np.ones(6), np.ones(6), "complete", 0.001))
-    b.corners.append(CornerFlight("m+", {"m": 1.2}, np.array([0.9, 0.5, 0.2, 1.2, 0.1, 0.1]), np.ones(6), np.ones(6), "complete", 0.001))
+    b.corners.append(CornerFlight("nominal", {}, np.array([0.5, 1.0, 1.5, 0.2, 0.2, 0.2]), np.ones(6), "complete", 0.001, 0.02))
+    b.corners.append(CornerFlight("m+", {"m": 1.2}, np.array([0.9, 0.5, 0.2, 1.2, 0.1, 0.1]), np.ones(6), "complete", 0.001, 0.3))
     np.testing.assert_array_equal(b.passed, [True, True, False, False, True, True])
     out = b.to_dict()
     assert out["channels"]["z"]["set_by"] == "nominal" and out["channels"]["phi"]["set_by"] == "m+"
     assert out["channels"]["x"]["margin"] == pytest.approx(2.0 - 1.9)
     assert not out["pass"]
+    assert (out["tilt_limited_fraction"], out["tilt_limited_set_by"], out["on_tilt_limit"]) == (0.3, "m+", True)
+
+
+def _fly_double_integrator(a, b, w, eta, c=1.5, k=2.0, dt=0.002, t_end=40.0):
+    """S at the ticks of x_dd = u + rho(t), rho = a + b sin(w t), under the sign law
+    u = c e_dot + k S + eta sign(S) (e = -x, x_d = 0) held over each period; integrated exactly."""
+    n = int(round(t_end / dt)) + 1
+    t = np.arange(n) * dt
+    x, v = 0.3, 0.0
+    s = np.empty(n)
+    for i in range(n):
+        s[i] = -v - c * x
+        u = c * -v + k * s[i] + eta * np.sign(s[i])
+        c0, c1, s0, s1 = math.cos(w * t[i]), math.cos(w * (t[i] + dt)), math.sin(w * t[i]), math.sin(w * (t[i] + dt))
+        x, v = (x + v * dt + (u + a) * dt * dt / 2 - (b / w) * ((s1 - s0) / w - dt * c0), v + (u + a) * dt - (b / w) * (c1 - c0))
+    return t, s
+
+
+@pytest.mark.parametrize("a,b,eta", [(2.0, 3.0, 10.0), (-1.0, 2.5, 6.0), (-15.0, 3.0, 10.0)])
+def test_averaged_bound_of_a_constant_plus_sinusoidal_mismatch(a, b, eta):
+    # A plant whose sliding variable sees exactly rho = a + b sin(w t) (0.5 Hz, far below the 5 Hz
+    # low-pass, whose gain there is 1 - 1e-8). Closed form of max LP(-sign(S) rho):
+    # - sliding (|a| + |b| < eta): the switching's mean is the equivalent control, eta <sign S> = -rho,
+    #   so LP(-sign(S) rho) = rho^2 / eta and the bound is max(rho)^2 / eta = (|a| + |b|)^2 / eta;
+    # - eta too small (rho < -eta throughout): S stays positive, the bound is max(-rho) = -a + b > eta.
+    k, c, dt = 2.0, 1.5, 0.002
+    w = 2 * math.pi * 0.5
+    t, s = _fly_double_integrator(a, b, w, eta, c, k, dt)
+    rho = sliding_residual(s[:, None], dt, np.array([k]), np.array([eta]), 0.0)
+    bound = averaged_bound(t, s[:, None], rho)[0]
+    closed = (abs(a) + abs(b)) ** 2 / eta if abs(a) + abs(b) < eta else -a + b
+    # Numerics: the held command misses the change of c e_dot and k S over its period, on average
+    # (c + k) max(|e_dd|, |S_dot|) dt / 2 with |e_dd|, |S_dot| <= eta + |rho| (the zero-order hold).
+    tol = (c + k) * (eta + abs(a) + abs(b)) * dt / 2
+    assert bound == pytest.approx(closed, abs=tol)
+    if abs(a) + abs(b) >= eta:
+        assert bound > eta  # the condition fails where the mismatch overpowers eta
+
+
+def test_residual_is_exact_for_a_constant_input_over_the_period():
+    # S_dot = -k S - eta sign(S_i) - rho with rho constant: S_(i+1) = S_i e^(-k dt) - (eta sw + rho)(1 - e^(-k dt)) / k.
+    k, eta, dt = np.array([2.0, 15.0]), np.array([10.0, 3.0]), 0.002
+    rng = np.random.default_rng(3)
+    s0, rho = rng.normal(0.0, 0.1, (50, 2)), rng.normal(0.0, 5.0, (50, 2))
+    decay = np.exp(-k * dt)
+    s1 = s0 * decay - (eta * np.sign(s0) + rho) * (1 - decay) / k
+    got = sliding_residual(np.stack([s0, s1], axis=1).reshape(-1, 2), dt, k, eta, 0.0)[::2]
+    np.testing.assert_allclose(got, rho, rtol=0, atol=1e-9)  # S ~ 0.1 divided by 1 - e^(-k dt) ~ 4e-3: 1e-16 / 4e-3 per unit
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("controller", ["smc", "afsmc"])
 def test_configured_switching_gains_meet_their_condition_over_the_design_class(controller):
-    # The procedure itself (module doc of heli_afsmc.analysis.bounds), full 120 s flights of all
-    # 9 plants: the bound is a maximum over the wind phases (40-80 s on x, y; 80-120 s on z),
-    # so a shorter flight would not see what sets it.
+    # The procedure itself (module doc of heli_afsmc.analysis.bounds: max LP(-sign(S) rho), rho
+    # from the sliding dynamics), full 120 s flights of all 9 plants: the bound is a maximum over
+    # the wind phases (40-80 s on x, y; 80-120 s on z), so a shorter flight would not see what sets it.
     cfg = ControllerConfig.from_file()
     b = evaluate(load_scenario(None), cfg, controller)
     need = b.bound + disturbance_vector(cfg)

@@ -1,9 +1,18 @@
-"""How large the switching gains must be: the model mismatch that each controller must dominate.
+"""How large the switching gains must be: what the sliding variable sees beyond the switching term.
 
-SMC (3.35-3.37) needs ``eta >= |f - f_nominal| + D`` per channel: it must dominate the whole
-difference between the full plant (2.1-2.9) and the nominal affine model (2.10-2.14, 2.21-2.28)
-it inverts. AFSMC (3.48) needs only ``eta >= eps_N + D`` where eps_N bounds what is left of
-that difference after the fuzzy estimate: ``|f - f_nominal - f_hat|``.
+With ``e = x_d - x`` and ``S = e_dot + c e`` per channel, both laws command
+``x_dd_cmd = x_dd_d + c e_dot + k S + eta sw(S) - f_hat`` (f_hat = 0 for SMC), so along a flight
+
+    S_dot = -k S - eta sw(S) - rho - d,
+
+where d is the wind (bounded by D, 5.50) and rho is everything else the plant does differently
+from the command: the model mismatch of the full plant against the nominal model, and the
+cascade's own residuals (commanded vs achieved acceleration: attitude lag, the tilt limiter's
+clip, Tm on the current body axis, the actuator clamps). For SMC rho is the whole of that; for
+AFSMC it is what is left after the current estimate, ``rho = theta-tilde^T xi + eps`` (the
+paper's eps is the residual at the optimal weights theta*; the one that acts in the loop is
+taken at the weights the flight has). With ``L = S^2 / 2``, ``L_dot = S S_dot < 0`` wherever
+``eta > -sign(S) rho + D`` (3.35-3.37, 3.47-3.48 before their last step).
 
 The procedure (:func:`evaluate`, ``heli-afsmc bounds``):
 
@@ -12,34 +21,31 @@ The procedure (:func:`evaluate`, ``heli-afsmc bounds``):
    jointly (8 corners).
 2. Each plant of the class is flown (offline engine, the scenario with that ``plant_scale``) by
    the controller whose gain is bounded, with the gains under test.
-3. Along that flight's own states, commands, ``f_hat`` and sliding variables S at the control
-   ticks, the mismatch ``r`` is evaluated (SMC: ``r = f - f_nominal``; AFSMC: ``r = f -
-   f_nominal - f_hat``), without wind (D covers the wind).
-4. Per channel and plant, three figures over t >= 15 s:
+3. rho is reconstructed from the flight record's sliding variables (:func:`sliding_residual`):
+   over each control period the command (hence ``eta sw(S_i)``) is held, so the sliding
+   dynamics are linear with a constant input and ``rho_i = k (S_i e^(-k dt) - S_(i+1)) /
+   (1 - e^(-k dt)) - eta sw(S_i) - d_i``, the period's (exponentially weighted) mean of rho, with
+   d_i the known wind at the period's midpoint.
+4. The bound of a channel and plant is ``max_(t >= 15 s) LP(-sign(S) rho)``: the Lyapunov
+   quantity averaged by a 4th-order zero-phase Butterworth low-pass at 5 Hz (the complement of
+   the chattering measure's high-pass), filtered over the whole record (mirror-padded by
+   :data:`PAD_S` at both ends) before the window is taken. The average is the point: under
+   sign(S) the loop switches at tens to hundreds of Hz and rho carries that switching (the
+   flapping-tilted thrust follows the cyclic commands); what the switching term must dominate
+   is the Lyapunov derivative's mean over its own period (the equivalent-control view of a
+   sliding mode), and averaging the product keeps the part of rho that moves with sign(S),
+   which a low-pass of rho alone throws away. The bound of a channel is the largest over every
+   plant of the class; the condition holds when ``eta >= bound + D``.
 
-   * ``low = max_t |lowpass(r)|``, r after a 4th-order zero-phase Butterworth low-pass at 5 Hz
-     (the complement of the chattering measure's high-pass): the bound the condition uses.
-   * ``pushing = max_t(-sign(S) r)``, unfiltered: what the Lyapunov derivative needs tick by
-     tick. With ``e = x_d - x`` the loop gives ``S_dot = -k S - eta sign(S) - r - d``, so
-     ``L_dot = S S_dot < 0`` wherever ``eta > -sign(S) r + D`` (3.35-3.37, 3.47-3.48 before
-     their last step).
-   * ``peak = max_t |r|``, unfiltered: the paper's sufficient form (B; eps_N with ``|eps| < eps_N``).
-
-   The bound of a channel is the largest over every plant of the class; the condition holds when
-   ``eta >= bound + D``. The unfiltered figures are reported beside it with their own pass.
-
-Why the low-pass: the part of r above 5 Hz is made by the switching itself. The commands switch
-at tens to hundreds of Hz; the flapping-tilted thrust (``Tm sin a_s``, ``-Tm sin b_s``, left out of
-the nominal model) follows the flapping commands that carry the switching, so that part of r grows
-with eta, faster than eta: on both unfiltered figures the design iteration below has no fixed
-point, on the nominal plant already (``heli-afsmc bounds --design`` with ``figure`` ``pushing`` or
-``peak``; README "Switching gains"). What the switching term has to dominate on average over its
-own period (the equivalent-control view of a sliding mode) is the mismatch below the switching
-band.
+   Beside it, for comparison, the figure earlier versions used: ``max |LP r|`` of the model
+   mismatch alone (``r = f - f_nominal``, AFSMC ``- f_hat``), evaluated at the flight's states
+   and commands without the cascade (:func:`model_mismatch`).
 
 The bound depends on eta: :func:`design` iterates ``eta <- design_eta(bound(eta), D)`` from
 ``eta = design_eta(0, D)``, never lowering a channel, until the rule holds at the eta flown:
-``eta >= (1 + margin) (bound(eta) + D)``.
+``eta >= (1 + margin) (bound(eta) + D)``. Each flight's tilt-limited fraction (metrics.json
+``saturation``) is reported with it: a law whose gains keep the desired force on the tilt
+limit for more than :data:`TILT_LIMITED_WARN` of the ticks after 15 s is flagged.
 """
 
 from __future__ import annotations
@@ -68,6 +74,13 @@ DESIGN_MARGIN = 0.10
 """Relative margin of the design rule ``eta = ceil((1 + margin) (bound + D), step)``."""
 DESIGN_STEP = 0.1
 """Gains are rounded up to this step (m/s^2 or rad/s^2)."""
+PAD_S = 1.0
+"""Mirror padding at each end of a record before the zero-phase low-pass, s: about five time
+constants of the 5 Hz 4th-order Butterworth, so that neither end's start-up reaches the window
+(a mirror keeps the local mean of a switching signal; an odd extension doubles its last sample)."""
+TILT_LIMITED_WARN = 0.05
+"""A design whose flights keep the desired force on the tilt limit for more than this fraction of
+the ticks after 15 s is flagged: the position loop then runs on the limiter, not on its gains."""
 
 GROUPS: dict[str, tuple[str, ...]] = {
     "m": ("m",),
@@ -174,19 +187,19 @@ def design_eta(bound: np.ndarray, d: np.ndarray, margin: float = DESIGN_MARGIN, 
 
 @dataclass
 class CornerFlight:
-    """One plant of the class flown by one controller: three figures of the mismatch r per channel
-    over t >= 15 s, each (6,) in m/s^2 and rad/s^2, inf when the flight did not complete."""
+    """One plant of the class flown by one controller: per channel (6,), m/s^2 and rad/s^2, inf
+    when the flight did not complete."""
 
     name: str
     plant_scale: dict[str, float]
-    low: np.ndarray  # max |lowpass(r)|: the figure the condition uses
-    pushing: np.ndarray  # max (-sign(S) r), instantaneous
-    peak: np.ndarray  # max |r|, instantaneous
+    averaged: np.ndarray  # max LP(-sign(S) rho) over t >= 15 s: the bound the condition uses
+    plain: np.ndarray  # max |LP r| of the model mismatch alone, for comparison
     status: str
     mae_after_15s_m: float | None
+    tilt_limited_fraction: float | None = None
 
 
-FIGURES = ("low", "pushing", "peak")
+FIGURES = ("averaged", "plain")
 
 
 @dataclass
@@ -204,13 +217,13 @@ class ControllerBounds:
 
     @property
     def bound(self) -> np.ndarray:
-        """The bound the condition uses: ``max |lowpass(r)|`` over the class (6,)."""
-        return self.over_class("low")
+        """The bound the condition uses: ``max LP(-sign(S) rho)`` over the class (6,)."""
+        return self.over_class("averaged")
 
     @property
     def worst_corner(self) -> list[str]:
         """Per channel, the plant that sets the bound."""
-        b = np.array([c.low for c in self.corners])
+        b = np.array([c.averaged for c in self.corners])
         return [self.corners[i].name for i in np.argmax(b, axis=0)]
 
     @property
@@ -222,30 +235,46 @@ class ControllerBounds:
     def passed(self) -> np.ndarray:
         return self.margin >= 0.0
 
+    @property
+    def tilt_limited(self) -> tuple[float | None, str | None]:
+        """The largest tilt-limited fraction over the class, and the plant that has it."""
+        known = [(c.tilt_limited_fraction, c.name) for c in self.corners if c.tilt_limited_fraction is not None]
+        return max(known) if known else (None, None)
+
     def to_dict(self) -> dict:
         """Per channel: bound, D, eta, margin (absolute and relative to bound + D), pass, the plant
-        that sets the bound, and the two unfiltered figures with their own pass; per plant."""
+        that sets the bound, and the plain ``max |LP r|`` beside it; per plant; the tilt limiter."""
         need = self.bound + self.d
-        pushing, peak = self.over_class("pushing"), self.over_class("peak")
+        plain = self.over_class("plain")
         channels = {}
         for i, ch in enumerate(CHANNELS):
             channels[ch] = {
                 "bound": _r(self.bound[i]), "D": _r(self.d[i]), "eta": _r(self.eta[i]),
                 "margin": _r(self.margin[i]), "margin_rel": _r(self.margin[i] / need[i]) if need[i] > 0 else None,
-                "pass": bool(self.passed[i]), "set_by": self.worst_corner[i],
-                "unfiltered_pushing": _r(pushing[i]), "pass_unfiltered_pushing": bool(self.eta[i] >= pushing[i] + self.d[i]),
-                "unfiltered_peak": _r(peak[i]), "pass_unfiltered_peak": bool(self.eta[i] >= peak[i] + self.d[i]),
+                "pass": bool(self.passed[i]), "set_by": self.worst_corner[i], "plain_lp_r": _r(plain[i]),
             }
-        r = "f - f_nominal" if self.controller == "smc" else "f - f_nominal - f_hat"
+        tilt, tilt_at = self.tilt_limited
         return {
-            "r": r,
-            "bound": f"max over t >= 15 s and the class of |r| after a {HIGHPASS_HZ:g} Hz zero-phase low-pass",
-            "unfiltered_pushing": "max of -sign(S) r (instantaneous)", "unfiltered_peak": "max |r| (instantaneous)",
+            "rho": RESIDUAL[self.controller],
+            "bound": f"max over t >= 15 s and the class of LP(-sign(S) rho), LP a {HIGHPASS_HZ:g} Hz zero-phase low-pass over the whole record",
+            "plain_lp_r": f"max over t >= 15 s and the class of |LP r|, r = {MISMATCH[self.controller]} (the model mismatch alone)",
             "channels": channels,
-            "corners": {c.name: {"plant_scale": c.plant_scale, "status": c.status, "mae_after_15s_m": c.mae_after_15s_m}
+            "corners": {c.name: {"plant_scale": c.plant_scale, "status": c.status, "mae_after_15s_m": c.mae_after_15s_m,
+                                 "tilt_limited_fraction": c.tilt_limited_fraction}
                         | {f: dict(zip(CHANNELS, (_r(v) for v in getattr(c, f)))) for f in FIGURES} for c in self.corners},
+            "tilt_limited_fraction": tilt, "tilt_limited_set_by": tilt_at,
+            "on_tilt_limit": bool(tilt is not None and tilt > TILT_LIMITED_WARN),
             "pass": bool(self.passed.all()),
         }
+
+
+RESIDUAL = {
+    "smc": "rho = -S_dot - k S - eta sw(S) - d: the model mismatch f - f_nominal with the cascade and saturation residuals",
+    "afsmc": "rho = -S_dot - k S - eta sw(S) - d = theta-tilde^T xi + eps: the mismatch left by the current f_hat "
+             "(not the paper's eps at theta*), with the cascade and saturation residuals",
+}
+"""What rho is for each controller (module doc)."""
+MISMATCH = {"smc": "f - f_nominal", "afsmc": "f - f_nominal - f_hat"}
 
 
 def _r(v: float) -> float | None:
@@ -253,38 +282,89 @@ def _r(v: float) -> float | None:
     return round(v, 4) if math.isfinite(v) else None
 
 
-def flight_bound(record, sliding: np.ndarray, plant: HeliParams, substeps: int, subtract_f_hat: bool,
-                 after_s: float = AFTER_S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``max_t |lowpass(r)|``, ``max_t(-sign(S) r)`` and ``max_t |r|`` per channel over ``t >= after_s``, each (6,).
+def lowpass_whole(x: np.ndarray, dt: float) -> np.ndarray:
+    """``x`` (m, ...) along axis 0 through the 4th-order zero-phase Butterworth low-pass at
+    :data:`~heli_afsmc.analysis.metrics.HIGHPASS_HZ`, over the whole record, mirror-padded by
+    :data:`PAD_S` at both ends."""
+    sos = butter(4, HIGHPASS_HZ, fs=1.0 / dt, output="sos")
+    return sosfiltfilt(sos, x, axis=0, padtype="even", padlen=min(len(x) - 1, int(round(PAD_S / dt))))
 
-    The low-pass is the complement of the chattering measure's high-pass (4th-order zero-phase
-    Butterworth at :data:`~heli_afsmc.analysis.metrics.HIGHPASS_HZ`).
+
+def sliding_residual(sliding: np.ndarray, dt: float, k: np.ndarray, eta: np.ndarray, boundary_layer: float,
+                     d: np.ndarray | None = None) -> np.ndarray:
+    """rho over each control period from the sliding variables at its ends (module doc, step 3).
+
+    Parameters
+    ----------
+    sliding : (m, c) array
+        S at the control ticks, ``dt`` s apart.
+    k, eta : (c,) arrays
+        The reaching and switching gains flown (k > 0).
+    boundary_layer : float
+        0 for ``sw = sign``, else the width of ``sw(S) = sat(S / boundary_layer)``.
+    d : (m - 1, c) array or None
+        The known disturbance over each period (the wind at its midpoint; 0 on attitude channels).
+
+    Returns
+    -------
+    (m - 1, c) array
+        ``rho_i = k (S_i e^(-k dt) - S_(i+1)) / (1 - e^(-k dt)) - eta sw(S_i) - d_i``: exact for a
+        rho constant over the period, otherwise its mean weighted by ``e^(-k (t_(i+1) - t))``.
+    """
+    s0, s1 = sliding[:-1], sliding[1:]
+    decay = np.exp(-np.asarray(k) * dt)
+    rate = np.asarray(k) / -np.expm1(-np.asarray(k) * dt)
+    sw = np.sign(s0) if boundary_layer <= 0 else np.clip(s0 / boundary_layer, -1.0, 1.0)
+    rho = rate * (s0 * decay - s1) - np.asarray(eta) * sw
+    return rho if d is None else rho - d
+
+
+def averaged_bound(t: np.ndarray, sliding: np.ndarray, rho: np.ndarray, after_s: float = AFTER_S) -> np.ndarray:
+    """``max_(t_i >= after_s) LP(-sign(S_i) rho_i)`` per channel, the low-pass over the whole record (c,).
+
+    ``t`` (m,) the control ticks, ``sliding`` (m, c) S at them, ``rho`` (m - 1, c) per period
+    (:func:`sliding_residual`)."""
+    dt = float(t[1] - t[0])
+    lyapunov = lowpass_whole(-np.sign(sliding[:-1]) * rho, dt)
+    return lyapunov[t[:-1] >= after_s - 1e-9].max(axis=0)
+
+
+def flight_bound(record, plant: HeliParams, substeps: int, controller: str, config: ControllerConfig, wind: str,
+                 after_s: float = AFTER_S) -> tuple[np.ndarray, np.ndarray]:
+    """The averaged bound and the plain ``max |LP r|`` of one offline flight, each (6,).
 
     Parameters
     ----------
     record : FlightRecord
-        An offline record of a flight of ``plant``; its states at the control ticks are
-        ``states[:-1:substeps]``.
-    sliding : (m, 6) array
-        S at the same ticks.
-    subtract_f_hat : bool
-        ``r = f - f_nominal - f_hat`` (AFSMC) instead of ``f - f_nominal``.
+        An offline record of a flight of ``plant`` by ``controller`` under ``config``; its
+        states at the control ticks are ``states[:-1:substeps]``, S is ``record.sliding``.
+    wind : str
+        The scenario's wind model (subtracted as d), plus the record's turbulence if any.
     """
-    after = record.t_command >= after_s - 1e-9
-    states = record.states[:-1:substeps][after]
-    r = model_mismatch(states, record.actuators[after], plant)
-    if subtract_f_hat:
-        r = r - record.f_hat[after]
-    pushing = -np.sign(sliding[: len(record.t_command)][after]) * r
-    dt = float(record.t_command[1] - record.t_command[0])
-    low = sosfiltfilt(butter(4, HIGHPASS_HZ, fs=1.0 / dt, output="sos"), r, axis=0)
-    return np.abs(low).max(axis=0), pushing.max(axis=0), np.abs(r).max(axis=0)
+    from heli_sim_node.wind import wind_acceleration
+
+    t = record.t_command
+    dt = float(t[1] - t[0])
+    g = getattr(config, controller)
+    k = np.concatenate([config.k_position, config.k_attitude])
+    eta = np.concatenate([g.eta_position, g.eta_attitude])
+    d = np.zeros((len(t) - 1, 6))
+    d[:, :3] = [wind_acceleration(ti + 0.5 * dt, wind) for ti in t[:-1]]
+    if record.turbulence is not None:
+        d[:, :3] += record.turbulence[:-1]
+    rho = sliding_residual(record.sliding, dt, k, eta, g.boundary_layer, d)
+    averaged = averaged_bound(t, record.sliding, rho, after_s)
+    r = model_mismatch(record.states[:-1:substeps], record.actuators, plant)
+    if controller == "afsmc":
+        r = r - record.f_hat
+    plain = np.abs(lowpass_whole(r, dt)[t >= after_s - 1e-9]).max(axis=0)
+    return averaged, plain
 
 
 def evaluate(scenario: Scenario, config: ControllerConfig, controller: str, corners: Mapping[str, Mapping[str, float]] | None = None,
              eta: np.ndarray | None = None, limits=None, progress: Callable[[str], None] | None = None) -> ControllerBounds:
     """Fly every plant of the class with ``controller`` (at ``eta``, default its configured gains)
-    and bound the instantaneous mismatch along each flight (module doc, steps 2-4)."""
+    and bound what its sliding variables see along each flight (module doc, steps 2-4)."""
     from heli_afsmc.analysis.metrics import ExitStatus, compute_metrics
     from heli_afsmc.engines.offline import fly_scenario
 
@@ -296,19 +376,21 @@ def evaluate(scenario: Scenario, config: ControllerConfig, controller: str, corn
         sc = replace(scenario, plant_scale=dict(scale))
         res = fly_scenario(sc, cfg, controller, limits=limits)
         plant = NOMINAL.scaled(scale)
+        tilt = None
         if res.status is ExitStatus.COMPLETE:
-            figures = flight_bound(res.record, res.record.sliding, plant, scenario.rates.substeps, controller == "afsmc")
-            mae = compute_metrics(res.record)["mae_after_15s_m"]
+            figures = flight_bound(res.record, plant, scenario.rates.substeps, controller, cfg, scenario.wind)
+            m = compute_metrics(res.record)
+            mae, tilt = m["mae_after_15s_m"], m["saturation"]["tilt_limited_fraction"]
         else:
-            figures, mae = (np.full(6, np.inf),) * 3, None
-        out.corners.append(CornerFlight(name, dict(scale), *figures, res.status.value, mae))
+            figures, mae = (np.full(6, np.inf),) * 2, None
+        out.corners.append(CornerFlight(name, dict(scale), *figures, res.status.value, mae, tilt))
         if progress is not None:
-            progress(f"{controller} {name}: " + " ".join(f"{v:.3g}" for v in figures[0]))
+            progress(f"{controller} {name}: " + " ".join(f"{v:.3g}" for v in figures[0]) + f"; tilt-limited {tilt}")
     return out
 
 
 def design(scenario: Scenario, config: ControllerConfig, controller: str, corners=None, max_rounds: int = 12,
-           margin: float = DESIGN_MARGIN, step: float = DESIGN_STEP, limits=None, figure: str = "low",
+           margin: float = DESIGN_MARGIN, step: float = DESIGN_STEP, limits=None, figure: str = "averaged",
            progress: Callable[[str], None] | None = None) -> list[ControllerBounds]:
     """The fixed-point iteration that sets ``controller``'s eta (module doc).
 

@@ -114,14 +114,16 @@ def _mm(f: dict) -> str:
 def study_markdown(summary: dict) -> str:
     """The table and paragraph of the study, from its summary (``actuators.json``)."""
     lags = summary["lags_ms"]
-    label = {"sign": "sign(S), paper's gains", "smooth": "smooth, config/servo.yaml"}
+    label = {"sign": "sign(S), config/heli_afsmc.yaml", "smooth": "smooth, config/servo.yaml"}
     lines = ["## Real actuators: servo lag, flapping and the smooth laws", "",
              f"`heli-afsmc study actuators` (offline engine, {summary['duration_s']:g} s flights of the paper's scenario). "
              "MAE after 15 s in mm (diverged: the flight left the path by more than 50 m or stopped). The lag columns put a "
              "first-order lag on every actuator and the rotor's flapping lag (0.0682 s) on a_s, b_s; the servo column is the full "
              "`servo` profile (50 ms delay, 20 ms lag, rate limits and ranges, flapping; heli_common/scenario.py). "
-             "Sign laws use the parameter file; the smooth laws config/servo.yaml (its rules are in the file); both controllers "
-             "share every gain except eta.", "",
+             "Sign laws use the parameter file's gains (the paper gives none: the file states the rule of each); the smooth laws "
+             "config/servo.yaml (its rules are in the file); both controllers share every gain except eta. Inside the boundary "
+             "layer (|S| < phi) a smooth law is linear: eta sat(S / phi) = (eta / phi) S, a proportional gain beside k, so there "
+             "the smooth laws are linear sliding-surface controllers with no switching, and AFSMC's eta acts like SMC's.", "",
              "![Fig. 10](fig10_actuator_lag.png)", "",
              "| controller | law | ideal | " + " | ".join(f"lag {ms} ms" for ms in lags) + " | servo profile |",
              "|---|---|---|" + "---|" * len(lags) + "---|"]

@@ -12,6 +12,10 @@ exist (ERRATA, gaps). Both controllers therefore use the same two-loop structure
   eta sw(S) - f_hat``; then ``omega_dot = H^-1 (gamma_dd_cmd - H_dot omega)`` and
   ``Q = J omega_dot + omega x J omega`` inverts the nominal part of (2.22)/(2.28).
 
+``sw`` is ``sign`` (boundary layer 0, the paper's laws) or ``sat(S / phi)``: inside the boundary layer
+(``|S| < phi``) that is the linear gain ``eta / phi`` beside ``k``, so there a smooth law is a linear
+controller of S with no switching.
+
 ``f_hat`` is the learned residual on top of the nominal model: zero for SMC, ``theta^T xi``
 for AFSMC (3.40), with the adaptive law derived from (3.46)-(3.47) for ``e = x_d - x``:
 ``theta_dot = -(1/rho) S xi`` (ERRATA 6), projected onto ``|theta| <= theta_max``.

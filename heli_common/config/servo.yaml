@@ -10,9 +10,10 @@
 #             tip-path plane), 0.05 + 0.02 = 0.07 s for yaw (tail servo, no flapping).
 #   Attitude (rule 1): c = k = lambda = 1 / (4 tau_sum): the loop's double pole at lambda puts its
 #     crossover near 2 lambda = 1 / (2 tau_sum), where the lags cost about 0.5 rad (29 deg) of
-#     phase -> roll, pitch 1.8 rad/s; yaw 3.6 rad/s. The position loop keeps the paper's gains.
-#   Boundary layer (rule 2, Slotine's balance): inside the layer the switching term is a linear
-#     gain eta / phi; phi = max over channels of eta_SMC / k keeps it at most the linear gain k
+#     phase -> roll, pitch 1.8 rad/s; yaw 3.6 rad/s. The position loop keeps config/heli_afsmc.yaml's
+#     gains (the paper gives no gains; that file states the rule of each).
+#   Boundary layer (rule 2, Slotine's balance): inside the layer (|S| < phi) the switching term is
+#     the linear gain eta / phi, so there both smooth laws are linear controllers of S (no switching); phi = max over channels of eta_SMC / k keeps it at most the linear gain k
 #     for both controllers (with the parameter file's etas): position 12.2 / 2.0 = 6.1, attitude
 #     20.5 / 1.8 = 11.4, 7.8 / 3.6 = 2.2 -> phi = 11 (two significant digits).
 #   Adaptation (rule 3): f_hat = theta^T xi integrates S with a gain (1/rho) sum(xi^2) <= 1/rho, so

@@ -484,13 +484,14 @@ def bounds(args) -> dict:
         else:
             b = evaluate(scenario, config, name, corners, limits=limits, progress=say)
             result[name] = b.to_dict()
-        plain = b.over_class("plain")
-        print(f"\n{name.upper()}, {result[name]['rho']}\n  bound = max LP(-sign(S) rho), LP {HIGHPASS_HZ:g} Hz over the whole record; "
-              f"beside it the plain max |LP r|, r = {'f - f_nominal' if name == 'smc' else 'f - f_nominal - f_hat'} alone\n"
-              "  channel   bound     D     eta   margin  pass | plain |LP r| | bound set by")
+        plain, with_clip = b.over_class("plain"), b.over_class("with_clip")
+        print(f"\n{name.upper()}, {result[name]['rho']}\n  bound = max LP(-sign(S) (rho - clip)), LP {HIGHPASS_HZ:g} Hz over the whole record, "
+              "clip = the tilt limiter's on x, y; beside it the bound with the clip and the plain max |LP r|, "
+              f"r = {'f - f_nominal' if name == 'smc' else 'f - f_nominal - f_hat'} alone\n"
+              "  channel   bound     D     eta   margin  pass | with clip  pass | plain |LP r| | bound set by")
         for i, ch in enumerate(CHANNELS):
             print(f"  {ch:7s} {b.bound[i]:7.3f} {b.d[i]:5.2f} {b.eta[i]:7.3f} {b.margin[i]:+8.3f}  {'pass' if b.passed[i] else 'FAIL'} |"
-                  f" {plain[i]:12.3f} | {b.worst_corner[i]}")
+                  f" {with_clip[i]:9.3f}  {'pass' if b.eta[i] >= with_clip[i] + b.d[i] else 'FAIL'} | {plain[i]:12.3f} | {b.worst_corner[i]}")
         tilt, at = b.tilt_limited
         if tilt is not None:
             print(f"  desired force on the tilt limit: at most {100 * tilt:.1f} % of the ticks after 15 s ({at})"

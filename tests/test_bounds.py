@@ -75,8 +75,8 @@ def test_design_rule_is_margin_then_round_up(bound, d, want):
 
 def test_a_channel_below_its_bound_fails_and_names_the_corner():
     b = ControllerBounds("smc", eta=np.array([2.0, 2.0, 2.0, 1.0, 1.0, 1.0]), d=np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]))
-    b.corners.append(CornerFlight("nominal", {}, np.array([0.5, 1.0, 1.5, 0.2, 0.2, 0.2]), np.ones(6), "complete", 0.001, 0.02))
-    b.corners.append(CornerFlight("m+", {"m": 1.2}, np.array([0.9, 0.5, 0.2, 1.2, 0.1, 0.1]), np.ones(6), "complete", 0.001, 0.3))
+    b.corners.append(CornerFlight("nominal", {}, np.array([0.5, 1.0, 1.5, 0.2, 0.2, 0.2]), np.ones(6), np.ones(6), "complete", 0.001, 0.02))
+    b.corners.append(CornerFlight("m+", {"m": 1.2}, np.array([0.9, 0.5, 0.2, 1.2, 0.1, 0.1]), np.ones(6), np.ones(6), "complete", 0.001, 0.3))
     np.testing.assert_array_equal(b.passed, [True, True, False, False, True, True])
     out = b.to_dict()
     assert out["channels"]["z"]["set_by"] == "nominal" and out["channels"]["phi"]["set_by"] == "m+"

@@ -35,7 +35,19 @@ The procedure (:func:`evaluate`, ``heli-afsmc bounds``):
    is the Lyapunov derivative's mean over its own period (the equivalent-control view of a
    sliding mode), and averaging the product keeps the part of rho that moves with sign(S),
    which a low-pass of rho alone throws away. The bound of a channel is the largest over every
-   plant of the class; the condition holds when ``eta >= bound + D``.
+   plant of the class.
+5. The tilt limiter's share. On x and y, rho holds the clip the limiter puts on the commanded
+   acceleration, ``(f_limited - f_demanded) / m`` (known exactly from the demanded force the
+   controller records). While the force is on the limit that clip is eta's own excess over the
+   acceleration the tilt allows, so ``LP(-sign(S) rho)`` grows one for one with eta and no eta
+   meets the condition with it: the design iteration on it raised SMC's eta_y from 4.8 to
+   42.8 m/s^2 in 8 rounds with the bound still at eta + 1.5, the desired force on the limit on
+   every tick. The condition is therefore checked, and the design run, on the averaged bound of
+   ``rho - clip`` (``bound``: the mismatch, cascade and other saturation residuals that eta can
+   dominate), and the bound with the clip (``bound_with_clip``) is reported beside it with the
+   tilt-limited fraction: where that fraction is large, the horizontal loop is on the limiter,
+   and its sliding condition holds only on the ticks off it. The condition holds when
+   ``eta >= bound + D``.
 
    Beside it, for comparison, the figure earlier versions used: ``max |LP r|`` of the model
    mismatch alone (``r = f - f_nominal``, AFSMC ``- f_hat``), evaluated at the flight's states
@@ -59,7 +71,7 @@ import numpy as np
 from numba import njit
 from scipy.signal import butter, sosfiltfilt
 
-from heli_afsmc.analysis.metrics import HIGHPASS_HZ
+from heli_afsmc.analysis.metrics import HIGHPASS_HZ, tilt_clip
 from heli_common.params import NOMINAL, HeliParams
 from heli_common.rotations import euler_rate_matrix
 from heli_common.scenario import Scenario
@@ -192,14 +204,15 @@ class CornerFlight:
 
     name: str
     plant_scale: dict[str, float]
-    averaged: np.ndarray  # max LP(-sign(S) rho) over t >= 15 s: the bound the condition uses
+    averaged: np.ndarray  # max LP(-sign(S) (rho - clip)) over t >= 15 s: the bound the condition uses
+    with_clip: np.ndarray  # max LP(-sign(S) rho), the tilt limiter's clip included
     plain: np.ndarray  # max |LP r| of the model mismatch alone, for comparison
     status: str
     mae_after_15s_m: float | None
     tilt_limited_fraction: float | None = None
 
 
-FIGURES = ("averaged", "plain")
+FIGURES = ("averaged", "with_clip", "plain")
 
 
 @dataclass
@@ -217,7 +230,7 @@ class ControllerBounds:
 
     @property
     def bound(self) -> np.ndarray:
-        """The bound the condition uses: ``max LP(-sign(S) rho)`` over the class (6,)."""
+        """The bound the condition uses: ``max LP(-sign(S) (rho - clip))`` over the class (6,)."""
         return self.over_class("averaged")
 
     @property
@@ -245,18 +258,21 @@ class ControllerBounds:
         """Per channel: bound, D, eta, margin (absolute and relative to bound + D), pass, the plant
         that sets the bound, and the plain ``max |LP r|`` beside it; per plant; the tilt limiter."""
         need = self.bound + self.d
-        plain = self.over_class("plain")
+        plain, with_clip = self.over_class("plain"), self.over_class("with_clip")
         channels = {}
         for i, ch in enumerate(CHANNELS):
             channels[ch] = {
                 "bound": _r(self.bound[i]), "D": _r(self.d[i]), "eta": _r(self.eta[i]),
                 "margin": _r(self.margin[i]), "margin_rel": _r(self.margin[i] / need[i]) if need[i] > 0 else None,
                 "pass": bool(self.passed[i]), "set_by": self.worst_corner[i], "plain_lp_r": _r(plain[i]),
+                "bound_with_clip": _r(with_clip[i]), "pass_with_clip": bool(self.eta[i] >= with_clip[i] + self.d[i]),
             }
         tilt, tilt_at = self.tilt_limited
         return {
             "rho": RESIDUAL[self.controller],
-            "bound": f"max over t >= 15 s and the class of LP(-sign(S) rho), LP a {HIGHPASS_HZ:g} Hz zero-phase low-pass over the whole record",
+            "bound": f"max over t >= 15 s and the class of LP(-sign(S) (rho - clip)), LP a {HIGHPASS_HZ:g} Hz zero-phase low-pass over the "
+                     "whole record, clip = the tilt limiter's (f_limited - f_demanded) / m on x, y",
+            "bound_with_clip": "the same with the clip: max LP(-sign(S) rho)",
             "plain_lp_r": f"max over t >= 15 s and the class of |LP r|, r = {MISMATCH[self.controller]} (the model mismatch alone)",
             "channels": channels,
             "corners": {c.name: {"plant_scale": c.plant_scale, "status": c.status, "mae_after_15s_m": c.mae_after_15s_m,
@@ -330,8 +346,9 @@ def averaged_bound(t: np.ndarray, sliding: np.ndarray, rho: np.ndarray, after_s:
 
 
 def flight_bound(record, plant: HeliParams, substeps: int, controller: str, config: ControllerConfig, wind: str,
-                 after_s: float = AFTER_S) -> tuple[np.ndarray, np.ndarray]:
-    """The averaged bound and the plain ``max |LP r|`` of one offline flight, each (6,).
+                 after_s: float = AFTER_S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The averaged bound without and with the tilt limiter's clip, and the plain ``max |LP r|``,
+    of one offline flight, each (6,).
 
     Parameters
     ----------
@@ -353,12 +370,15 @@ def flight_bound(record, plant: HeliParams, substeps: int, controller: str, conf
     if record.turbulence is not None:
         d[:, :3] += record.turbulence[:-1]
     rho = sliding_residual(record.sliding, dt, k, eta, g.boundary_layer, d)
+    with_clip = averaged_bound(t, record.sliding, rho, after_s)
+    _limited, clip = tilt_clip(record.demanded_force[:-1], config.tilt_max_deg)
+    rho[:, :2] -= clip / NOMINAL.m  # the controller's force is computed with the nominal mass
     averaged = averaged_bound(t, record.sliding, rho, after_s)
     r = model_mismatch(record.states[:-1:substeps], record.actuators, plant)
     if controller == "afsmc":
         r = r - record.f_hat
     plain = np.abs(lowpass_whole(r, dt)[t >= after_s - 1e-9]).max(axis=0)
-    return averaged, plain
+    return averaged, with_clip, plain
 
 
 def evaluate(scenario: Scenario, config: ControllerConfig, controller: str, corners: Mapping[str, Mapping[str, float]] | None = None,
@@ -382,7 +402,7 @@ def evaluate(scenario: Scenario, config: ControllerConfig, controller: str, corn
             m = compute_metrics(res.record)
             mae, tilt = m["mae_after_15s_m"], m["saturation"]["tilt_limited_fraction"]
         else:
-            figures, mae = (np.full(6, np.inf),) * 2, None
+            figures, mae = (np.full(6, np.inf),) * 3, None
         out.corners.append(CornerFlight(name, dict(scale), *figures, res.status.value, mae, tilt))
         if progress is not None:
             progress(f"{controller} {name}: " + " ".join(f"{v:.3g}" for v in figures[0]) + f"; tilt-limited {tilt}")

@@ -192,6 +192,17 @@ def servo_range(actuators) -> np.ndarray | None:
     return rng
 
 
+def tilt_clip(demanded_force: np.ndarray, tilt_max_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """The controller's tilt limiter on demanded forces (m, 3), world frame, N: which are clipped
+    (m,) (the kernel's test ``hypot(fx, fy) > fz tan(tilt_max)``) and the horizontal force the clip
+    adds (m, 2), ``f_limited - f_demanded`` (the clip scales x and y onto the cone, z unchanged)."""
+    h = np.hypot(demanded_force[:, 0], demanded_force[:, 1])
+    hmax = demanded_force[:, 2] * math.tan(math.radians(tilt_max_deg))
+    limited = h > hmax
+    scale = np.where(limited, hmax / np.where(limited, h, 1.0), 1.0)
+    return limited, (scale - 1.0)[:, None] * demanded_force[:, :2]
+
+
 def saturation(t: np.ndarray, actuators: np.ndarray, demanded_force: np.ndarray | None = None, tilt_max_deg: float | None = None,
                actuator_limits: np.ndarray | None = None, servo_limits: np.ndarray | None = None, mass_kg: float | None = None,
                after_s: float = AFTER_S) -> dict:
@@ -220,14 +231,11 @@ def saturation(t: np.ndarray, actuators: np.ndarray, demanded_force: np.ndarray 
         return out
     if demanded_force is not None and tilt_max_deg is not None and len(demanded_force) == len(t):
         f = demanded_force[mask]
-        h = np.hypot(f[:, 0], f[:, 1])
-        hmax = f[:, 2] * math.tan(math.radians(tilt_max_deg))
-        limited = h > hmax
+        limited, clip = tilt_clip(f, tilt_max_deg)
         out["tilt_limited_fraction"] = _f(np.count_nonzero(limited) / n)
-        out["demanded_tilt_mean_deg"] = _f(np.degrees(np.arctan2(h, f[:, 2])).mean())
+        out["demanded_tilt_mean_deg"] = _f(np.degrees(np.arctan2(np.hypot(f[:, 0], f[:, 1]), f[:, 2])).mean())
         if mass_kg:
-            scale = np.where(limited, hmax / np.where(limited, h, 1.0), 1.0)  # the kernel's clip onto the cone
-            bias = ((scale - 1.0)[:, None] * f[:, :2]).mean(axis=0) / mass_kg
+            bias = clip.mean(axis=0) / mass_kg
             out["limiter_bias_m_s2"] = {"x": _f(bias[0]), "y": _f(bias[1])}
     ua = actuators[mask]
     for i, name in enumerate(ACTUATORS):

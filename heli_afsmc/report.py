@@ -242,10 +242,11 @@ def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None
               "closed-loop time constant near 0.25 s (tens of m/s^2). The after-transient figures are the fair comparison.",
               "- Table 3's rows are not mutually consistent: the AFSMC IAE (859) matches a sum of e over 1 ms samples, "
               "while the SMC row does not fit the same convention with its own MAE. Both conventions are reported here.",
-              "- The switching gains are not tuned for looks: each eta is the fixed point of its own condition over the design "
-              "class (m and rotor coefficients +-20 %), SMC's on the whole model mismatch, AFSMC's on what is left after f_hat, "
-              "plus the wind bound (3.35-3.37 vs 3.48; `heli-afsmc bounds`, README \"Switching gains\"). The bound is the "
-              "mismatch below 5 Hz; unfiltered, neither condition can be met by any eta under sign(S).",
+              "- The switching gains are not tuned for looks: each eta comes from its own condition over the design class "
+              "(m and rotor coefficients +-20 %): the Lyapunov quantity -sign(S) rho averaged below 5 Hz, rho reconstructed "
+              "from the flight's sliding dynamics (SMC: the whole mismatch with the cascade's residuals; AFSMC: what f_hat "
+              "leaves), plus the wind bound (3.35-3.37 vs 3.48; `heli-afsmc bounds`, README \"Switching gains\"). The tilt "
+              "limiter's clip is left out of rho: it grows with eta, and with it no eta meets the condition.",
               "- The plant is the full model (2.1-2.9) while both controllers use the simplified affine model: about 5 N "
               "of unmodelled sideways tail-rotor force at hover, and the flapping-tilted thrust, are what the adaptation "
               "absorbs. Table 2 implies a hover collective of about 0.93 rad and a tail collective of about 2.95 rad: "

@@ -5,20 +5,25 @@
 #
 # Design choices (the paper gives none of these; see README "Design choices"):
 # - "Shared" gains (c, k, command filter, rates, tilt limit) are identical for SMC and AFSMC.
-# - The switching gain eta is NOT shared; each follows its own stability condition:
-#     SMC   (3.35-3.37): eta >= B + D,     B bounds the model mismatch r = f - f_nominal
-#     AFSMC (3.48):      eta >= eps_N + D, eps_N bounds the residual   r = f - f_nominal - f_hat
+# - The switching gain eta is NOT shared; each follows its own stability condition. Along a flight
+#   S_dot = -k S - eta sw(S) - rho - d (d the wind, |d| <= D), and L = S^2 / 2 decreases on average
+#   where LP(-sign(S) rho) <= eta - D, LP a 5 Hz zero-phase low-pass:
+#     SMC   (3.35-3.37): rho = f - f_nominal with the cascade and saturation residuals
+#     AFSMC (3.48):      rho = theta-tilde^T xi + eps, what the current f_hat leaves (not the
+#                        paper's eps at the optimal weights), with the same residuals
 #   D bounds the wind (5.50): 1 m/s^2 on x, y, z and 0 on the attitude channels.
 #   `heli-afsmc bounds` checks them, `heli-afsmc bounds --design` sets them
 #   (heli_afsmc/analysis/bounds.py): every plant of the design class (nominal, and m and the
 #   rotor thrust coefficients at +-20 % (shared.design_uncertainty), alone and jointly: 9 plants)
-#   is flown by the controller with its own eta; along each flight's own states, commands and
-#   f_hat, the bound is max over t >= 15 s of |r| after a 5 Hz zero-phase low-pass (the part of
-#   r above it is made by the switching itself; the unfiltered max |r| and max -sign(S) r are
-#   printed beside it and fail). eta = ceil(1.1 (bound + D), 0.1), iterated from eta = D to a
-#   fixed point (a larger eta raises the bound). SMC's values are that fixed point; AFSMC's
-#   iteration does not settle (README "Switching gains"), its values are the last eta flown at
-#   which every channel passes (margin >= 9.5 %). `heli-afsmc bounds --json F` shows each margin.
+#   is flown by the controller with its own eta; rho is reconstructed from each flight's sliding
+#   variables, and the bound is max over t >= 15 s of LP(-sign(S) (rho - clip)), low-passed over
+#   the whole record, clip the tilt limiter's share on x, y (it grows with eta: with it no eta
+#   meets the condition; `bounds` prints it beside). Rule: eta = ceil(1.1 (bound + D), 0.1),
+#   iterated from eta = ceil(1.1 D, 0.1) to a fixed point, never lowering a channel. SMC's values
+#   are that fixed point (10 rounds); AFSMC's had not settled after 12 (z and theta still rising
+#   by 0.1-0.7 per round): its values are the last eta flown, at which every channel meets
+#   eta >= bound + D. At these gains both laws keep the desired force on the 35 deg tilt limit on
+#   nearly every tick after 15 s (`bounds` warns). `heli-afsmc bounds --json F` shows each margin.
 
 /**:
   ros__parameters:
@@ -45,12 +50,12 @@ heli_controller_node:
       design_uncertainty: 0.2          # +- relative parameter uncertainty the SMC bound covers
       disturbance_bound: [1.0, 1.0, 1.0]  # D of (3.29), m/s^2, from eq (5.50)
     smc:
-      eta_position: [10.4, 6.3, 12.2]  # m/s^2: >= 1.1 (B + D)
-      eta_attitude: [20.5, 14.1, 7.8]  # rad/s^2: >= 1.1 B (D = 0 on attitude)
+      eta_position: [11.0, 13.6, 11.6]  # m/s^2: the rule's fixed point, >= 1.1 (bound + D)
+      eta_attitude: [18.0, 12.9, 9.0]   # rad/s^2 (D = 0 on attitude)
       boundary_layer: 0.0              # 0: sign(S); > 0: sat(S / boundary_layer)
     afsmc:
-      eta_position: [10.7, 9.7, 8.0]   # m/s^2: >= 1.1 (eps_N + D)
-      eta_attitude: [13.2, 15.1, 6.1]  # rad/s^2: >= 1.1 eps_N
+      eta_position: [10.1, 14.6, 5.7]   # m/s^2: the rule's last round (not settled), >= bound + D
+      eta_attitude: [16.0, 12.0, 2.4]   # rad/s^2
       boundary_layer: 0.0
       gain_position: 60.0              # adaptation gain 1/rho of theta_dot = -(1/rho) S xi
                                        # (30-100 measured good here; 300 oscillates on x, y)

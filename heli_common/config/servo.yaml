@@ -13,9 +13,10 @@
 #     phase -> roll, pitch 1.8 rad/s; yaw 3.6 rad/s. The position loop keeps config/heli_afsmc.yaml's
 #     gains (the paper gives no gains; that file states the rule of each).
 #   Boundary layer (rule 2, Slotine's balance): inside the layer (|S| < phi) the switching term is
-#     the linear gain eta / phi, so there both smooth laws are linear controllers of S (no switching); phi = max over channels of eta_SMC / k keeps it at most the linear gain k
-#     for both controllers (with the parameter file's etas): position 12.2 / 2.0 = 6.1, attitude
-#     20.5 / 1.8 = 11.4, 7.8 / 3.6 = 2.2 -> phi = 11 (two significant digits).
+#     the linear gain eta / phi, so there both smooth laws are linear controllers of S (no
+#     switching); phi = max over channels of eta_SMC / k keeps it at most the linear gain k for
+#     both controllers (with the parameter file's etas): position 13.6 / 2.0 = 6.8, attitude
+#     18.0 / 1.8 = 10, 9.0 / 3.6 = 2.5 -> phi = 10 (two significant digits).
 #   Adaptation (rule 3): f_hat = theta^T xi integrates S with a gain (1/rho) sum(xi^2) <= 1/rho, so
 #     with the reaching gain k the sliding variable obeys S'' + k S' + (1/rho) sum(xi^2) S = ...;
 #     1/rho = k^2 / 4 keeps that loop at least critically damped -> position 2.0^2 / 4 = 1.0,
@@ -29,9 +30,9 @@ heli_controller_node:
       c_attitude: [1.8, 1.8, 3.6]
       k_attitude: [1.8, 1.8, 3.6]
     smc:
-      boundary_layer: 11.0
+      boundary_layer: 10.0
     afsmc:
-      boundary_layer: 11.0
+      boundary_layer: 10.0
       gain_position: 1.0
       gain_attitude: 0.81
       freeze_outside_domain: true

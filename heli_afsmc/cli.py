@@ -181,7 +181,7 @@ def fly(args) -> dict:
             from heli_bag_recorder.writer import BagWriteError
 
             with _as_cli_error(ValueError, BagWriteError):
-                write_offline_bag(out / "flight.mcap", record, scenario, args.controller)
+                write_offline_bag(out / "flight.mcap", record, scenario, args.controller, args.params)
     else:
         from heli_afsmc.engines.graph import FlightStalledError, fly_graph
 
@@ -221,7 +221,11 @@ def fly(args) -> dict:
         return metrics
     progress.done()
     metrics = compute_metrics(record)
-    metrics.update(controller=args.controller, engine=args.engine, wall_time_s=wall, scenario=scenario.to_dict())
+    from heli_afsmc.bag import node_config_summary
+    from heli_afsmc.offline_bag import offline_node_configs
+
+    metrics.update(controller=args.controller, engine=args.engine, wall_time_s=wall, scenario=scenario.to_dict(),
+                   node_config=node_config_summary({d["node"]: d for d in offline_node_configs(scenario, args.controller, args.params)}))
     if res.interrupt is not None:
         metrics["interrupted"] = True
     if args.controller == "afsmc":
@@ -515,7 +519,7 @@ def bounds(args) -> dict:
     The procedure is :mod:`heli_afsmc.analysis.bounds`; ``--design`` runs its fixed-point
     iteration instead and prints the eta each controller's rule gives."""
 
-    from heli_afsmc.analysis.bounds import CHANNELS, DESIGN_MARGIN, DESIGN_STEP, design, design_corners, evaluate
+    from heli_afsmc.analysis.bounds import CHANNELS, DESIGN_MARGIN, DESIGN_STEP, TILT_LIMITED_WARN, design, design_corners, evaluate
     from heli_afsmc.analysis.metrics import HIGHPASS_HZ
     from heli_inverter_node.config import load_limits
 
@@ -538,12 +542,19 @@ def bounds(args) -> dict:
         else:
             b = evaluate(scenario, config, name, corners, limits=limits, progress=say)
             result[name] = b.to_dict()
-        pushing, peak = b.over_class("pushing"), b.over_class("peak")
-        print(f"\n{name.upper()}, r = {result[name]['r']}; bound = max |r| below {HIGHPASS_HZ:g} Hz; unfiltered: "
-              "max -sign(S) r and max |r|\n  channel   bound     D     eta   margin  pass | unfiltered: -sign(S) r    |r|  | bound set by")
+        plain, with_clip = b.over_class("plain"), b.over_class("with_clip")
+        print(f"\n{name.upper()}, {result[name]['rho']}\n  bound = max LP(-sign(S) (rho - clip)), LP {HIGHPASS_HZ:g} Hz over the whole record, "
+              "clip = the tilt limiter's on x, y; beside it the bound with the clip and the plain max |LP r|, "
+              f"r = {'f - f_nominal' if name == 'smc' else 'f - f_nominal - f_hat'} alone\n"
+              "  channel   bound     D     eta   margin  pass | with clip  pass | plain |LP r| | bound set by")
         for i, ch in enumerate(CHANNELS):
             print(f"  {ch:7s} {b.bound[i]:7.3f} {b.d[i]:5.2f} {b.eta[i]:7.3f} {b.margin[i]:+8.3f}  {'pass' if b.passed[i] else 'FAIL'} |"
-                  f"          {pushing[i]:9.3f} {peak[i]:8.3f} | {b.worst_corner[i]}")
+                  f" {with_clip[i]:9.3f}  {'pass' if b.eta[i] >= with_clip[i] + b.d[i] else 'FAIL'} | {plain[i]:12.3f} | {b.worst_corner[i]}")
+        tilt, at = b.tilt_limited
+        if tilt is not None:
+            print(f"  desired force on the tilt limit: at most {100 * tilt:.1f} % of the ticks after 15 s ({at})"
+                  + (f"; WARNING: above {100 * TILT_LIMITED_WARN:g} %, the position loop rides the tilt limiter at these gains"
+                     if tilt > TILT_LIMITED_WARN else ""))
         if args.design:
             print(f"  rounds (eta flown): {result[name]['design_rounds']}")
         failed += [f"{name} {ch}" for ch, ok in zip(CHANNELS, b.passed) if not ok]

@@ -127,7 +127,7 @@ def _mm(f: dict) -> str:
     return "diverged" if f["diverged"] else f"{1000 * f['mae_after_15s_m']:.1f}"
 
 
-LAW_LABELS = {"sign": "sign(S), paper's gains", "smooth": "smooth, config/servo.yaml"}
+LAW_LABELS = {"sign": "sign(S), config/heli_afsmc.yaml", "smooth": "smooth, config/servo.yaml"}
 
 
 def actuator_table(summary: dict) -> list[str]:
@@ -155,8 +155,10 @@ def study_markdown(summary: dict) -> str:
              "first-order lag on every actuator and the rotor's flapping lag (0.0682 s) on a_s, b_s, which also lags the body's roll "
              "and pitch rates; the servo column is the legacy `servo` profile (50 ms delay, 20 ms lag, rate limits and ranges, "
              "flapping), the ardupilot_sitl and digital_servo columns the profiles named by their source (heli_common/scenario.py). "
-             "Sign laws use the parameter file; the smooth laws config/servo.yaml (its rules are in the file); both controllers "
-             "share every gain except eta.", "",
+             "Sign laws use the parameter file's gains (the paper gives none: the file states the rule of each); the smooth laws "
+             "config/servo.yaml (its rules are in the file); both controllers share every gain except eta. Inside the boundary "
+             "layer (|S| < phi) a smooth law is linear: eta sat(S / phi) = (eta / phi) S, a proportional gain beside k, so there "
+             "the smooth laws are linear sliding-surface controllers with no switching, and AFSMC's eta acts like SMC's.", "",
              "![Fig. 10](fig10_actuator_lag.png)", ""] + actuator_table(summary) + ["", FLOOR_SENTENCE]
     ref = _find(summary, "smc", "sign", "ideal")["u_hf_rms"]
     lines += ["", "High-frequency content of the virtual control U on ideal actuators (RMS after a 5 Hz high-pass, t >= 15 s):", "",

@@ -152,26 +152,36 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
     """The flight's own params file (scenario, controller, pacing, bag), layered over the main one.
 
     ``overrides`` maps node names to extra parameters (tests use it for short timeouts)."""
+    doc = flight_params(scenario, controller, pace, bag, recorder, processes, overrides, progress_file=out / PROGRESS_FILE)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "flight_params.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def flight_params(scenario: Scenario, controller: str, pace: float, bag: Path | None, recorder: bool = True,
+                  processes: bool = False, overrides: dict | None = None, engine: str | None = None,
+                  progress_file: Path | None = None) -> dict:
+    """:func:`write_flight_params`' document (``engine`` names the flight in the recorder's info:
+    default ``graph`` or ``processes``; ``progress_file``: where the plant tells its supervisor how
+    it steps, none for a flight without one)."""
     common = scenario_to_parameters(scenario)
     doc = {
         "/**": {"ros__parameters": {k: v for k, v in common.items() if k.startswith("rates.")} | {"use_sim_time": True}},
-        "heli_sim_node": {"ros__parameters": common | {"pace": float(pace), "progress_file": str(out / PROGRESS_FILE),
+        "heli_sim_node": {"ros__parameters": common | {"pace": float(pace), "progress_file": str(progress_file or ""),
                                                        "min_state_subscribers": 2 if recorder else 1,
                                                        "require_subscribers": REQUIRED if recorder else "", "wait_for_recorder": recorder,
                                                        "use_sim_time": False}},
         "trajectory_node": {"ros__parameters": {k: common[k] for k in ("scenario.trajectory", "scenario.duration_s", "scenario.waypoints",
                                                                        "scenario.setpoints")}},
         "heli_controller_node": {"ros__parameters": {"controller": controller}},
-        "heli_bag_recorder": {"ros__parameters": {"output": str(bag), "writer_thread": not processes, "flight_info": yaml.safe_dump(
-            {"controller": controller, "engine": "processes" if processes else "graph", "pace": float(pace),
+        "heli_bag_recorder": {"ros__parameters": {"output": str(bag or ""), "writer_thread": not processes, "flight_info": yaml.safe_dump(
+            {"controller": controller, "engine": engine or ("processes" if processes else "graph"), "pace": float(pace),
              "scenario": scenario.to_dict()}, sort_keys=False)}},
     }
     for node, params in (overrides or {}).items():
         doc.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "flight_params.yaml"
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    return path
+    return doc
 
 
 def _node_classes():

@@ -47,3 +47,43 @@ def euler_from_quaternion(x, y, z, w):
     theta = math.asin(max(-1.0, min(1.0, s)))
     psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return phi, theta, psi
+
+
+# -- quaternion algebra for the strapdown sensors and the estimator: (x, y, z, w), Hamilton,
+# body -> world, so that ``v_world = R(q) v_body`` and ``q_next = q * exp(omega dt)`` for body rates.
+
+@njit(cache=True)
+def quat_multiply(a, b, out):
+    """``out`` (4,) <- the Hamilton product ``a * b`` of (x, y, z, w) quaternions (4,)."""
+    ax, ay, az, aw = a[0], a[1], a[2], a[3]
+    bx, by, bz, bw = b[0], b[1], b[2], b[3]
+    out[0] = aw * bx + ax * bw + ay * bz - az * by
+    out[1] = aw * by - ax * bz + ay * bw + az * bx
+    out[2] = aw * bz + ax * by - ay * bx + az * bw
+    out[3] = aw * bw - ax * bx - ay * by - az * bz
+
+
+@njit(cache=True)
+def quat_exp(rx, ry, rz, out):
+    """``out`` (4,) <- the unit quaternion of the rotation vector ``(rx, ry, rz)`` rad."""
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if angle < 1e-12:
+        s = 0.5  # sin(a/2)/a -> 1/2
+    else:
+        s = math.sin(0.5 * angle) / angle
+    out[0], out[1], out[2], out[3] = rx * s, ry * s, rz * s, math.cos(0.5 * angle)
+
+
+@njit(cache=True)
+def quat_rotation(q, out):
+    """``out`` (3, 3) <- R(q), body -> world, of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q[0], q[1], q[2], q[3]
+    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[0, 1] = 2.0 * (x * y - w * z)
+    out[0, 2] = 2.0 * (x * z + w * y)
+    out[1, 0] = 2.0 * (x * y + w * z)
+    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[1, 2] = 2.0 * (y * z - w * x)
+    out[2, 0] = 2.0 * (x * z - w * y)
+    out[2, 1] = 2.0 * (y * z + w * x)
+    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)

@@ -204,7 +204,8 @@ class Scenario:
 
     ``wind`` is eq 5.50's part (paper or none); ``turbulence`` the Dryden gusts added to it (None:
     none; the scenario file's ``wind: {model: dryden, ..., paper: true|false}``); ``sensors`` the
-    errors on what the controller reads (None: it reads the true state)."""
+    errors on what the controller reads (None: it reads the true state), the legacy white-noise model;
+    ``suite`` a vehicle's sensor suite, flown through the estimator (None: perfect sensing)."""
 
     initial_position: tuple[float, float, float] = (3.0, -2.0, 0.0)
     initial_yaw: float = 0.0
@@ -216,6 +217,7 @@ class Scenario:
     turbulence: Turbulence | None = None
     sensors: Sensors | None = None
     actuators: Actuators = field(default_factory=Actuators)
+    suite: SensorSuite | None = None  # ``sensors: {suite: ...}``; None: perfect (the true state), or the legacy ``sensors``
 
     def with_duration(self, duration_s: float | None) -> Scenario:
         if duration_s is None:
@@ -233,7 +235,8 @@ class Scenario:
             "rates": asdict(self.rates),
             "trajectory": self.trajectory,
             "actuators": self.actuators.to_dict(),
-        } | ({} if self.sensors is None else {"sensors": self.sensors.to_dict()})
+        } | ({} if self.sensors is None else {"sensors": self.sensors.to_dict()}) \
+          | ({} if self.suite is None else {"sensors": self.suite.to_dict()})
 
 
 def _per_actuator(key: str, v: Any) -> list:
@@ -357,7 +360,9 @@ def scenario_from_dict(data: Mapping[str, Any], base: Rates | None = None) -> Sc
         except ValueError as exc:
             raise ScenarioError(f"scenario key 'rates': {exc}") from exc
     kw["rates"] = rates
-    if "sensors" in data:
+    if "sensors" in data and isinstance(data["sensors"], Mapping) and "suite" in data["sensors"]:
+        kw["suite"] = suite_from_dict(data["sensors"], rates)
+    elif "sensors" in data:
         kw["sensors"] = sensors_from_dict(data["sensors"], rates.control_hz)
     return Scenario(**kw)
 
@@ -460,3 +465,215 @@ def _actuators_from_parameters(v: Mapping[str, Any]) -> Actuators:
         range=tuple((_from_param(lo), _from_param(hi)) for lo, hi in zip(v["actuators.range_min"], v["actuators.range_max"])),
         flapping_tau_s=float(v["actuators.flapping_tau_s"]),
     )
+
+
+# -- sensor suites: what a vehicle carries, each sensor with its own rate, latency and errors ----
+# ``sensors: {suite: NAME, <sensor>: {<field>: value}}`` picks a suite and overrides its sensors'
+# fields. ``perfect`` (the default, the paper's) is no sensor model at all: the controller reads
+# the true state. Any other suite flies through the estimator (heli_estimator_node.ekf), which
+# fuses an IMU with the suite's aiding sensors. Each figure below names its source; a figure
+# marked "assumption" is a stated choice, not read off a document. Datasheet figures were taken
+# from the datasheets named, as quoted; they could not be re-checked on this machine.
+
+SUITES = ("perfect", "mocap", "rtk_gps_ins", "gps_ins")
+
+
+@dataclass(frozen=True)
+class Imu:
+    """Strapdown IMU in the body frame: gyro (rad/s) and accelerometer (specific force, m/s^2).
+
+    Each sample is the mean over its period (a delta-angle / delta-velocity IMU) plus white noise
+    of density ``*_noise_density`` (per sqrt(Hz); the sample's sigma is density * sqrt(rate)) and a
+    bias that starts at N(0, ``*_bias_sigma``^2) per axis and walks with density ``*_bias_walk``."""
+
+    rate_hz: int = 1000
+    gyro_noise_density: float = math.radians(0.014)
+    accel_noise_density: float = 175e-6 * 9.80665
+    gyro_bias_walk: float = 1e-3
+    accel_bias_walk: float = 3e-3
+    gyro_bias_sigma: float = math.radians(0.1)
+    accel_bias_sigma: float = 0.05
+
+
+IMU_SOURCES = """rate 1000 Hz: the rate class of flight-controller IMUs (BMI088's gyro runs at up to 2 kHz,
+its accelerometer 1.6 kHz) on the plant's 1 kHz physics grid. Noise densities: Bosch BMI088
+datasheet (BST-BMI088-DS001), gyro 0.014 deg/s/sqrt(Hz), accelerometer 175 ug/sqrt(Hz) (typical).
+Bias random walks 1e-3 rad/s^2/sqrt(Hz) and 3e-3 m/s^3/sqrt(Hz): PX4 EKF2's defaults
+EKF2_GYR_B_NOISE and EKF2_ACC_B_NOISE (a filter's process noise, used here as the sensor's: an
+assumption). Turn-on biases 0.1 deg/s and 0.05 m/s^2 (1 sigma): an assumption for what is left
+after the pre-flight alignment on the pad. Rotor vibration is not modelled."""
+
+
+@dataclass(frozen=True)
+class Mocap:
+    """Motion capture: world position (m) and attitude (rad, a small rotation error per axis), white."""
+
+    rate_hz: int = 200
+    latency_s: float = 0.010
+    position_sigma_m: float = 0.0005
+    attitude_sigma_rad: float = math.radians(0.1)
+
+
+MOCAP_SOURCES = """200 Hz, 10 ms, 0.5 mm, 0.1 deg: an assumption inside the ranges of room-scale optical
+systems (Vicon, OptiTrack: 100-240 Hz at full resolution, sub-millimetre marker noise, 5-15 ms
+from exposure to the pose on the network, as this project's issue 25 quotes them)."""
+
+
+@dataclass(frozen=True)
+class Gnss:
+    """GNSS fix in the local ENU world frame: position with a first-order Gauss-Markov error
+    (stationary sigma per axis, correlation time ``correlation_s``; 0: white) and white velocity noise."""
+
+    rate_hz: int = 10
+    latency_s: float = 0.1
+    horizontal_sigma_m: float = 0.01
+    vertical_sigma_m: float = 0.02
+    correlation_s: float = 0.0
+    velocity_sigma_mps: float = 0.05
+
+
+GNSS_SOURCES = """RTK (rtk_gps_ins): u-blox ZED-F9P class, 0.01 m + 1 ppm CEP horizontal in RTK fixed
+(integration manual), taken as 1 cm per horizontal axis and 2 cm vertical (vertical about twice
+horizontal: an assumption), velocity 0.05 m/s (datasheet), 10 Hz. Standard (gps_ins): u-blox
+NEO-M8N class, 2.5 m CEP horizontal (datasheet), taken as 1.5 m per axis and 3 m vertical
+(assumption), velocity 0.05 m/s, 5 Hz, a Gauss-Markov correlation of 60 s (assumption: the
+time scale of the atmospheric and orbit errors; the RTK error is taken as white). Latency 100 ms
+(RTK) and 150 ms (standard): assumptions within the 100-200 ms the issue quotes."""
+
+
+@dataclass(frozen=True)
+class Magnetometer:
+    """Body-frame magnetic field (uT) of a constant world field, white noise per axis."""
+
+    rate_hz: int = 100
+    latency_s: float = 0.01
+    sigma_ut: float = 0.5
+    field_ut: tuple[float, float, float] = (0.0, 20.0, -45.0)
+
+
+MAG_SOURCES = """world field (ENU) 20 uT north, 45 uT down: a mid-latitude field (an assumption; set it
+per site). 0.5 uT noise at 100 Hz and 10 ms: an assumption for a calibrated magnetometer next to
+rotor currents (about 0.6 deg of heading)."""
+
+
+@dataclass(frozen=True)
+class Barometer:
+    """Altitude (m) with white noise plus a first-order Gauss-Markov drift; pressure on the wire."""
+
+    rate_hz: int = 50
+    latency_s: float = 0.02
+    sigma_m: float = 0.1
+    drift_sigma_m: float = 0.5
+    correlation_s: float = 30.0
+
+
+BARO_SOURCES = """TE MS5611 class: 0.012 mbar resolution at its highest oversampling (datasheet), about
+10 cm of altitude, taken as the white noise; the 0.5 m drift over 30 s (weather, rotor downwash,
+temperature) and the 50 Hz, 20 ms: assumptions."""
+
+
+@dataclass(frozen=True)
+class SensorSuite:
+    """A vehicle's sensors: an IMU and the aiding sensors the suite has (None: not carried)."""
+
+    name: str
+    imu: Imu = field(default_factory=Imu)
+    mocap: Mocap | None = None
+    gnss: Gnss | None = None
+    magnetometer: Magnetometer | None = None
+    barometer: Barometer | None = None
+    seed: int = 0
+
+    AIDING = ("mocap", "gnss", "magnetometer", "barometer")
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"suite": self.name, "seed": self.seed, "imu": asdict(self.imu)}
+        for k in self.AIDING:
+            v = getattr(self, k)
+            if v is not None:
+                d[k] = asdict(v)
+                if k == "magnetometer":
+                    d[k]["field_ut"] = list(v.field_ut)
+        return d
+
+    def max_latency_s(self) -> float:
+        return max([getattr(self, k).latency_s for k in self.AIDING if getattr(self, k) is not None] + [0.0])
+
+
+SUITE_DEFAULTS = {
+    "mocap": SensorSuite("mocap", mocap=Mocap()),
+    "rtk_gps_ins": SensorSuite("rtk_gps_ins", gnss=Gnss(), magnetometer=Magnetometer()),
+    "gps_ins": SensorSuite("gps_ins", gnss=Gnss(rate_hz=5, latency_s=0.15, horizontal_sigma_m=1.5, vertical_sigma_m=3.0,
+                                                correlation_s=60.0), magnetometer=Magnetometer(), barometer=Barometer()),
+}
+"""What ``sensors: {suite: NAME}`` starts from (``perfect``: no sensors, the true state)."""
+SENSOR_TYPES = {"imu": Imu, "mocap": Mocap, "gnss": Gnss, "magnetometer": Magnetometer, "barometer": Barometer}
+
+
+def suite_from_dict(data: Mapping[str, Any], rates: Rates) -> SensorSuite | None:
+    """``sensors: {suite: ...}`` -> the suite (None for ``perfect``). A sensor's rate must divide
+    the IMU's, the IMU's divide the physics rate and be a multiple of the control rate (the
+    estimate is read at control ticks); latencies are whole IMU periods (the estimator's step)."""
+    checked_keys("sensors", data, ("suite", "seed") + tuple(SENSOR_TYPES))
+    name = data["suite"]
+    if name not in SUITES:
+        raise ScenarioError(f"scenario key 'sensors.suite': expected one of {', '.join(SUITES)}, got {name!r}")
+    if name == "perfect":
+        extra = sorted(set(data) - {"suite"})
+        if extra:
+            raise ScenarioError(f"scenario key 'sensors.{extra[0]}': the perfect suite has no sensors to set")
+        return None
+    suite = SUITE_DEFAULTS[name]
+    kw: dict[str, Any] = {}
+    if "seed" in data:
+        from heli_common.imperfections import _seed
+        kw["seed"] = _seed("sensors.seed", data["seed"])
+    for key, cls in SENSOR_TYPES.items():
+        if key not in data:
+            continue
+        over = data[key]
+        base = getattr(suite, key)
+        if over is None and key != "imu":
+            kw[key] = None
+            continue
+        if not isinstance(over, Mapping):
+            raise ScenarioError(f"scenario key 'sensors.{key}': expected a map of its fields (or null: not carried), got {over!r}")
+        base = cls() if base is None else base
+        fields = tuple(asdict(base))
+        checked_keys(f"sensors.{key}", over, fields)
+        vals: dict[str, Any] = {}
+        for f, v in over.items():
+            k = f"sensors.{key}.{f}"
+            if f == "rate_hz":
+                if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+                    raise ScenarioError(f"scenario key {k!r}: expected a positive integer, got {v!r}")
+                vals[f] = v
+            elif f == "field_ut":
+                vals[f] = tuple(checked_number(k, x, -1e3, high=1e3) for x in (v if isinstance(v, (list, tuple)) and len(v) == 3 else [None]))
+                if len(vals[f]) != 3:
+                    raise ScenarioError(f"scenario key {k!r}: expected [east, north, up] in uT, got {v!r}")
+            else:
+                vals[f] = checked_number(k, v, 0.0, high=MAX_DELAY_S if f == "latency_s" else 1e6)
+        kw[key] = replace(base, **vals)
+    suite = replace(suite, **kw)
+    _check_suite_rates(suite, rates)
+    return suite
+
+
+def _check_suite_rates(suite: SensorSuite, rates: Rates) -> None:
+    imu = suite.imu.rate_hz
+    if rates.physics_hz % imu or imu % rates.control_hz:
+        raise ScenarioError(f"scenario key 'sensors.imu.rate_hz': must divide the physics rate ({rates.physics_hz} Hz) and be a "
+                            f"multiple of the control rate ({rates.control_hz} Hz), got {imu}")
+    for key in SensorSuite.AIDING:
+        s = getattr(suite, key)
+        if s is None:
+            continue
+        if imu % s.rate_hz:
+            raise ScenarioError(f"scenario key 'sensors.{key}.rate_hz': must divide the IMU rate ({imu} Hz), got {s.rate_hz}")
+        periods = s.latency_s * imu
+        if abs(periods - round(periods)) > 1e-9 * max(1.0, periods):
+            raise ScenarioError(f"scenario key 'sensors.{key}.latency_s': must be a whole number of IMU periods "
+                                f"({1000.0 / imu:g} ms at {imu} Hz), got {s.latency_s!r}")
+    if suite.mocap is None and suite.gnss is None:
+        raise ScenarioError("scenario key 'sensors': a suite needs a position fix (mocap or gnss), or its estimate drifts away")

@@ -19,6 +19,7 @@ from heli_common.scenario import Scenario
 from heli_common.signals import STATE_SIZE, initial_state
 from heli_sim_node.actuators import applied_now, initial_actuator_state, pack_actuators
 from heli_sim_node.dynamics import pack, rk4_steps
+from heli_sim_node.sensor_suite import SuiteSensors
 from heli_sim_node.sensors import SensorModel
 from heli_sim_node.trim import full_hover_trim
 from heli_sim_node.turbulence import DrydenGenerator
@@ -60,6 +61,7 @@ class Simulator:
         self._no_extra = np.empty((0, 3))
         self.turbulence = None if scenario.turbulence is None else DrydenGenerator(scenario.turbulence, self.rates.physics_hz)
         self.sensors = None if scenario.sensors is None else SensorModel(scenario.sensors, self.rates.control_hz)
+        self.suite_sensors = None if scenario.suite is None else SuiteSensors(scenario.suite, self.rates.physics_hz, self.params.g)
         # Load the compiled code now (numba's disk cache), not at the first step: zero steps change nothing.
         self.advance(0)
 

@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
+from heli_afsmc.engines.sensing import read_estimate, sense_and_fuse
 from heli_common.signals import measure
 from heli_controller_node.kernel import S, U, step
 from heli_inverter_node.inverter import REFUSED, invert_clamp
@@ -30,7 +31,8 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
               law, filter_state, transition, input_gain, theta, f_hat, e_centers, e_inv, edot_centers, edot_inv, xi, outputs,
               inv_params, limits, ua_log, u_log, fhat_log,
               plant_state, held_ua, step0, physics_hz, plant_params, wind_code, stop_distance, counters,
-              extra, act, act_state, delay_buf, applied_log, sliding_log, measured_log, sensing, normals, bias, sigma, hold_every, delay_ticks, line, held):
+              extra, act, act_state, delay_buf, applied_log, sliding_log, measured_log, sensing, normals, bias, sigma, hold_every, delay_ticks, line, held,
+              estimating, est):
     """Fly control ticks ``k0 .. k1 - 1``.
 
     Parameters
@@ -63,6 +65,10 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         Whether the controller reads sensors: then tick k's reading is
         :func:`heli_sim_node.sensors.reading_into` with the next row of ``normals`` on a reading
         tick and the sensor model's ``bias, sigma, hold_every, delay_ticks, line, held``.
+    estimating : bool
+        Whether the controller reads the estimator (a sensor suite): then tick k's reading is
+        :func:`heli_afsmc.engines.sensing.read_estimate` of ``est``, and the sensors sample each
+        tick's physics steps into the filter (:func:`~heli_afsmc.engines.sensing.sense_and_fuse`).
 
     Returns
     -------
@@ -74,7 +80,9 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
     reading = 0
     no_extra = extra.shape[0] == 0
     for k in range(k0, k1):
-        if sensing:
+        if estimating:
+            read_estimate(est, sensed)
+        elif sensing:
             row = normals[reading] if reading < normals.shape[0] else held  # the normals are read on reading ticks only
             reading_into(k, states[k * substeps], row, bias, sigma, hold_every, delay_ticks, line, held, sensed)
             if k % hold_every == 0:
@@ -109,6 +117,8 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         rows = extra if no_extra else extra[(k - k0) * substeps:(k - k0 + 1) * substeps]
         rk4_steps(plant_state, held_ua, substeps, step_k, physics_hz, plant_params, wind_code,
                   states[k * substeps + 1:(k + 1) * substeps + 1], rows, act, act_state, delay_buf)
+        if estimating:
+            sense_and_fuse(states, k * substeps, (k + 1) * substeps, est)
         counters[0] += 1
         now = states[(k + 1) * substeps]
         total = 0.0

@@ -22,12 +22,14 @@ import numpy as np
 
 from heli_afsmc.analysis.metrics import DIVERGENCE_M, ExitStatus, FlightRecord
 from heli_afsmc.engines.loop import RUNNING, STOP_BAD_COMMAND, STOP_REFUSED, fly_ticks
+from heli_afsmc.engines.sensing import no_sensing_arguments, sensing_arguments
 from heli_common.params import NOMINAL
 from heli_common.scenario import Scenario
 from heli_common.signals import ATTITUDE, POSITION, STATE_SIZE, pack_references
 from heli_controller_node.config import ControllerConfig
 from heli_controller_node.kernel import ADAPT, APPROX, CONTROL, RESTART
 from heli_controller_node.sliding import SlidingController, make_controller
+from heli_estimator_node.ekf import Estimator
 from heli_inverter_node.inverter import ActuatorLimits, Inverter
 from heli_sim_node.simulator import Simulator
 from trajectory_node.reference import Trajectory, make_trajectory
@@ -43,6 +45,7 @@ class OfflineResult:
     status: ExitStatus
     wall_time_s: float
     interrupt: KeyboardInterrupt | None = None  # Ctrl-C or SIGTERM stopped the flight here: the caller re-raises it
+    estimator: dict[str, int] | None = None  # with a sensor suite: the filter's counts of readings fused and refused
 
 
 def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverter, trajectory: Trajectory,
@@ -93,6 +96,10 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
     bias, sigma, hold_every, delay_ticks, line, held = (sensors.bias, sensors.sigma, sensors.hold_every, sensors.delay_ticks, sensors.line,
                                                          sensors.held) if sensing else (NONE_12, NONE_12, 1, 0, np.zeros((1, 12)), NONE_12)
     no_rows = np.empty((0, 3))
+    suite_sensors = sim.suite_sensors  # a sensor suite: the controller reads the estimator
+    estimating = suite_sensors is not None
+    estimator = Estimator(sim.scenario.suite, NOMINAL.g, sim.state) if estimating else None
+    no_est = no_sensing_arguments()
     start = time.perf_counter()
     interrupt = None
     try:
@@ -103,12 +110,14 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
             if len(extra):
                 turbulence_log[k0:k1] = extra[::substeps]
             normals = sensors.normals(k0, k1) if sensing else no_rows
+            est = sensing_arguments(suite_sensors, estimator, suite_sensors.normals((k1 - k0) * substeps), k0 * substeps + 1,
+                                    substeps) if estimating else no_est
             before = int(counters[0])
             stop = fly_ticks(k0, k1, first_loops if k0 == 0 else 0, states, substeps, ref_rows, loops_due, *args,
                              inv_params, limits, ua_log, u_log, fhat_log, plant_state, held_ua, sim.step_index, rates.physics_hz,
                              plant_params, wind_code, STOP_DISTANCE_M, counters,
                              extra, act, act_state, delay_buf, applied_log, sliding_log, measured_log,
-                             sensing, normals, bias, sigma, hold_every, delay_ticks, line, held)
+                             sensing, normals, bias, sigma, hold_every, delay_ticks, line, held, estimating, est)
             sim.step_index += (int(counters[0]) - before) * substeps
             if sensing:
                 sensors.tick = int(counters[0]) - 1
@@ -133,7 +142,7 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
         sliding=sliding_log[:ticks_done].copy(), measured=measured_log[:ticks_done].copy(),
         turbulence=turbulence_log[:ticks_done].copy() if sim.turbulence is not None else None,
     )
-    return OfflineResult(rec, status, wall, interrupt)
+    return OfflineResult(rec, status, wall, interrupt, None if estimator is None else estimator.counters())
 
 
 def fly_scenario(scenario: Scenario, config: ControllerConfig, controller_name: str | None = None, progress=None,

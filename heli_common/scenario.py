@@ -588,12 +588,11 @@ class SensorSuite:
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"suite": self.name, "seed": self.seed, "imu": asdict(self.imu)}
-        for k in self.AIDING:
+        for k in self.AIDING:  # null: not carried (the suite's default may carry it)
             v = getattr(self, k)
-            if v is not None:
-                d[k] = asdict(v)
-                if k == "magnetometer":
-                    d[k]["field_ut"] = list(v.field_ut)
+            d[k] = None if v is None else asdict(v)
+            if k == "magnetometer" and v is not None:
+                d[k]["field_ut"] = list(v.field_ut)
         return d
 
     def max_latency_s(self) -> float:

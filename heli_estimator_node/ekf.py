@@ -3,10 +3,11 @@
 Pure numpy and numba (no ROS); the offline engine's compiled loop and ``heli_estimator_node``
 call the same kernels.
 
-Nominal state ``nom`` (16,): world position (3) m, world velocity (3) m/s (ENU, z up), attitude
+Nominal state (16,): world position (3) m, world velocity (3) m/s (ENU, z up), attitude
 quaternion (x, y, z, w) body -> world, gyro bias (3) rad/s, accelerometer bias (3) m/s^2. Error
 state (15,): ``[dp, dv, dtheta, dbg, dba]`` with ``q = q_hat * exp(dtheta)`` (a body-frame
-rotation error), covariance ``P`` (15, 15).
+rotation error), covariance ``P`` (15, 15). ``nom`` (32,) holds the state at the horizon (0:16)
+and at the newest IMU sample (16:32, the output).
 
 Propagation, per IMU sample (the mean rate ``w`` and specific force ``f`` over the period ``dt``,
 bias-corrected): ``q_mid = q exp(w dt / 2)``, ``a = R(q_mid) f - g e_z``,
@@ -18,7 +19,9 @@ Delays, exact: the filter runs at a *horizon* ``H`` IMU steps behind the newest 
 the largest latency of the suite (the scheme of PX4's EKF2). A measurement stamped ``s`` is fused
 when the horizon reaches ``s`` (all readings stamped ``s`` have arrived by then), so each fix is
 fused on the state at its own stamp, in stamp order; the estimate at "now" is the horizon's state
-carried forward through the buffered IMU samples (the replay). A reading older than the horizon
+carried forward through the buffered IMU samples (the replay). The replay runs after a fusion
+only: without one the horizon moves by the same nominal steps the output took, so the output is
+carried on by the newest samples alone (the same numbers). A reading older than the horizon
 (a latency beyond ``H``) is refused and counted.
 
 Gate: a reading with a non-finite component, or whose normalised innovation squared exceeds the
@@ -51,7 +54,8 @@ ECFG_SIZE = E_KIND + 12 * 4
 # ist (int64) layout
 I_HORIZON, I_NOW, I_IMU_BAD, I_LATE = 0, 1, 2, 3
 I_ACCEPTED, I_GATED, I_NONFINITE = 4, 8, 12  # + kind
-IST_SIZE = 16
+I_OUT_STEP = 16  # the IMU step of the output state
+IST_SIZE = 17
 # initial uncertainty: the vehicle starts at rest on a surveyed pad (an assumption)
 INITIAL_POSITION_SIGMA_M = 0.01
 INITIAL_VELOCITY_SIGMA_MPS = 0.01
@@ -126,9 +130,10 @@ class Estimator:
 
     def __init__(self, suite: SensorSuite, g: float, state0: np.ndarray) -> None:
         self.ecfg = pack_estimator(suite, g)
-        self.nom = np.zeros(16)
+        self.nom = np.zeros(32)
         self.nom[0:6] = state0[0:6]
         self.nom[6:10] = quaternion_from_euler(state0[6], state0[7], state0[8])
+        self.nom[16:32] = self.nom[0:16]
         self.P = np.diag(np.concatenate([np.full(3, INITIAL_POSITION_SIGMA_M ** 2), np.full(3, INITIAL_VELOCITY_SIGMA_MPS ** 2),
                                          np.full(3, INITIAL_ATTITUDE_SIGMA_RAD ** 2), np.full(3, suite.imu.gyro_bias_sigma ** 2),
                                          np.full(3, suite.imu.accel_bias_sigma ** 2)]))
@@ -203,16 +208,22 @@ def estimate(ecfg, nom, P, ring, queue, ist, out):
     now = ist[I_NOW]
     target = max(ist[I_HORIZON], now - int(ecfg[E_HORIZON]))
     h = ist[I_HORIZON]
+    horizon = nom[0:16]
+    fused = False
     while True:
-        _fuse_stamp(ecfg, nom, P, queue, ist, h, now)
+        fused |= _fuse_stamp(ecfg, horizon, P, queue, ist, h, now)
         if h >= target:
             break
-        _propagate(ecfg, nom, P, ring[(h + 1) % ring.shape[0]], True)
+        _propagate(ecfg, horizon, P, ring[(h + 1) % ring.shape[0]], True)
         h += 1
     ist[I_HORIZON] = h
-    x = nom.copy()
-    for step in range(h + 1, now + 1):
+    x = nom[16:32]
+    if fused:  # replay from the horizon
+        x[:] = horizon
+        ist[I_OUT_STEP] = h
+    for step in range(ist[I_OUT_STEP] + 1, now + 1):
         _propagate(ecfg, x, P, ring[step % ring.shape[0]], False)
+    ist[I_OUT_STEP] = max(ist[I_OUT_STEP], now)
     out[0:6] = x[0:6]
     out[6], out[7], out[8] = euler_from_quaternion(x[6], x[7], x[8], x[9])
     last = ring[now % ring.shape[0]]
@@ -222,7 +233,9 @@ def estimate(ecfg, nom, P, ring, queue, ist, out):
 
 @njit(cache=True)
 def _fuse_stamp(ecfg, nom, P, queue, ist, h, now):
-    """Fuse every queued reading stamped ``h`` (arrival order: queue order); refuse older ones."""
+    """Fuse every queued reading stamped ``h`` (arrival order: queue order); refuse older ones.
+    Returns whether the state changed."""
+    fused = False
     for r in range(queue.shape[0]):
         kind = int(queue[r, 0])
         if kind < 0:
@@ -232,8 +245,9 @@ def _fuse_stamp(ecfg, nom, P, queue, ist, h, now):
             ist[I_LATE] += 1
             queue[r, 0] = -1.0
         elif stamp == h and queue[r, 2] <= now:
-            _fuse(ecfg, nom, P, queue[r], ist)
+            fused |= _fuse(ecfg, nom, P, queue[r], ist)
             queue[r, 0] = -1.0
+    return fused
 
 
 @njit(cache=True)
@@ -265,40 +279,44 @@ def _propagate(ecfg, nom, P, sample, with_covariance):
         nom[6 + i] = q_mid[i] / norm
     if not with_covariance:
         return
-    F = np.eye(15)
+    # F = I + A dt, stored by its non-zeros per row: cols[i, :n[i]], vals[i, :n[i]]
+    cols = np.zeros((15, 7), dtype=np.int64)
+    vals = np.zeros((15, 7))
+    n = np.ones(15, dtype=np.int64)
+    for i in range(15):
+        cols[i, 0], vals[i, 0] = i, 1.0
     for i in range(3):
-        F[i, 3 + i] = dt
-        F[6 + i, 9 + i] = -dt
-    # -R [f]x and -R
-    fx = np.array([[0.0, -f[2], f[1]], [f[2], 0.0, -f[0]], [-f[1], f[0], 0.0]])
-    for i in range(3):
+        cols[i, 1], vals[i, 1], n[i] = 3 + i, dt, 2  # dp' = dv
+        # dv' = -R [f]x dtheta - R dba
         for j in range(3):
-            acc = 0.0
-            for m in range(3):
-                acc += r[i, m] * fx[m, j]
-            F[3 + i, 6 + j] = -acc * dt
-            F[3 + i, 12 + j] = -r[i, j] * dt
-    wx = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-    for i in range(3):
+            c1 = (j + 1) % 3
+            c2 = (j + 2) % 3
+            # (R [f]x)[i, j] = sum_m R[i, m] [f]x[m, j]; [f]x[c1, j] = f[c2], [f]x[c2, j] = -f[c1]
+            rfx = r[i, c1] * f[c2] - r[i, c2] * f[c1]
+            cols[3 + i, 1 + j], vals[3 + i, 1 + j] = 6 + j, -rfx * dt
+            cols[3 + i, 4 + j], vals[3 + i, 4 + j] = 12 + j, -r[i, j] * dt
+        n[3 + i] = 7
+        # dtheta' = -[w]x dtheta - dbg
+        k = 1
         for j in range(3):
-            F[6 + i, 6 + j] -= wx[i, j] * dt
-    # P <- F P F^T + Q, F's sparsity: rows 0-8 couple, rows 9-14 are identity
+            if j != i:
+                wx = -w[3 - i - j] if (j - i) % 3 == 1 else w[3 - i - j]  # [w]x[i, j]
+                cols[6 + i, k], vals[6 + i, k] = 6 + j, -wx * dt
+                k += 1
+        cols[6 + i, k], vals[6 + i, k] = 9 + i, -dt
+        n[6 + i] = k + 1
     FP = np.empty((15, 15))
     for i in range(15):
         for j in range(15):
             acc = 0.0
-            for m in range(15):
-                fim = F[i, m]
-                if fim != 0.0:
-                    acc += fim * P[m, j]
+            for t in range(n[i]):
+                acc += vals[i, t] * P[cols[i, t], j]
             FP[i, j] = acc
     for i in range(15):
         for j in range(i, 15):
             acc = 0.0
-            for m in range(15):
-                fjm = F[j, m]
-                if fjm != 0.0:
-                    acc += FP[i, m] * fjm
+            for t in range(n[j]):
+                acc += FP[i, cols[j, t]] * vals[j, t]
             P[i, j] = acc
             P[j, i] = acc
     for i in range(3):
@@ -313,13 +331,13 @@ def _fuse(ecfg, nom, P, row, ist):
     kind = int(row[0])
     base = E_KIND + 12 * kind
     if ecfg[base] == 0.0:
-        return
+        return False
     m = int(ecfg[base + 1])
     z = row[3:]
     for i in range(m + (1 if kind == MOCAP else 0)):
         if not math.isfinite(z[i]):
             ist[I_NONFINITE + kind] += 1
-            return
+            return False
     H = np.zeros((m, 15))
     y = np.empty(m)
     if kind == MOCAP:
@@ -374,7 +392,7 @@ def _fuse(ecfg, nom, P, row, ist):
         nis += y[i] * sy[i]
     if not nis <= ecfg[base + 2]:  # also refuses a NaN NIS
         ist[I_GATED + kind] += 1
-        return
+        return False
     K = np.empty((15, m))  # K = PHt S^-1, row by row (S symmetric)
     for i in range(15):
         K[i] = _chol_solve(L, PHt[i].copy())
@@ -418,6 +436,7 @@ def _fuse(ecfg, nom, P, row, ist):
             P[i, j] = acc
             P[j, i] = acc
     ist[I_ACCEPTED + kind] += 1
+    return True
 
 
 @njit(cache=True)

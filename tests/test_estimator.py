@@ -10,7 +10,6 @@ from heli_common.imperfections import ScenarioError
 from heli_common.rotations import quat_multiply, quaternion_from_euler
 from heli_common.scenario import SUITE_DEFAULTS, Scenario, scenario_from_dict
 from heli_estimator_node.ekf import (
-    GATE_PROBABILITY,
     I_ACCEPTED,
     I_GATED,
     I_NONFINITE,
@@ -18,7 +17,7 @@ from heli_estimator_node.ekf import (
     Estimator,
     chi2_quantile,
 )
-from heli_sim_node.sensor_suite import MEAS_COLS, S_ACCEL_BIAS, S_GYRO_BIAS, SuiteSensors, sample_steps
+from heli_sim_node.sensor_suite import S_ACCEL_BIAS, S_GYRO_BIAS, SuiteSensors, sample_steps
 
 G = 9.81
 PHYSICS_HZ = 1000
@@ -154,7 +153,7 @@ def test_a_delayed_fix_fused_at_its_stamp_equals_an_undelayed_fix_at_that_stamp(
         at[label] = {}
 
         def keep(step, est, s, x, out=at[label]):
-            out[int(est.ist[0])] = (est.nom.copy(), est.P.copy())
+            out[int(est.ist[0])] = (est.nom[:16].copy(), est.P.copy())  # the horizon state
 
         _fly_filter(suite, truth, seed=7, on_step=keep)
     stamps = sorted(set(at["late"]) & set(at["now"]))
@@ -186,4 +185,3 @@ def test_nan_inf_and_a_ten_sigma_outlier_are_refused_counted_and_change_nothing(
     assert np.all(np.isfinite(x)) and np.all(np.isfinite(dirty.P))
     # The refused fixes left the filter where it was: one fix fewer each moves it by far less than sigma.
     assert np.abs(x[:3] - clean.estimate()[:3]).max() < sigma
-    assert 1 - GATE_PROBABILITY < 1e-3

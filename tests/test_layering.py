@@ -12,7 +12,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-NODE_FOLDERS = ("heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_bag_recorder", "heli_foxglove_bridge")
+NODE_FOLDERS = ("heli_sim_node", "trajectory_node", "heli_controller_node", "heli_estimator_node", "heli_inverter_node", "heli_bag_recorder",
+                "heli_foxglove_bridge")
 ROS_ROOTS = {"rclpy", "geometry_msgs", "sensor_msgs", "std_msgs", "rosgraph_msgs", "diagnostic_msgs", "builtin_interfaces",
              "rcl_interfaces", "nav_msgs", "visualization_msgs", "tf2_msgs"}
 

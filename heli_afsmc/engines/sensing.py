@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from heli_estimator_node.ekf import Estimator, estimate, push_imu, push_measurement
+from heli_estimator_node.ekf import IST_SIZE, Estimator, estimate, push_imu, push_measurement
 from heli_sim_node.sensor_suite import CFG_SIZE, MEAS_COLS, NORMALS_PER_STEP, SuiteSensors, sample_steps
 
 
@@ -29,8 +29,8 @@ def sensing_arguments(sensors: SuiteSensors, estimator: Estimator, normals: np.n
 def no_sensing_arguments() -> tuple:
     """An ``est`` of the same types for a flight without a suite (never read)."""
     return (np.zeros(CFG_SIZE), np.zeros(10), np.zeros((0, NORMALS_PER_STEP)), 0, np.zeros((1, 7)), np.zeros((1, MEAS_COLS)),
-            np.zeros(2, dtype=np.int64), np.zeros(1), np.zeros(16), np.zeros((15, 15)), np.zeros((1, 7)),
-            np.zeros((1, MEAS_COLS)), np.zeros(16, dtype=np.int64), np.zeros(12))
+            np.zeros(2, dtype=np.int64), np.zeros(1), np.zeros(32), np.zeros((15, 15)), np.zeros((1, 7)),
+            np.zeros((1, MEAS_COLS)), np.zeros(IST_SIZE, dtype=np.int64), np.zeros(12))
 
 
 @njit(cache=True)

@@ -411,30 +411,15 @@ def _fuse(ecfg, nom, P, row, ist):
         nom[6 + i] = qn[i] / norm
     for i in range(9, 15):
         nom[i + 1] += dx[i]
-    # Joseph form: P = (I - K H) P (I - K H)^T + K R K^T
-    A = np.eye(15)
-    for i in range(15):
-        for j in range(15):
-            acc = 0.0
-            for k in range(m):
-                acc += K[i, k] * H[k, j]
-            A[i, j] -= acc
-    AP = np.zeros((15, 15))
-    for i in range(15):
-        for j in range(15):
-            acc = 0.0
-            for k in range(15):
-                acc += A[i, k] * P[k, j]
-            AP[i, j] = acc
+    # P <- P - K (P H^T)^T (= (I - K H) P for the optimal gain), kept symmetric
     for i in range(15):
         for j in range(i, 15):
             acc = 0.0
-            for k in range(15):
-                acc += AP[i, k] * A[j, k]
             for k in range(m):
-                acc += K[i, k] * ecfg[base + 3 + k] * K[j, k]
-            P[i, j] = acc
-            P[j, i] = acc
+                acc += K[i, k] * PHt[j, k]
+            v = 0.5 * ((P[i, j] - acc) + (P[j, i] - acc))
+            P[i, j] = v
+            P[j, i] = v
     ist[I_ACCEPTED + kind] += 1
     return True
 

@@ -159,6 +159,9 @@ def fly(args) -> dict:
         raise CliError(f"--live: port {args.live} is not in 0..65535")
     if args.bag and args.engine != "offline":
         raise CliError("--bag applies to the offline engine (the graph engines always write OUT/flight.mcap)")
+    if scenario.suite is not None and args.engine != "offline":
+        raise CliError(f"scenario key 'sensors.suite': {scenario.suite.name} flies through the estimator, which only the offline "
+                       "engine runs so far; use --engine offline")
     out = _prepare_out(Path(args.out))
     _check_resources(scenario, args.engine, out)
     progress = Progress(f"{args.controller}/{args.engine}", scenario.duration_s, file=args.progress_file, pace=args.pace)

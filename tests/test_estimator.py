@@ -185,3 +185,16 @@ def test_nan_inf_and_a_ten_sigma_outlier_are_refused_counted_and_change_nothing(
     assert np.all(np.isfinite(x)) and np.all(np.isfinite(dirty.P))
     # The refused fixes left the filter where it was: one fix fewer each moves it by far less than sigma.
     assert np.abs(x[:3] - clean.estimate()[:3]).max() < sigma
+
+
+def test_the_graph_engines_refuse_a_suite_in_one_line(tmp_path):
+    """The graph has no estimator node yet: a suite would silently fly on the true state there."""
+    import subprocess
+    import sys
+
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("duration_s: 1\nsensors: {suite: mocap}\n")
+    run = subprocess.run([sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", "graph", "--scenario", str(scenario),
+                          "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    assert run.returncode != 0 and "sensors.suite" in run.stderr and "Traceback" not in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1

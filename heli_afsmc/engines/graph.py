@@ -119,6 +119,8 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     from heli_afsmc.bag import read_record
 
     executor = resolve_executor(executor)
+    if scenario.suite is not None:  # the ROS parameters do not carry a suite: the graph would fly on the true state
+        raise ValueError(f"sensors.suite {scenario.suite.name}: the estimator runs in the offline engine only so far")
     if processes and live_port == 0:
         raise ValueError("--live: the processes engine needs a port number (0 picks one only in-process)")
     apply_network_defaults()

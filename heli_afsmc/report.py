@@ -42,8 +42,9 @@ def scenario_summary(scenario: dict) -> str:
     parts.append("plant " + (", ".join(f"{k} x{v:g}" for k, v in sorted(scale.items())) if scale else "nominal (Table 2)"))
     act = (scenario.get("actuators") or {}).get("profile", "ideal")
     parts.append(f"actuators {act}")
-    if scenario.get("sensors"):
-        parts.append("sensors with noise")
+    sensors = scenario.get("sensors")
+    if sensors:
+        parts.append(f"sensor suite {sensors['suite']} through the estimator" if "suite" in sensors else "sensors with noise")
     parts.append(f"{scenario.get('duration_s'):g} s")
     return "; ".join(parts)
 

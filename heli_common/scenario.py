@@ -18,6 +18,7 @@ from heli_common.imperfections import (
     ScenarioError,
     Sensors,
     Turbulence,
+    _seed,
     checked_keys,
     checked_number,
     imperfection_specs,
@@ -625,7 +626,6 @@ def suite_from_dict(data: Mapping[str, Any], rates: Rates) -> SensorSuite | None
     suite = SUITE_DEFAULTS[name]
     kw: dict[str, Any] = {}
     if "seed" in data:
-        from heli_common.imperfections import _seed
         kw["seed"] = _seed("sensors.seed", data["seed"])
     for key, cls in SENSOR_TYPES.items():
         if key not in data:

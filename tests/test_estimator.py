@@ -198,3 +198,23 @@ def test_the_graph_engines_refuse_a_suite_in_one_line(tmp_path):
                           "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
     assert run.returncode != 0 and "sensors.suite" in run.stderr and "Traceback" not in run.stderr
     assert len(run.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("euler", [(0.3, -0.2, 1.1), (-1.0, 0.7, -2.5), (0.0, 0.0, 0.0)])
+def test_the_quaternion_rotation_is_the_plants_zyx_matrix(euler):
+    from heli_common.rotations import quat_exp, quat_rotation
+
+    phi, theta, psi = euler
+    c, s = np.cos, np.sin
+    rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
+    ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
+    rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
+    r = np.empty((3, 3))
+    quat_rotation(np.array(quaternion_from_euler(phi, theta, psi)), r)
+    np.testing.assert_allclose(r, rz @ ry @ rx, atol=1e-15 * 8)  # a few ulps of unit entries
+    # q exp(w dt) turns by the body-frame rotation vector: R(q exp(r)) = R(q) R(exp(r)), exp(r) about z = Rz(angle)
+    dq, q2, r2 = np.empty(4), np.empty(4), np.empty((3, 3))
+    quat_exp(0.0, 0.0, 0.4, dq)
+    quat_multiply(np.array(quaternion_from_euler(phi, theta, psi)), dq, q2)
+    quat_rotation(q2, r2)
+    np.testing.assert_allclose(r2, rz @ ry @ rx @ np.array([[c(0.4), -s(0.4), 0], [s(0.4), c(0.4), 0], [0, 0, 1]]), atol=1e-15 * 8)

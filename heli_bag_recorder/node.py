@@ -28,6 +28,7 @@ from heli_common.paramspec import ParamSpec
 from heli_common.ros import qos, topics
 from heli_common.ros.cdr import CdrError, stamp_ns
 from heli_common.ros.diagnostics import ThrottledLog
+from heli_common.ros.domain_guard import DomainGuard
 from heli_common.ros.matching import MatchReporter
 from heli_common.ros.msgdefs import message_class
 from heli_common.ros.node_main import FatalNodeError, spin_node
@@ -73,6 +74,7 @@ class HeliBagRecorder(Node):
         self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.log = ThrottledLog(self)
         self.matches = MatchReporter(self)
+        self.domain_guard = DomainGuard(self)
 
     def _check_ready(self) -> None:
         """Announce (latched) once every recorded topic has a matched publisher, so that a plant

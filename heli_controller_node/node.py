@@ -16,6 +16,7 @@ from rclpy.node import Node
 
 from heli_common.ros import qos, topics
 from heli_common.ros.diagnostics import InputGuard
+from heli_common.ros.domain_guard import DomainGuard
 from heli_common.ros.matching import MatchReporter
 from heli_common.ros.messages import VALIDATORS, load_compiled, reference, vehicle_state, wrench
 from heli_common.ros.node_main import spin_node
@@ -49,6 +50,7 @@ class HeliControllerNode(Node):
         self.loop_timers = {loop: self.create_timer(1.0 / hz[loop], lambda n=loop: self._on_timer(n)) for loop in LOOPS}
         load_compiled()
         self.matches = MatchReporter(self)
+        self.domain_guard = DomainGuard(self)
 
     def _reconfigure(self, values: dict) -> None:
         """Accepted run-time changes take effect at the next tick (:func:`.sliding.reconfigured`)."""

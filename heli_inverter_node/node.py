@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from heli_common.params import NOMINAL
 from heli_common.ros import qos, topics
 from heli_common.ros.diagnostics import InputGuard
+from heli_common.ros.domain_guard import DomainGuard
 from heli_common.ros.matching import MatchReporter
 from heli_common.ros.messages import joint, wrench_values
 from heli_common.ros.node_main import spin_node
@@ -35,6 +36,7 @@ class HeliInverterNode(Node):
         self.create_subscription(WrenchStamped, topics.VIRTUAL_CONTROL, self._on_u, qos.FLIGHT_DATA, raw=True,
                                  event_callbacks=qos.subscription_events())
         self.matches = MatchReporter(self)
+        self.domain_guard = DomainGuard(self)
 
     def _set_limits(self, values: dict) -> None:
         self.inverter = Inverter(NOMINAL, limits_from_parameters(values))

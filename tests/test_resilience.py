@@ -1,19 +1,13 @@
-"""Faults during flights: dead nodes, stale commands, hostile publishers, a controller restart."""
+"""Faults during flights: dead nodes, stale commands, a controller restart (a foreign publisher: tests/test_domains.py)."""
 
-import math
 import signal
 
 import numpy as np
 import pytest
-import rclpy
-from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
-from sensor_msgs.msg import JointState
 
 from heli_afsmc.analysis.metrics import compute_metrics, error_norm
 from heli_afsmc.bag import metrics_from_bag
 from heli_afsmc.engines.graph import fly_graph
-from heli_common.ros import topics
-from heli_common.ros.messages import to_time
 from heli_common.scenario import Scenario
 from heli_sim_node.lockstep import FailsafeMode
 
@@ -62,49 +56,6 @@ def test_paced_failsafe_holds_then_trims_and_recovers(tmp_path, domain_id):
     e = error_norm(rec)
     # A 1 s outage of a hovering vehicle: it drifts open loop, then must be coming back, not drifting away.
     assert e[-1] < e[rec.t <= 3.0].max()
-
-
-def test_hostile_publisher_is_dropped_counted_and_the_flight_goes_on(tmp_path, domain_id):
-    seen = {}
-
-    def hostile(nodes, ex):
-        if "node" not in seen:
-            ctx = nodes["heli_sim_node"].context
-            n = rclpy.create_node("intruder", context=ctx)
-            seen["node"] = n
-            seen["pubs"] = (n.create_publisher(PoseStamped, topics.POSE, 10), n.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, 10),
-                            n.create_publisher(JointState, topics.ACTUATORS, 10), n.create_publisher(AccelStamped, topics.REF_ACCEL, 10))
-            ex.add_node(n)
-            seen["nodes"] = nodes
-        sim = nodes["heli_sim_node"]
-        if sim.flight.tick - seen.get("last", -100) >= 50:  # every 50 ticks or so (this hook runs about every 0.1 s)
-            seen["last"] = sim.flight.tick
-            stamp = to_time(sim.flight.stamp_ns())
-            pose = PoseStamped()
-            pose.header.stamp = stamp
-            pose.pose.position.x = math.nan
-            u = WrenchStamped()
-            u.header.stamp = stamp
-            u.wrench.force.z = 1e9  # absurd thrust
-            ua = JointState(name=["theta_m", "theta_t", "a_s", "b_s"], position=[math.inf, 0.0, 0.0, 0.0])
-            ua.header.stamp = stamp
-            acc = AccelStamped()
-            acc.header.stamp = stamp
-            acc.accel.linear.z = -math.inf
-            for p, m in zip(seen["pubs"], (pose, u, ua, acc)):
-                p.publish(m)
-
-    res = fly_graph(Scenario(duration_s=4.0), "afsmc", tmp_path, pace=0.5, domain_id=domain_id, fault=hostile)
-    nodes = seen["nodes"]
-    assert nodes["heli_controller_node"].guard.counts["/heli/pose: pose.position.x"] > 0
-    assert nodes["heli_controller_node"].guard.counts["/trajectory/accel: accel.linear.z"] > 0
-    assert nodes["heli_inverter_node"].guard.counts["/heli/virtual_control: wrench.force.z"] > 0
-    assert nodes["heli_sim_node"].guard.counts["/heli/actuators: position[theta_m]"] > 0
-    rec = res.record
-    assert rec.skipped_messages > 0  # the bag holds what was on the wire; metrics leave it out
-    assert np.all(np.isfinite(rec.position)) and np.all(np.isfinite(rec.actuators))
-    assert error_norm(rec)[-1] < 1.0
-    seen["node"].destroy_node()
 
 
 def test_controller_restart_in_a_paced_processes_flight(tmp_path, domain_id):

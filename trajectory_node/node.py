@@ -17,6 +17,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from heli_common.rates import RATE_SPECS, Rates
 from heli_common.ros import messages, qos, topics
 from heli_common.ros.diagnostics import ThrottledLog
+from heli_common.ros.domain_guard import DomainGuard
 from heli_common.ros.matching import MatchReporter
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
@@ -47,6 +48,7 @@ class TrajectoryNode(Node):
         messages.load_compiled()
         self.log = ThrottledLog(self)
         self.matches = MatchReporter(self)
+        self.domain_guard = DomainGuard(self)
 
     def _on_clock(self, data: bytes) -> None:
         try:

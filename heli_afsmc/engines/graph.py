@@ -209,6 +209,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
     import rclpy
     from rclpy.context import Context
 
+    from heli_common.ros.domain_guard import raise_if_foreign
     from heli_common.ros.node_main import load_logging, make_executor
 
     ctx = Context()
@@ -252,6 +253,8 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
                     ex.spin_until_future_complete(milestone, timeout_sec=0.1)
                 while pending:
                     _deliver(pending.pop(0), before)
+                for n in nodes:
+                    raise_if_foreign(n)
                 if fault is not None:
                     fault(by_name, ex)
                 last_topics = (topics.POSE, topics.GROUND_TRUTH_POSE, topics.REF_POSE, topics.DIAGNOSTICS)
@@ -331,17 +334,28 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
                 fault(procs, spawn)
             for name, p in procs.items():
                 if name != "heli_sim_node" and p.poll() is not None:
-                    raise RuntimeError(f"{name} exited with status {p.returncode}; see {flight.parent / (name + '.log')}")
+                    raise RuntimeError(f"{name} exited with status {p.returncode}{_last_line(flight.parent / (name + '.log'))}; "
+                                       f"see {flight.parent / (name + '.log')}")
             if time.monotonic() > deadline:
                 raise RuntimeError("flight did not finish within an hour")
             time.sleep(0.05)  # supervising OS processes (not in the control path)
         if sim.returncode != 0:
-            raise RuntimeError(f"heli_sim_node failed (status {sim.returncode}); see {flight.parent / 'heli_sim_node.log'}")
+            raise RuntimeError(f"heli_sim_node failed (status {sim.returncode}{_last_line(flight.parent / 'heli_sim_node.log')}); "
+                               f"see {flight.parent / 'heli_sim_node.log'}")
         time.sleep(0.5)  # let the recorder take the last messages before it is stopped
     finally:
         stop_processes(procs.values())
         for f in logs.values():
             f.close()
+
+
+def _last_line(log: Path) -> str:
+    """``": LINE"``, the last line a node process wrote before it exited (its reason), or ""."""
+    try:
+        lines = log.read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return ""
+    return f": {lines[-1].strip()}" if lines else ""
 
 
 def stop_processes(procs) -> None:

@@ -41,10 +41,13 @@ def load_logging() -> None:
 
 
 def spin_until_shutdown(node, executor) -> int:
-    """Spin until the context shuts down (Ctrl-C, SIGTERM). ``spin_once`` in a loop: the
-    EventsExecutor's ``spin()`` never fires timers here (ROS_NOTES)."""
+    """Spin until the context shuts down (Ctrl-C, SIGTERM) or the node's domain guard finds a
+    second graph. ``spin_once`` in a loop: the EventsExecutor's ``spin()`` never fires timers here (ROS_NOTES)."""
+    from heli_common.ros.domain_guard import raise_if_foreign
+
     while rclpy.ok():
         executor.spin_once(timeout_sec=0.1)
+        raise_if_foreign(node)
     return 0
 
 

@@ -23,11 +23,15 @@ $(STAMP): requirements.txt pyproject.toml setup.py
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
 	@touch $@
 
-# The studies write into out/paper first: compare's comparison.md includes what it finds there.
+# The studies write first: compare's comparison.md includes what it finds in its --out. All of it
+# goes into a fresh out/.paper.partial, which replaces out/paper only once complete (Ctrl-C or a
+# failure leaves out/paper as it was).
 demo: venv
-	$(VENV)/bin/heli-afsmc study actuators --out out/paper
-	$(VENV)/bin/heli-afsmc study robustness --out out/paper
-	$(VENV)/bin/heli-afsmc compare --engine graph --out out/paper
+	rm -rf out/.paper.partial out/.paper.old
+	$(VENV)/bin/heli-afsmc study actuators --out out/.paper.partial
+	$(VENV)/bin/heli-afsmc study robustness --out out/.paper.partial
+	$(VENV)/bin/heli-afsmc compare --engine graph --out out/.paper.partial
+	if [ -d out/paper ]; then mv out/paper out/.paper.old; fi; mv out/.paper.partial out/paper; rm -rf out/.paper.old
 	@cat out/paper/comparison.md
 
 test: venv

@@ -8,6 +8,7 @@ hundred MB (BENCHMARKS.md), where holding every message would take several GB.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import struct
 import zlib
@@ -463,6 +464,26 @@ def timekeeping(path: Path | str) -> dict | None:
     return _reading(path, read)
 
 
+def parameter_changes(path: Path | str) -> list[dict]:
+    """The run-time parameter changes a bag recorded (``/heli/node_config``), in order: per change
+    ``t_s`` (the sim time it was recorded at, s), ``node`` and ``parameters`` (the new values of what changed)."""
+    def read(_f):
+        last: dict[str, dict] = {}
+        changes = []
+        for _topic, ns, data in iter_raw(path, [topics.NODE_CONFIG]):
+            doc = json.loads(_ros_string(data))
+            node, params = doc["node"], doc["parameters"]
+            before = last.get(node)
+            last[node] = params
+            if before is not None and str(doc.get("reason", "")).startswith("changed"):
+                diff = {k: v for k, v in params.items() if before.get(k) != v}
+                if diff:
+                    changes.append({"t_s": ns / 1e9, "node": node, "parameters": diff})
+        return changes
+
+    return _reading(path, read)
+
+
 def load_flight(path: Path | str) -> tuple[FlightRecord, dict]:
     """The record of a bag and its ``heli_afsmc`` metadata (the summary, then one pass over the messages)."""
     info = flight_info(path)
@@ -476,9 +497,34 @@ def metrics_from_bag(path: Path | str, loaded: tuple[FlightRecord, dict] | None 
     from heli_afsmc.analysis.metrics import compute_metrics
 
     record, info = loaded or load_flight(path)
+    realtime = timekeeping(path)
+    end = realtime.pop(topics.FLIGHT_END, None) if realtime is not None else None
+    # Interrupted (Ctrl-C, SIGTERM): the plant's last report says it was still flying (graph
+    # engines), or the offline engine's metadata says so. What was flown is measured, not a flight
+    # that stopped early by itself (diverged).
+    interrupted = bool(info.get("interrupted")) or (end == "" and record.duration_s is not None
+                                                    and record.t[-1] < record.duration_s - 1e-6)
+    if interrupted:
+        record = dataclasses.replace(record, duration_s=None)
     m = compute_metrics(record)
     m.update(controller=info.get("controller"), engine=info.get("engine"), scenario=info.get("scenario"), bag=str(path))
-    realtime = timekeeping(path)
+    if interrupted:
+        m["interrupted"] = True
+    if end:
+        m["flight_end"] = end
     if realtime is not None:
         m["realtime"] = realtime | {"controller_ticks_skipped": record.ticks_without_u}
+    changes = parameter_changes(path)
+    if changes:  # the flight is not one configuration: what changed when, and the figures of each stretch
+        from heli_afsmc.analysis.metrics import segment_metrics
+
+        m["parameter_changes"] = changes
+        segments = segment_metrics(record, [c["t_s"] for c in changes])
+        controller = info.get("controller")
+        for seg in segments:
+            for c in changes:
+                if c["t_s"] <= seg["from_s"] and "controller" in c["parameters"]:
+                    controller = c["parameters"]["controller"]
+            seg["controller"] = controller
+        m["segments"] = segments
     return m

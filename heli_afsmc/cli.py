@@ -5,7 +5,7 @@ comparison.md and the figures), ``sweep SPEC`` (a Monte Carlo
 study on Dask), ``metrics BAG`` (metrics.json from a bag alone), ``plot BAG...``
 (Figs 6-9 from bags), ``export BAG`` (one CSV or Parquet table per topic), ``recover BAG``, ``study actuators`` (the paper's flight on servo actuators),
 ``bounds`` (the model-mismatch bounds behind the switching gains), and the ros2-CLI jobs: ``up``
-(start the graph), ``param get|set|describe``, ``graph``.
+(start the graph), ``param get|set|describe|list|dump|load``, ``graph``, ``bag info|echo|hz|play``.
 Run ``heli-afsmc COMMAND --help`` for each one's options.
 """
 
@@ -20,7 +20,7 @@ import threading
 from contextlib import contextmanager
 from pathlib import Path
 
-from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, sibling_domain_id
+from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, parse_domain
 from heli_controller_node import CONTROLLERS
 from heli_foxglove_bridge.live import DEFAULT_PORT as LIVE_PORT
 
@@ -98,6 +98,9 @@ def _summary(out: Path, metrics: dict) -> str:
     parts = [f"wrote {out / 'metrics.json'}" + (f" and {out / 'flight.mcap'}" if (out / "flight.mcap").exists() else ""),
              "mae after 15 s " + ("n/a (shorter flight)" if mae is None else f"{mae * 1000:.2f} mm"),
              _diverged_words(metrics)]
+    changes = metrics.get("parameter_changes")
+    if changes:
+        parts.append(f"{len(changes)} run-time parameter change(s) from t = {changes[0]['t_s']:.3f} s (metrics.json: segments)")
     if metrics.get("interrupted"):
         parts.append("INTERRUPTED")
     if rt:
@@ -123,12 +126,54 @@ def _load(args):
         return config, load_scenario(args.scenario, config.rates).with_duration(args.duration)
 
 
+def _controller(args, config) -> str:
+    """The control law a flight flies. A parameter file given with ``--params`` that names one
+    (``heli_controller_node: controller``) decides; ``--controller`` naming another is refused
+    (one flight, one stated law); without either, the default file's (afsmc)."""
+    from heli_common.paramspec import load_node_parameters
+    from heli_controller_node.config import NODE_NAME
+
+    in_file = None
+    if args.params is not None and not getattr(args, "for_compare", False):  # compare flies both laws whatever the file says
+        with _as_cli_error(ValueError):
+            in_file = load_node_parameters(NODE_NAME, args.params).get("controller")
+    if args.controller and in_file and args.controller != in_file:
+        raise CliError(f"--controller {args.controller} conflicts with {args.params}, which names controller: {in_file}; "
+                       "drop --controller (the file decides) or change the file")
+    return args.controller or in_file or config.controller
+
+
 def _check_engine_options(args) -> None:
     """Refuse ``--executor`` and ``--pace`` where they do not apply."""
     if args.engine != "graph" and args.executor:
         raise CliError("--executor applies to the in-process graph (--engine graph) only")
     if args.engine == "offline" and args.pace:
         raise CliError("--pace applies to the graph engines only")
+
+
+def _flight_domains(args, count: int = 1) -> list[int]:
+    """The ROS domain(s) of graph flights, each checked empty (one graph per domain): ``--domain N``
+    (default ROS_DOMAIN_ID) and for more than one flight the next free ones after it;
+    ``--domain free``: the first free ones from ROS_DOMAIN_ID on."""
+    from heli_afsmc.rosjobs import RosJobError, check_domain_free, free_domains
+
+    with _as_cli_error(ValueError, RosJobError):
+        if args.domain == "free":
+            return free_domains(domain_id(), count)
+        base = domain_id() if args.domain is None else parse_domain(args.domain)
+        check_domain_free(base)
+        return [base, *free_domains(base, count - 1, skip=(base,))]
+
+
+def _use_domain(args) -> int:
+    """Check (or choose) the one domain of a graph flight and fly in it: ROS_DOMAIN_ID is set for the nodes."""
+    import os
+
+    (d,) = _flight_domains(args)
+    if args.domain == "free":
+        print(f"heli-afsmc: ROS_DOMAIN_ID {d} (the first free one from {domain_id()})", file=sys.stderr)
+    os.environ["ROS_DOMAIN_ID"] = str(d)
+    return d
 
 
 def _fifo_priority(args) -> int:
@@ -151,6 +196,7 @@ def fly(args) -> dict:
     from heli_afsmc.progress import Progress
 
     config, scenario = _load(args)
+    args.controller = _controller(args, config)
     _check_engine_options(args)
     fifo_priority = _fifo_priority(args)
     if args.live is not None and args.engine == "offline":
@@ -159,8 +205,12 @@ def fly(args) -> dict:
         raise CliError(f"--live: port {args.live} is not in 0..65535")
     if args.bag and args.engine != "offline":
         raise CliError("--bag applies to the offline engine (the graph engines always write OUT/flight.mcap)")
+    if args.domain is not None and args.engine == "offline":
+        raise CliError("--domain applies to the graph engines (the offline engine uses no ROS domain)")
     out = _prepare_out(Path(args.out))
     _check_resources(scenario, args.engine, out)
+    if args.engine != "offline":
+        _use_domain(args)
     progress = Progress(f"{args.controller}/{args.engine}", scenario.duration_s, file=args.progress_file, pace=args.pace)
     if args.engine == "offline":
         from heli_afsmc.engines.offline import fly_scenario
@@ -178,7 +228,7 @@ def fly(args) -> dict:
             from heli_bag_recorder.writer import BagWriteError
 
             with _as_cli_error(ValueError, BagWriteError):
-                write_offline_bag(out / "flight.mcap", record, scenario, args.controller)
+                write_offline_bag(out / "flight.mcap", record, scenario, args.controller, interrupted=res.interrupt is not None)
     else:
         from heli_afsmc.engines.graph import fly_graph
 
@@ -271,12 +321,23 @@ def compare(args) -> dict:
 
     with _as_cli_error(ValueError):
         load_limits(args.params)
-    out = _prepare_out(Path(args.out))
-    _check_resources(scenario, args.engine, out)
-    base = domain_id()
+    final = _prepare_out(Path(args.out))
+    _check_resources(scenario, args.engine, final)
+    if args.engine == "offline":
+        if args.domain is not None:
+            raise CliError("--domain applies to the graph engines (the offline engine uses no ROS domain)")
+        domains = [None, None]
+    else:
+        domains = _flight_domains(args, 2)
+        print(f"compare: smc in ROS_DOMAIN_ID {domains[0]}, afsmc in ROS_DOMAIN_ID {domains[1]}", file=sys.stderr, flush=True)
+    # Flown and reported in a fresh directory beside OUT, moved into OUT once complete: an
+    # interrupted or failed compare leaves OUT as it was.
+    import tempfile
+
+    out = Path(tempfile.mkdtemp(prefix=f".{final.resolve().name}.", suffix=".partial", dir=final.resolve().parent))
     procs, files = [], {}
-    for i, name in enumerate(("smc", "afsmc")):
-        cmd = [sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", args.engine, "--controller", name,
+    for name, dom in zip(("smc", "afsmc"), domains):
+        cmd = [sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", args.engine, "--controller", name, "--for-compare",
                "--out", str(out / name), "--progress-file", str(out / f".{name}.progress")]
         if args.engine == "offline":
             cmd.append("--bag")  # the figures are drawn from bags
@@ -285,12 +346,16 @@ def compare(args) -> dict:
                           ("--fifo-priority", args.fifo_priority)):
             if val or (val == 0 and flag == "--fifo-priority"):  # 0 turns it off: passed on
                 cmd += [flag, str(val)]
+        if dom is not None:
+            cmd += ["--domain", str(dom)]
         env = apply_network_defaults(dict(os.environ))
-        env["ROS_DOMAIN_ID"] = str(sibling_domain_id(base, i))
         files[name] = out / f".{name}.progress"
         procs.append(subprocess.Popen(cmd, env=env))
     try:
         watch(files, procs)
+    except KeyboardInterrupt:
+        print(f"compare: interrupted; {final} is unchanged, what was flown is in {out}", file=sys.stderr)
+        raise
     finally:
         for p in procs:
             if p.poll() is None:
@@ -300,11 +365,34 @@ def compare(args) -> dict:
         f.unlink(missing_ok=True)
     failed = [n for n, p in zip(("smc", "afsmc"), procs) if p.returncode != 0]
     if failed:
-        raise CliError(f"flight(s) failed: {', '.join(failed)}")
-    return report(out, args.engine, args.params)
+        raise CliError(f"flight(s) failed: {', '.join(failed)}; {final} is unchanged, what was flown is in {out}")
+    metrics = report(out, args.engine, args.params, studies_dir=final)
+    moved = _move_into(out, final)
+    print(f"moved {', '.join(moved)} into {final}")
+    return metrics
 
 
-def report(out: Path, engine: str, params: Path | None = None) -> dict:
+def _move_into(work: Path, final: Path) -> list[str]:
+    """Every entry of the complete ``work`` directory into ``final``, each replacing the one of its
+    name (renames on one file system); ``work`` is removed."""
+    import shutil
+
+    old = work.with_suffix(".old")
+    old.mkdir()
+    names = sorted(p.name for p in work.iterdir())
+    try:
+        for name in names:
+            if (final / name).exists():
+                (final / name).rename(old / name)
+            (work / name).rename(final / name)
+    except OSError as exc:
+        raise CliError(f"cannot move the comparison into {final}: {exc.strerror or exc}; it is complete in {work}") from exc
+    shutil.rmtree(old, ignore_errors=True)
+    work.rmdir()
+    return names
+
+
+def report(out: Path, engine: str, params: Path | None = None, studies_dir: Path | None = None) -> dict:
     """comparison.md (and the figures, from the bags) for out/smc and out/afsmc."""
     from heli_afsmc.bag import load_flight, metrics_from_bag
     from heli_afsmc.report import write_comparison
@@ -319,7 +407,7 @@ def report(out: Path, engine: str, params: Path | None = None) -> dict:
                 m = metrics_from_bag(bag, loaded) | {"wall_time_s": m.get("wall_time_s")}
         metrics[name] = m
     adaptation = metrics["afsmc"].get("adaptation") or _offline_adaptation(metrics["afsmc"].get("scenario"), params)
-    write_comparison(metrics, out, adaptation)
+    write_comparison(metrics, out, adaptation, studies_dir=studies_dir)
     if records:
         from heli_afsmc.figures import plot_all
 
@@ -438,10 +526,19 @@ def export_cmd(args) -> dict:
 
 def recover_cmd(args) -> dict:
     """Rebuild a readable bag from one whose recorder was killed."""
+    from heli_afsmc.bag import BagError, check_bag, topic_summary
     from heli_afsmc.recover import recover
 
     bag = Path(args.bag)
     out = Path(args.out) if args.out else bag.with_name(bag.stem + ".recovered.mcap")
+    try:
+        check_bag(bag)
+        _types, counts = topic_summary(bag)
+    except (BagError, ValueError, OSError):
+        pass  # damaged: recovered below
+    else:
+        print(f"{bag} is complete (footer and summary intact, {sum(counts.values())} messages): nothing to recover, nothing written")
+        return {"messages": sum(counts.values()), "out": None}
     try:
         rep = recover(bag, out)
     except (OSError, ValueError) as exc:
@@ -505,10 +602,11 @@ def up_cmd(args) -> int:
     from heli_common.scheduling import DEFAULT_FIFO_PRIORITY
 
     config, scenario = _load(args)
+    controller = _controller(args, config)
+    _use_domain(args)
     sim = scenario_to_parameters(scenario) | {"pace": float(args.pace)}
-    overrides = {"heli_sim_node": sim, "trajectory_node": {"scenario.trajectory": scenario.trajectory}}
-    if args.controller:
-        overrides["heli_controller_node"] = {"controller": args.controller}
+    overrides = {"heli_sim_node": sim, "trajectory_node": {"scenario.trajectory": scenario.trajectory},
+                 "heli_controller_node": {"controller": controller}}
     record = None
     if args.record:
         if Path(args.record).is_dir():  # the recorder would fail only once every node is starting
@@ -533,10 +631,49 @@ def param_cmd(args) -> list:
         raise CliError(f"param {args.action} needs NODE and NAME")
     if args.action == "set" and args.value is None:
         raise CliError("param set needs NODE NAME VALUE")
+    if args.action == "load" and not args.name:
+        raise CliError("param load needs NODE FILE (a parameter file, e.g. one `param dump NODE FILE` wrote)")
+    if args.action in ("list", "dump") and args.value is not None:
+        raise CliError(f"param {args.action} takes NODE" + (" [FILE]" if args.action == "dump" else ""))
+    if args.action == "dump":  # `param dump NODE FILE`: the file is the second word
+        args.name, args.value = None, args.name
     with _as_cli_error(RosJobError):
         lines = param(args.action, args.node, args.name, args.value, args.timeout)
     print("\n".join(lines))
     return lines
+
+
+def bag_cmd(args):
+    """``bag info|echo|hz|play``: :mod:`heli_afsmc.bagtools`."""
+    from heli_afsmc import bagtools
+    from heli_afsmc.bag import BagError
+
+    if args.action in ("echo", "hz") and not args.topic:
+        raise CliError(f"bag {args.action} needs BAG TOPIC")
+    if args.action in ("info", "play") and args.topic:
+        raise CliError(f"bag {args.action} takes BAG only" + (" (choose topics with --topics)" if args.action == "play" else ""))
+    if args.action != "play" and (args.topics or args.live is not None or args.rate != 1.0):
+        raise CliError("--rate, --topics and --live apply to bag play")
+    if args.action != "echo" and args.limit is not None:
+        raise CliError("--limit applies to bag echo")
+    with _as_cli_error(BagError, ValueError, OSError):
+        if args.action == "info":
+            lines = bagtools.info(args.bag)
+            print("\n".join(lines))
+            return lines
+        if args.action == "hz":
+            line = bagtools.hz(args.bag, args.topic)
+            print(line)
+            return line
+        if args.action == "echo":
+            for doc in bagtools.echo(args.bag, args.topic, args.limit):
+                print(doc)
+            return None
+        if args.live is not None and not 0 <= args.live <= 65535:
+            raise CliError(f"--live: port {args.live} is not in 0..65535")
+        n = bagtools.play(args.bag, args.rate, args.topics, args.live, say=lambda line: print(line, file=sys.stderr, flush=True))
+    print(f"played {n} messages")
+    return n
 
 
 def graph_cmd(args) -> list:
@@ -579,6 +716,7 @@ def study_cmd(args) -> dict:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="heli-afsmc", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p):
@@ -587,6 +725,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--params", type=_path, default=None, help="parameter file (default: config/heli_afsmc.yaml)")
 
     def graph_engine(p):
+        p.add_argument("--domain", default=None, metavar="ID|free",
+                       help="graph engines: the ROS domain to fly in, checked empty first (default ROS_DOMAIN_ID); free: the first free one")
         p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (graph engines; 1 = real time; 0 = lockstep)")
         p.add_argument("--executor", choices=EXECUTORS, default=None,
                        help="in-process graph executor: EventsExecutor (default) or SingleThreadedExecutor")
@@ -595,10 +735,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fly", help="fly one flight and write OUT/metrics.json")
     p.add_argument("--engine", choices=ENGINES, default="offline")
-    p.add_argument("--controller", choices=CONTROLLERS, default="afsmc")
+    p.add_argument("--controller", choices=CONTROLLERS, default=None,
+                   help="the control law (default: the --params file's, else afsmc; one naming another than the file is refused)")
     p.add_argument("--out", type=_path, required=True)
     graph_engine(p)
     p.add_argument("--progress-file", type=_path, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--for-compare", action="store_true", help=argparse.SUPPRESS)  # compare's flights: --controller over the file
     p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, default=None, metavar="PORT",
                    help=f"graph engines: serve the flight to Foxglove at ws://127.0.0.1:PORT (default {LIVE_PORT})")
     p.add_argument("--bag", action="store_true",
@@ -650,17 +792,31 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("up", help="start the whole graph as processes (the launch file), logs prefixed by node name, until Ctrl-C")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
     p.add_argument("--record", type=_path, default=None, help="also start heli_bag_recorder, writing this bag")
-    p.add_argument("--controller", choices=CONTROLLERS, default=None, help="override the parameter file's controller")
+    p.add_argument("--controller", choices=CONTROLLERS, default=None,
+                   help="the control law (default: the --params file's, else afsmc; one naming another than the file is refused)")
+    p.add_argument("--domain", default=None, metavar="ID|free",
+                   help="the ROS domain to start the graph in, checked empty first (default ROS_DOMAIN_ID); free: the first free one")
     common(p)
     p.set_defaults(func=up_cmd)
 
-    p = sub.add_parser("param", help="get, set or describe a running node's parameters (ros2 param)")
-    p.add_argument("action", choices=("get", "set", "describe"))
-    p.add_argument("node")
-    p.add_argument("name", nargs="?", default=None)
+    p = sub.add_parser("param", help="a running node's parameters: get, set, describe, list, dump (a params file), load one (ros2 param)")
+    p.add_argument("action", choices=("get", "set", "describe", "list", "dump", "load"))
+    p.add_argument("node", help="the node's name, with or without the leading / (as `graph` prints it)")
+    p.add_argument("name", nargs="?", default=None, help="the parameter (get, set, describe), or the file (dump: written, else printed; load: read)")
     p.add_argument("value", nargs="?", default=None, help="for set: a YAML value, e.g. 0.5 or '[1.0, 2.0, 3.0]'")
     p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node's parameter services")
     p.set_defaults(func=param_cmd)
+
+    p = sub.add_parser("bag", help="a recorded bag: info (topics, counts, rates, duration), echo TOPIC (YAML), hz TOPIC, play (ros2 bag)")
+    p.add_argument("action", choices=("info", "echo", "hz", "play"))
+    p.add_argument("bag", type=_path)
+    p.add_argument("topic", nargs="?", default=None, help="echo, hz: the topic")
+    p.add_argument("--limit", type=_positive_int, default=None, help="echo: at most this many messages")
+    p.add_argument("--rate", type=float, default=1.0, help="play: times real time of the log times (0: as fast as possible)")
+    p.add_argument("--topics", nargs="+", default=None, help="play: only these topics (default: every one)")
+    p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, default=None, metavar="PORT",
+                   help=f"play: to a Foxglove live view at ws://127.0.0.1:PORT (default {LIVE_PORT}) instead of the ROS graph")
+    p.set_defaults(func=bag_cmd)
 
     p = sub.add_parser("graph", help="list the running graph's nodes, topics, types, publishers and subscribers (ros2 node/topic list)")
     p.add_argument("--settle", type=float, default=2.0, help="seconds of discovery before listing")
@@ -683,6 +839,23 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.set_defaults(func=bounds)
     return parser
+
+
+def _version() -> str:
+    """The installed package's version, and the commit of the source tree it runs from when that is a git checkout."""
+    import subprocess
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        v = version("heli-afsmc")
+    except PackageNotFoundError:
+        v = "(not installed)"
+    try:
+        commit = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "describe", "--always", "--dirty"],
+                                capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return v + (f" (git {commit})" if commit else "")
 
 
 class Terminated(KeyboardInterrupt):

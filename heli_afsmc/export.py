@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import re
 from pathlib import Path
 
@@ -38,6 +39,9 @@ STAMPED_FIELDS = {
     "geometry_msgs/msg/Vector3Stamped": ["vector.x", "vector.y", "vector.z"],
 }
 TF_FIELDS = [f"transforms.transform.translation.{c}" for c in "xyz"] + [f"transforms.transform.rotation.{c}" for c in "xyzw"]
+
+
+KEY_VALUE_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
 
 def table_name(topic: str) -> str:
@@ -84,8 +88,29 @@ def _generic_rows(msg) -> list[dict]:
         row = {k: v for k, v in base.items() if k != "t"}
         row["t"] = flat.pop("t", base.get("t"))
         row.update(flat)
+        pairs = getattr(element, "values", None)  # a DiagnosticStatus's key/values: a column per key
+        if isinstance(pairs, list) and all(hasattr(kv, "key") and hasattr(kv, "value") for kv in pairs):
+            row.update({f"{seqs[0]}.values.{kv.key}": kv.value for kv in pairs})
         out.append(row)
     return out
+
+
+def _typed(column: list) -> list:
+    """A key/value column as numbers where every value it holds is one (the plant's timekeeping
+    figures are JSON, counters decimal), else as the strings it holds."""
+    numbers = []
+    for v in column:
+        if v is None:
+            numbers.append(None)
+            continue
+        try:
+            x = json.loads(v)
+        except (TypeError, ValueError):
+            return column
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            return column
+        numbers.append(float(x))
+    return numbers
 
 
 class _Table:
@@ -102,7 +127,9 @@ class _Table:
 
     def add(self, data: bytes) -> None:
         self.pending.append(data)
-        if len(self.pending) >= BATCH_ROWS:
+        # /diagnostics in one batch: its key/value columns are the keys of the whole bag (a counter
+        # first appears when its first event does), and it holds a few messages per second.
+        if len(self.pending) >= BATCH_ROWS and self.type_name != KEY_VALUE_TYPE:
             self.flush()
 
     def _batch_columns(self) -> dict[str, object]:
@@ -172,7 +199,8 @@ class _Table:
             raise ValueError(f"{self.type_name}: the bag's schema or messages cannot be decoded ({type(exc).__name__}: {exc})") from None
         if rows is None:
             raise ValueError(f"{self.type_name}: no ros2msg schema to decode it with")
-        return {n: [r.get(n) for r in rows] for n in dict.fromkeys(["t", *(k for r in rows for k in r)])}
+        cols = {n: [r.get(n) for r in rows] for n in dict.fromkeys(["t", *(k for r in rows for k in r)])}
+        return {n: _typed(c) if ".values." in n else c for n, c in cols.items()}
 
     def flush(self) -> None:
         import pyarrow as pa

@@ -32,8 +32,9 @@ FLUSH_EVERY_S = 1.0
 
 
 
-def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, controller: str) -> Path:
-    """Write ``record`` (an offline flight of ``scenario``, with its physics-rate ``states``) to ``path``.
+def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, controller: str, interrupted: bool = False) -> Path:
+    """Write ``record`` (an offline flight of ``scenario``, with its physics-rate ``states``) to ``path``;
+    ``interrupted``: the flight was stopped by Ctrl-C or SIGTERM (kept in the metadata for the bag's readers).
 
     Returns the path. Raises ``ValueError`` for an unwritable path and
     :class:`~heli_bag_recorder.writer.BagWriteError` for a failing write (both one-line messages).
@@ -52,7 +53,8 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
     writer = McapBagWriter(Path(path))
     try:
         writer.add_flight_info(yaml.safe_dump({"controller": controller, "engine": "offline", "pace": 0.0,
-                                               "scenario": scenario.to_dict()}, sort_keys=False))
+                                               "scenario": scenario.to_dict()} | ({"interrupted": True} if interrupted else {}),
+                                              sort_keys=False))
         for topic in topics.FLIGHT_TOPICS:  # no nodes ran: no diagnostics nor node configurations
             writer.add_topic(topic, topics.TYPES[topic])
         writer.add_scene_topics()

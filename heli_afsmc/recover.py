@@ -51,6 +51,8 @@ def recover(src: Path, dst: Path) -> RecoveryReport:
                     if record.id not in schemas:
                         schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)
                 elif isinstance(record, Channel):
+                    if record.id in channels or any(c.id == record.id for c in pending_channels):
+                        continue  # the summary section repeats the channels
                     pending_channels.append(record)
                     _register_channels(writer, pending_channels, schemas, channels)
                 elif isinstance(record, Message):

@@ -233,12 +233,14 @@ def study_section(study_dir: Path, name: str = STUDY_MD) -> str | None:
     return path.read_text() if path.is_file() else None
 
 
-def write_comparison(metrics: dict[str, dict], out: Path, adaptation: dict | None = None, sections: Sequence[str] = ()) -> Path:
-    """Write ``out/comparison.md``; the studies found in ``out`` (:func:`study_section`) are included."""
+def write_comparison(metrics: dict[str, dict], out: Path, adaptation: dict | None = None, sections: Sequence[str] = (),
+                     studies_dir: Path | None = None) -> Path:
+    """Write ``out/comparison.md``; the studies found in ``studies_dir`` (default ``out``; :func:`study_section`) are included."""
     path = out / "comparison.md"
-    robustness = study_section(out, ROBUSTNESS_MD)
+    studies_dir = out if studies_dir is None else studies_dir
+    robustness = study_section(studies_dir, ROBUSTNESS_MD)
     if robustness:  # a document of its own: its headings one level down inside comparison.md
         robustness = "\n".join("#" + line if line.startswith("#") else line for line in robustness.splitlines())
-    studies = [text for text in (study_section(out, STUDY_MD), robustness) if text]
+    studies = [text for text in (study_section(studies_dir, STUDY_MD), robustness) if text]
     path.write_text(comparison_markdown(metrics, adaptation, list(sections) + studies))
     return path

@@ -2,7 +2,7 @@
 
 ``heli-afsmc up`` starts every node as its own process (as ``ros2 launch`` would) with each log
 line prefixed by the node's name, until the flight ends or Ctrl-C stops them all;
-``heli-afsmc param get|set|describe`` calls a running node's parameter services;
+``heli-afsmc param get|set|describe|list|dump|load`` calls a running node's parameter services;
 ``heli-afsmc graph`` lists the nodes, topics, types, publishers and subscribers it discovers.
 """
 
@@ -78,8 +78,14 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
             t.join(timeout=2)
 
 
+CLIENT_PREFIX = "heli_afsmc_cli_"  # the CLI's own short-lived nodes: not a graph
+
+
 class _Client:
-    """A short-lived rclpy node in a context of its own, for the param and graph jobs."""
+    """A short-lived rclpy node in a context of its own, for the param and graph jobs (in ``domain``, default ROS_DOMAIN_ID)."""
+
+    def __init__(self, domain: int | None = None) -> None:
+        self.domain = domain
 
     def __enter__(self):
         import rclpy
@@ -88,8 +94,8 @@ class _Client:
         apply_network_defaults()
         self.rclpy = rclpy
         self.ctx = Context()
-        rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node(f"heli_afsmc_cli_{os.getpid()}", context=self.ctx, start_parameter_services=False)
+        rclpy.init(context=self.ctx, domain_id=self.domain)
+        self.node = rclpy.create_node(f"{CLIENT_PREFIX}{os.getpid()}", context=self.ctx, start_parameter_services=False)
         from rclpy.executors import SingleThreadedExecutor
 
         self.executor = SingleThreadedExecutor(context=self.ctx)
@@ -109,6 +115,49 @@ class _Client:
         self.rclpy.try_shutdown(context=self.ctx)
 
 
+# How long a domain is listened to before it is called empty: the nodes of a graph in flight were
+# listed after 0.15-3.4 s here (six tries; a busy process answers a newcomer by its next discovery
+# announcement, every 3 s), those of an idle node after 0.05 s.
+DOMAIN_PROBE_S = 4.0
+
+
+def domain_nodes(domain: int, wait_s: float = DOMAIN_PROBE_S) -> list[str]:
+    """The nodes running in ``domain`` (fully qualified names, the CLI's own clients left out),
+    after listening up to ``wait_s`` (less once one is found)."""
+    with _Client(domain) as c:
+        deadline = time.monotonic() + wait_s
+        found: list[str] = []
+        while not found and time.monotonic() < deadline:
+            c.executor.spin_once(timeout_sec=0.05)
+            found = sorted(f"{ns.rstrip('/')}/{n}" for n, ns in c.node.get_node_names_and_namespaces() if not n.startswith(CLIENT_PREFIX))
+        return found
+
+
+def free_domains(start: int, count: int, skip: tuple[int, ...] = (), wait_s: float = DOMAIN_PROBE_S) -> list[int]:
+    """The first ``count`` domains from ``start`` on (``start`` included, ``skip`` not) with no node running in them."""
+    from heli_common.ros.rosenv import domains_from
+
+    free: list[int] = []
+    if count < 1:
+        return free
+    for d in domains_from(start):
+        if d not in skip and not domain_nodes(d, wait_s):
+            free.append(d)
+            if len(free) == count:
+                return free
+    raise RosJobError(f"no {count} free ROS domains from {start} on (every one up to 232 has nodes running)")
+
+
+def check_domain_free(domain: int) -> None:
+    """RosJobError naming what runs in ``domain``, if anything does."""
+    nodes = domain_nodes(domain)
+    if nodes:
+        shown = ", ".join(nodes[:5]) + (f" and {len(nodes) - 5} more" if len(nodes) > 5 else "")
+        raise RosJobError(f"ROS_DOMAIN_ID {domain} is in use ({shown}): one graph per domain; stop it, or choose "
+                          "another with --domain N or --domain free (the first free one from it on). A node killed "
+                          "with SIGKILL stays listed for about 20 s")
+
+
 def _unavailable(node: str) -> RosJobError:
     if node in NO_PARAMETER_SERVICES:
         return RosJobError(f"{node} offers no parameter services: its parameters are read-only for a flight (see the parameter file)")
@@ -119,47 +168,139 @@ def _unavailable(node: str) -> RosJobError:
 ROS_NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # what a node name may be (no namespace)
 
 
-def param(action: str, node: str, name: str | None, value: str | None, timeout_s: float = 5.0) -> list[str]:
-    """``get`` / ``set`` / ``describe`` one parameter (``describe`` without a name: all of them). Returns the lines to print."""
-    from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
-    from rclpy.parameter import Parameter, parameter_value_to_python
+def node_name(node: str) -> str:
+    """A node's name as ``graph`` prints it (``/heli_controller_node``) or bare; RosJobError for anything else."""
+    bare = node[1:] if node.startswith("/") else node
+    if not ROS_NODE_NAME.fullmatch(bare):
+        raise RosJobError(f"{node!r} is not a node name (letters, digits and _, with or without a leading /, e.g. heli_controller_node)")
+    return bare
 
-    if not ROS_NODE_NAME.fullmatch(node):
-        raise RosJobError(f"{node!r} is not a node name (letters, digits and _, e.g. heli_controller_node)")
-    service = f"/{node}/"
+
+def _ros_value(name: str, value):
+    """A YAML value as a ROS parameter message of ``name``; RosJobError for what a parameter cannot hold."""
+    from rclpy.parameter import Parameter
+
+    if isinstance(value, list):
+        value = [float(v) for v in value] if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value) else value
+    try:
+        return Parameter(name, value=value).to_parameter_msg()
+    except TypeError:  # what a ROS parameter cannot hold: a map, a nested or mixed list, a date
+        raise RosJobError(f"{name}: {value!r} is not a ROS parameter value (a number, string, bool or a list of one kind)") from None
+
+
+def _list(c, node: str, timeout_s: float) -> list[str]:
+    from rcl_interfaces.srv import ListParameters
+
+    listed = c.call(ListParameters, f"/{node}/list_parameters", ListParameters.Request(), timeout_s)
+    if listed is None:
+        raise _unavailable(node)
+    return sorted(listed.result.names)
+
+
+def _no_such(node: str, name: str, names: list[str]) -> RosJobError:
+    import difflib
+
+    close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+    return RosJobError(f"{node} has no parameter {name!r}" + (f" (did you mean {close[0]!r}?)" if close else
+                       f"; `heli-afsmc param list {node}` lists its {len(names)}"))
+
+
+def _values(c, node: str, names: list[str], timeout_s: float) -> dict:
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    res = c.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=names), timeout_s)
+    if res is None:
+        raise _unavailable(node)
+    return {n: parameter_value_to_python(v) for n, v in zip(names, res.values) if v.type != 0}
+
+
+def _set(c, node: str, values: dict, timeout_s: float) -> list[str]:
+    """Set ``values`` on ``node`` one by one, each checked against its names first; the lines to print."""
+    from rcl_interfaces.srv import SetParameters
+
+    msgs = [_ros_value(n, v) for n, v in values.items()]
+    names = _list(c, node, timeout_s)
+    for name in values:
+        if name not in names:
+            raise _no_such(node, name, names)
+    lines = []
+    for (name, value), msg in zip(values.items(), msgs):
+        res = c.call(SetParameters, f"/{node}/set_parameters", SetParameters.Request(parameters=[msg]), timeout_s)
+        if res is None:
+            raise _unavailable(node)
+        if not res.results[0].successful:
+            raise RosJobError(f"{node} refused {name} = {value!r}: {res.results[0].reason}" + (f" ({len(lines)} set before it)" if lines else ""))
+        lines.append(f"set {name} = {value!r} on {node}")
+    return lines
+
+
+def _nested(flat: dict) -> dict:
+    """Dotted names as the nested mapping a parameter file holds (``shared.k_position`` -> shared: {k_position})."""
+    out: dict = {}
+    for name, value in flat.items():
+        *path, leaf = name.split(".")
+        d = out
+        for part in path:
+            d = d.setdefault(part, {})
+        d[leaf] = value
+    return out
+
+
+def param(action: str, node: str, name: str | None, value: str | None, timeout_s: float = 5.0) -> list[str]:
+    """``get`` / ``set`` / ``describe`` one parameter (``describe`` without a name: all of them),
+    ``list`` the names, ``dump`` every value as a parameter file (``value``: its path, else the
+    lines), ``load`` a parameter file's values for the node (``name``: its path). Returns the lines to print."""
+    from rcl_interfaces.srv import DescribeParameters
+
+    node = node_name(node)
     with _Client() as c:
+        if action == "list":
+            return _list(c, node, timeout_s)
+        if action == "dump":
+            names = _list(c, node, timeout_s)
+            doc = yaml.safe_dump({node: {"ros__parameters": _nested(_values(c, node, names, timeout_s))}}, sort_keys=False)
+            if value is None:
+                return doc.rstrip().splitlines()
+            try:
+                Path(value).write_text(doc)
+            except OSError as exc:
+                raise RosJobError(f"cannot write {value}: {exc.strerror or exc}") from None
+            return [f"wrote {len(names)} parameters of {node} to {value} (give it back with --params {value})"]
+        if action == "load":
+            from heli_common.paramspec import load_node_parameters
+
+            try:
+                values = load_node_parameters(node, name)
+            except (ValueError, OSError) as exc:
+                raise RosJobError(str(exc)) from None
+            if not values:
+                raise RosJobError(f"{name} holds no parameters for {node} (no {node} or /** section)")
+            names = _list(c, node, timeout_s)
+            for n in values:
+                if n not in names:
+                    raise _no_such(node, n, names)
+            # Only what differs is set: a read-only parameter at its value is no change (and no refusal).
+            current = _values(c, node, list(values), timeout_s)
+            changed = {n: v for n, v in values.items() if _ros_value(n, v) != _ros_value(n, current.get(n))}
+            lines = _set(c, node, changed, timeout_s) if changed else []
+            return lines + [f"{len(values) - len(changed)} of {len(values)} parameters in {name} already had their value on {node}"]
         if action == "get":
-            res = c.call(GetParameters, service + "get_parameters", GetParameters.Request(names=[name]), timeout_s)
-            if res is None:
-                raise _unavailable(node)
-            if not res.values or res.values[0].type == 0:
-                raise RosJobError(f"{node} has no parameter {name!r}")
-            return [f"{name} = {parameter_value_to_python(res.values[0])!r}"]
+            got = _values(c, node, [name], timeout_s)
+            if name not in got:
+                raise _no_such(node, name, _list(c, node, timeout_s))
+            return [f"{name} = {got[name]!r}"]
         if action == "set":
             try:
                 parsed = yaml.safe_load(value)
             except yaml.YAMLError:
                 parsed = value
-            if isinstance(parsed, list):
-                parsed = [float(v) for v in parsed] if all(isinstance(v, (int, float)) for v in parsed) else parsed
-            try:
-                request = SetParameters.Request(parameters=[Parameter(name, value=parsed).to_parameter_msg()])
-            except TypeError:  # what a ROS parameter cannot hold: a map, a nested or mixed list, a date
-                raise RosJobError(f"{value!r} is not a ROS parameter value (a number, string, bool or a list of one kind)") from None
-            res = c.call(SetParameters, service + "set_parameters", request, timeout_s)
-            if res is None:
-                raise _unavailable(node)
-            result = res.results[0]
-            if not result.successful:
-                raise RosJobError(f"{node} refused {name} = {value}: {result.reason}")
-            return [f"set {name} = {parsed!r} on {node}"]
-        names = [name] if name else None
-        if names is None:
-            listed = c.call(ListParameters, service + "list_parameters", ListParameters.Request(), timeout_s)
-            if listed is None:
-                raise _unavailable(node)
-            names = sorted(listed.result.names)
-        res = c.call(DescribeParameters, service + "describe_parameters", DescribeParameters.Request(names=names), timeout_s)
+            return _set(c, node, {name: parsed}, timeout_s)
+        all_names = _list(c, node, timeout_s)
+        names = [name] if name else all_names
+        if name and name not in all_names:
+            raise _no_such(node, name, all_names)
+        res = c.call(DescribeParameters, f"/{node}/describe_parameters", DescribeParameters.Request(names=names), timeout_s)
         if res is None:
             raise _unavailable(node)
         lines = []

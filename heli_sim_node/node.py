@@ -26,9 +26,11 @@ from std_msgs.msg import Bool
 
 from heli_common.ros import messages, qos, topics
 from heli_common.ros.diagnostics import InputGuard
+from heli_common.ros.domain_guard import DomainGuard, raise_if_foreign
 from heli_common.ros.matching import MatchTable, parse_required
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
+from heli_common.ros.topics import FLIGHT_END
 from heli_common.scenario import scenario_from_parameters
 from heli_common.signals import ATTITUDE, BODY_RATES, POSITION, VELOCITY
 from heli_common.validation import BadMessageError
@@ -70,11 +72,18 @@ class HeliSimNode(Node):
         self.sub_actuators = self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, raw=True,
                                                       event_callbacks=qos.subscription_events())
         messages.load_compiled()
-        self.guard = InputGuard(self, stamp_ns=self.flight.stamp_ns, extra=lambda: self.flight.timekeeping(self._wall()))
+        self.guard = InputGuard(self, stamp_ns=self.flight.stamp_ns, extra=self._report)
+        self.domain_guard = DomainGuard(self)
         if self.flight.pace > 0.0:
             self.create_timer(1.0 / (self.scenario.rates.control_hz * self.flight.pace), self._paced_step, clock=self.steady)
         else:
             self.create_timer(min(0.05, self.params["retry_s"]), self._lockstep_watch, clock=self.steady)
+
+    def _report(self) -> dict:
+        """The timekeeping figures and how the flight ended (``flight_end``: "" while it flies, then
+        "complete" or why it stopped), so that a bag tells an interrupted flight from one that ended."""
+        end = (self.flight.error or "complete") if self.flight.finished else ""
+        return self.flight.timekeeping(self._wall()) | {FLIGHT_END: end}
 
     def _wall(self) -> float:
         return self.steady.now().nanoseconds / 1e9
@@ -191,6 +200,7 @@ def _fly(node: HeliSimNode, executor) -> int:
     """Spin until the flight ends, make sure its last step went out, report the latency."""
     while rclpy.ok() and not node.flight.finished:
         executor.spin_once(timeout_sec=0.1)
+        raise_if_foreign(node)
     node.flush_outputs()
     node.get_logger().info(node.flight.latency.summary())
     return 1 if node.flight.error else 0

@@ -202,6 +202,22 @@ def compute_metrics(rec: FlightRecord) -> dict:
     return m
 
 
+def segment_metrics(rec: FlightRecord, starts_s: list[float]) -> list[dict]:
+    """Error figures of the stretches of a flight between run-time changes: one dict per segment,
+    ``from_s`` (the flight's start, then each of ``starts_s``, s) up to the next, with the mean and
+    the largest position error in it (m) and its samples; None where a segment holds none."""
+    e = error_norm(rec)
+    edges = [float(rec.t[0])] + sorted(t for t in starts_s if rec.t[0] < t <= rec.t[-1])
+    out = []
+    for i, t0 in enumerate(edges):
+        last = i + 1 == len(edges)
+        t1 = float(rec.t[-1]) if last else edges[i + 1]
+        mask = (rec.t >= t0) & ((rec.t <= t1) if last else (rec.t < t1))
+        out.append({"from_s": t0, "to_s": t1, "samples": int(mask.sum()),
+                    "mae_m": _f(np.mean(e[mask])) if mask.any() else None, "max_error_m": _f(np.max(e[mask])) if mask.any() else None})
+    return out
+
+
 POSITION_CHANNELS = ("x", "y", "z")
 ALL_CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
 AT_BOUND = 0.95

@@ -44,3 +44,26 @@ def domain_id(environ: dict | None = None) -> int:
 def sibling_domain_id(base: int, index: int) -> int:
     """The ``index``-th domain next to ``base`` (a flight of ``compare``, a test), in 1..100."""
     return (base + 1 + index) % 100 + 1
+
+
+MAX_DOMAIN_ID = 232  # the largest ROS_DOMAIN_ID DDS accepts (its ports must fit below 65536)
+SAFE_DOMAIN_IDS = (range(0, 102), range(215, MAX_DOMAIN_ID + 1))
+"""The domains whose DDS ports stay clear of Linux's ephemeral ports (ROS 2's "Choosing a domain ID")."""
+
+
+def parse_domain(text: str) -> int:
+    """A ``--domain`` value as an id; ValueError (one line) for anything else."""
+    try:
+        d = int(text)
+    except ValueError:
+        raise ValueError(f"--domain: expected a ROS domain id 0..{MAX_DOMAIN_ID} or 'free', got {text!r}") from None
+    if not 0 <= d <= MAX_DOMAIN_ID:
+        raise ValueError(f"--domain: {d} is not a ROS domain id (0..{MAX_DOMAIN_ID})")
+    return d
+
+
+def domains_from(start: int):
+    """``start`` and the safe domain ids after it, in order (where a free one is looked for)."""
+    yield start
+    for ids in SAFE_DOMAIN_IDS:
+        yield from (d for d in ids if d > start)

@@ -52,7 +52,11 @@ RECORDER_READY = "/heli/recorder/ready"  # std_msgs/msg/Bool, latched: every rec
 # diagnostic_msgs/msg/DiagnosticStatus, latched, one per node: its writers' matched readers and its
 # readers' matched writers (heli_common.ros.matching); not recorded.
 PUBLISHER_MATCHES = "/heli/publisher_matches"
+# diagnostic_msgs/msg/DiagnosticStatus, twice a second from every flight node: its name and a random
+# instance id (heli_common.ros.domain_guard: a second graph in the domain stops the flight); not recorded.
+INSTANCES = "/heli/instances"
 TIMEKEEPING = "timekeeping"  # /diagnostics status "<node>: timekeeping": the plant's timekeeping figures (JSON values)
 TIMEKEEPING_STATUS = f"heli_sim_node: {TIMEKEEPING}"
+FLIGHT_END = "flight_end"  # its key for how the flight ended: "" while it flies, "complete", or why the plant stopped it
 WORLD_FRAME = "world"
 BODY_FRAME = "base_link"

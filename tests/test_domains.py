@@ -1,0 +1,127 @@
+"""One graph per ROS domain: a second graph stops both flights with one line; fly, up and compare
+check their domain first (--domain N|free); compare flies in the domain it was given and the next free ones."""
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from heli_common.ros.domain_guard import foreign_publishers
+from heli_common.ros.rosenv import domains_from, parse_domain
+
+CLI = str(Path(sys.executable).parent / "heli-afsmc")
+
+
+def test_foreign_publishers_are_those_of_other_node_names():
+    own = "/heli_sim_node"
+    assert foreign_publishers(own, {"/clock": [own], "/heli/pose": [own]}) == []
+    # A node of the same name is the heartbeat's to find (the graph also lists a killed node's ghost for 20 s).
+    assert foreign_publishers(own, {"/heli/pose": [own, own]}) == []
+    assert foreign_publishers(own, {"/heli/pose": [own, "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"]}) == []  # named later
+    assert foreign_publishers(own, {"/heli/pose": [own, "/intruder", "/intruder"], "/clock": ["/ns/bag_play", own]}) == [
+        ("/clock", "/ns/bag_play"), ("/heli/pose", "/intruder")]
+
+
+def test_domain_ids_are_parsed_and_searched_in_the_safe_ranges():
+    assert parse_domain("226") == 226
+    for bad in ("233", "-1", "two"):
+        with pytest.raises(ValueError, match="--domain"):
+            parse_domain(bad)
+    assert list(domains_from(226)) == [226, 227, 228, 229, 230, 231, 232]  # never (226 + 1) % 100 + 1 = 28
+    after_100 = list(domains_from(100))
+    assert after_100[:3] == [100, 101, 215] and after_100[-1] == 232
+
+
+def test_compare_flies_in_the_domain_it_was_given_and_the_next_free_ones(monkeypatch, tmp_path, capsys):
+    from heli_afsmc import cli, rosjobs
+
+    busy = {227: ["/heli_sim_node"]}
+    asked = []
+    monkeypatch.setattr(rosjobs, "domain_nodes", lambda d, wait_s=0: asked.append(d) or busy.get(d, []))
+    started = []
+
+    class Flight:
+        returncode = 1
+
+        def __init__(self, cmd, env):
+            started.append(cmd)
+
+        def poll(self):
+            return 1
+
+        def wait(self):
+            return 1
+
+    monkeypatch.setattr(subprocess, "Popen", Flight)
+    monkeypatch.setattr("heli_afsmc.progress.watch", lambda files, procs: None)
+    assert cli.main(["compare", "--domain", "226", "--duration", "16", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "compare: smc in ROS_DOMAIN_ID 226, afsmc in ROS_DOMAIN_ID 228" in err
+    assert asked == [226, 227, 228]
+    assert [c[c.index("--domain") + 1] for c in started] == ["226", "228"]
+    busy[226] = ["/heli_controller_node"]
+    assert cli.main(["compare", "--domain", "226", "--duration", "16", "--out", str(tmp_path)]) == 2
+    assert "ROS_DOMAIN_ID 226 is in use (/heli_controller_node)" in capsys.readouterr().err
+
+
+def test_two_graph_flights_in_one_domain(tmp_path, domain_id, capfd):
+    """The reproduction: a second graph flight in a domain with one flying. The CLI refuses to
+    start it; started anyway (the engine, as two flights starting at once would), both stop with one
+    line naming the domain and the other node."""
+    from heli_afsmc.cli import main
+    from heli_afsmc.engines.graph import fly_graph
+    from heli_afsmc.rosjobs import domain_nodes
+    from heli_common.scenario import Scenario
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    first = subprocess.Popen([CLI, "fly", "--engine", "graph", "--pace", "1", "--duration", "60", "--out", str(tmp_path / "a")],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 300  # a Python process starting five nodes: minutes on a machine loaded 20-fold
+        while "/heli_sim_node" not in domain_nodes(domain_id, wait_s=0.5):
+            assert time.monotonic() < deadline and first.poll() is None, "the first flight's graph never appeared"
+        assert main(["fly", "--engine", "graph", "--duration", "5", "--domain", str(domain_id), "--out", str(tmp_path / "b")]) == 2
+        err = capfd.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"ROS_DOMAIN_ID {domain_id} is in use (" in err[0] and "/heli_sim_node" in err[0]
+        with pytest.raises(RuntimeError, match=f"ROS_DOMAIN_ID {domain_id} holds a second graph: another node /heli_.*[(]pid "):
+            fly_graph(Scenario(duration_s=5.0), "smc", tmp_path / "c", domain_id=domain_id)
+        _out, first_err = first.communicate(timeout=300)
+    finally:
+        if first.poll() is None:
+            first.kill()
+            first.communicate()
+    # The first flight stops too if it heard the second before that stopped; if not, it flew alone.
+    if first.returncode == 0:
+        from heli_afsmc.bag import iter_raw
+
+        stamps = [ns for _t, ns, _d in iter_raw(tmp_path / "a" / "flight.mcap", ["/heli/actuators"])]
+        assert len(stamps) == len(set(stamps)) > 0, "a second inverter answered the first flight's plant"
+    else:
+        assert first.returncode == 2, first_err
+        last = first_err.strip().splitlines()[-1]
+        assert last.startswith(f"heli-afsmc: error: ROS_DOMAIN_ID {domain_id} holds a second graph: another node /heli_"), first_err
+        assert "(pid " in last  # the foreign node, named
+
+
+def test_an_intruder_publishing_a_flight_topic_stops_the_flight_naming_it(tmp_path, domain_id):
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+
+    from heli_afsmc.engines.graph import fly_graph
+    from heli_common.ros import topics
+    from heli_common.scenario import Scenario
+
+    seen = {}
+
+    def intrude(nodes, ex):
+        if "node" not in seen:
+            seen["node"] = rclpy.create_node("intruder", context=nodes["heli_sim_node"].context)
+            seen["node"].create_publisher(PoseStamped, topics.POSE, 10)
+
+    # The flight's context goes down with the flight, and the intruder with it.
+    with pytest.raises(RuntimeError, match=f"ROS_DOMAIN_ID {domain_id} holds a second graph: /intruder publishes /heli/pose "
+                                           r"\(owned by /heli_sim_node\)"):
+        fly_graph(Scenario(duration_s=30.0), "afsmc", tmp_path, pace=1.0, domain_id=domain_id, fault=intrude)

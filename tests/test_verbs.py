@@ -96,7 +96,7 @@ def test_bag_play_to_the_live_view(bag):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     sent = [data for _t, _ns, data in iter_raw(bag, [topics.POSE])]
-    play = subprocess.Popen([CLI, "bag", "play", str(bag), "--live", str(port)], stdout=subprocess.PIPE,
+    play = subprocess.Popen([CLI, "bag", "play", str(bag), "--live", str(port), "--topics", topics.POSE], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60

@@ -125,3 +125,36 @@ def test_an_intruder_publishing_a_flight_topic_stops_the_flight_naming_it(tmp_pa
     with pytest.raises(RuntimeError, match=f"ROS_DOMAIN_ID {domain_id} holds a second graph: /intruder publishes /heli/pose "
                                            r"\(owned by /heli_sim_node\)"):
         fly_graph(Scenario(duration_s=30.0), "afsmc", tmp_path, pace=1.0, domain_id=domain_id, fault=intrude)
+
+
+def test_a_silent_node_of_the_same_name_is_foreign_once_listed_longer_than_a_ghost(domain_id, monkeypatch):
+    """A node of our name that never announces itself (an older heli-afsmc, another tool): found once
+    the graph has listed it longer than a SIGKILLed node stays listed (GHOST_S; shortened here)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from heli_common.ros import domain_guard
+    from heli_controller_node.node import HeliControllerNode
+
+    monkeypatch.setattr(domain_guard, "GHOST_S", 1.0)
+    ctxs = [Context(), Context()]
+    for c in ctxs:
+        rclpy.init(context=c, domain_id=domain_id)
+    ours = HeliControllerNode(context=ctxs[0])
+    silent = rclpy.create_node("heli_controller_node", context=ctxs[1])  # no guard: it never announces itself
+    ex = SingleThreadedExecutor(context=ctxs[0])
+    ex.add_node(ours)
+    try:
+        deadline = time.monotonic() + 60
+        while ours.domain_guard.reason is None and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+        assert ours.domain_guard.reason == (
+            f"ROS_DOMAIN_ID {domain_id} holds a second graph: another node /heli_controller_node has been listed in it for 1 s "
+            "without announcing itself (a graph of another heli-afsmc version, or another tool); the flight stops "
+            "(one graph per domain: give each flight its own, e.g. --domain free)")
+    finally:
+        ours.destroy_node()
+        silent.destroy_node()
+        for c in ctxs:
+            rclpy.try_shutdown(context=c)

@@ -30,6 +30,9 @@ PERIOD_S = 0.5  # steady seconds between announcements and looks at the graph
 # Steady seconds from finding a second graph to stopping: its nodes must hear of ours too, and a
 # running graph's nodes were discovered 0.15-3.4 s after a newcomer started here (six tries).
 LINGER_S = 5.0
+# A node of our name that the graph lists but that never announces itself (an older version, another
+# tool) is foreign once listed this long: a node killed with SIGKILL stayed listed 19.9 s here.
+GHOST_S = 25.0
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # what the graph calls the node of an endpoint discovered before its node
 
 
@@ -58,6 +61,7 @@ class DomainGuard:
         self.reason: str | None = None
         self.error: str | None = None
         self._found_ns = 0
+        self._listed_twice_ns: int | None = None  # since when the graph lists a second node of our name
         self.fqn = node.get_fully_qualified_name()
         self.domain = node.context.get_domain_id()
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -87,10 +91,23 @@ class DomainGuard:
             found = foreign_publishers(self.fqn, endpoints)
             if found:
                 self._found(", ".join(f"{n} publishes {t}" for t, n in found) + f" (owned by {self.fqn})")
+            self._check_listed()
         self.pub.publish(self.hello)
         if self.reason is not None and self.steady.now().nanoseconds - self._found_ns >= LINGER_S * 1e9:
             self.error = self.reason
             self.timer.cancel()
+
+
+    def _check_listed(self) -> None:
+        now = self.steady.now().nanoseconds
+        same = sum(1 for name, ns in self.node.get_node_names_and_namespaces() if f"{ns.rstrip('/')}/{name}" == self.fqn)
+        if same < 2:
+            self._listed_twice_ns = None
+        elif self._listed_twice_ns is None:
+            self._listed_twice_ns = now
+        elif now - self._listed_twice_ns >= GHOST_S * 1e9:
+            self._found(f"another node {self.fqn} has been listed in it for {GHOST_S:g} s without announcing itself "
+                        "(a graph of another heli-afsmc version, or another tool)")
 
 
 def raise_if_foreign(node) -> None:

@@ -716,7 +716,7 @@ def study_cmd(args) -> dict:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="heli-afsmc", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_Version, nargs=0, help="show the version (and the git commit of a checkout) and exit")
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p):
@@ -839,6 +839,13 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.set_defaults(func=bounds)
     return parser
+
+
+class _Version(argparse.Action):
+    """``--version``, looked up only when asked for (it may run git)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.exit(0, f"{parser.prog} {_version()}\n")
 
 
 def _version() -> str:

@@ -23,13 +23,17 @@ $(STAMP): requirements.txt pyproject.toml setup.py
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
 	@touch $@
 
-# The studies write into out/paper first: compare's comparison.md includes what it finds there
-# (and leads with the verdict of the front: here a small one, 2 laws x 7 scales x 8 plants).
+# The studies write first: compare's comparison.md includes what it finds in its --out (and leads
+# with the verdict of the front: here a small one, 2 laws x 7 scales x 8 plants). All of it goes
+# into a fresh out/.paper.partial, which replaces out/paper only once complete (Ctrl-C or a
+# failure leaves out/paper as it was).
 demo: venv
-	$(VENV)/bin/heli-afsmc study front --plants 8 --scales 0.03125 0.0625 0.125 0.25 0.5 1 2 --out out/paper
-	$(VENV)/bin/heli-afsmc study actuators --out out/paper
-	$(VENV)/bin/heli-afsmc study robustness --out out/paper
-	$(VENV)/bin/heli-afsmc compare --engine graph --out out/paper
+	rm -rf out/.paper.partial out/.paper.old
+	$(VENV)/bin/heli-afsmc study front --plants 8 --scales 0.03125 0.0625 0.125 0.25 0.5 1 2 --out out/.paper.partial
+	$(VENV)/bin/heli-afsmc study actuators --out out/.paper.partial
+	$(VENV)/bin/heli-afsmc study robustness --out out/.paper.partial
+	$(VENV)/bin/heli-afsmc compare --engine graph --out out/.paper.partial
+	if [ -d out/paper ]; then mv out/paper out/.paper.old; fi; mv out/.paper.partial out/paper; rm -rf out/.paper.old
 	@cat out/paper/comparison.md
 
 test: venv

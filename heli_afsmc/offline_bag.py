@@ -62,9 +62,10 @@ def offline_node_configs(scenario: Scenario, controller: str, params_file: Path 
 
 
 def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, controller: str,
-                      params_file: Path | str | None = None) -> Path:
+                      params_file: Path | str | None = None, interrupted: bool = False) -> Path:
     """Write ``record`` (an offline flight of ``scenario`` flown with ``params_file``, default the
-    package's, with its physics-rate ``states``) to ``path``.
+    package's, with its physics-rate ``states``) to ``path``; ``interrupted``: the flight was
+    stopped by Ctrl-C or SIGTERM (kept in the metadata for the bag's readers).
 
     Returns the path. Raises ``ValueError`` for an unwritable path and
     :class:`~heli_bag_recorder.writer.BagWriteError` for a failing write (both one-line messages).
@@ -84,7 +85,8 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
     writer = McapBagWriter(Path(path))
     try:
         writer.add_flight_info(yaml.safe_dump({"controller": controller, "engine": "offline", "pace": 0.0,
-                                               "scenario": scenario.to_dict()}, sort_keys=False))
+                                               "scenario": scenario.to_dict()} | ({"interrupted": True} if interrupted else {}),
+                                              sort_keys=False))
         for topic in topics.FLIGHT_TOPICS:  # no nodes ran: no diagnostics
             writer.add_topic(topic, topics.TYPES[topic])
         writer.add_topic(topics.NODE_CONFIG, topics.TYPES[topics.NODE_CONFIG])  # as the recorder registers it

@@ -328,7 +328,9 @@ def _whole_flight_realtime(out: Path, metrics: dict, control_hz: int, end_ns: in
         figures = whole_flight_timing(board.read(), control_hz, end_ns or time.monotonic_ns())
     finally:
         board.close()
-    if figures is not None:
+    # A finished flight's own figures (the plant's, in the bag) already span its first to its last
+    # step; only a flight stopped before its end needs the supervisor's span, up to the stop.
+    if figures is not None and not figures["finished"]:
         realtime.update(ticks=figures["ticks"], sim_time_s=figures["sim_time_s"], wall_time_s=figures["wall_time_s"],
                         realtime_factor=figures["realtime_factor"])
     if stalled is not None:
@@ -438,6 +440,11 @@ def _move_into(work: Path, final: Path) -> list[str]:
         raise CliError(f"cannot move the comparison into {final}: {exc.strerror or exc}; it is complete in {work}") from exc
     shutil.rmtree(old, ignore_errors=True)
     work.rmdir()
+    for path in final.glob("*/metrics.json"):  # each names its bag: where it is now
+        m = json.loads(path.read_text())
+        if isinstance(m.get("bag"), str) and m["bag"].startswith(str(work)):
+            m["bag"] = str(final / Path(m["bag"]).relative_to(work))
+            _write_json(path, m)
     return names
 
 
@@ -1001,7 +1008,8 @@ class _Version(argparse.Action):
     """``--version``, looked up only when asked for (it may run git)."""
 
     def __call__(self, parser, namespace, values, option_string=None):
-        parser.exit(0, f"{parser.prog} {_version()}\n")
+        print(f"{parser.prog} {_version()}")  # on stdout, as `ros2 --version` and argparse's own version action
+        parser.exit(0)
 
 
 def _version() -> str:

@@ -114,7 +114,8 @@ def test_offline_bag_carries_the_graph_bags_payloads(graph_flights, tmp_path):
     for topic in set(offline) - {topics.NODE_CONFIG}:
         assert offline[topic] == graph[topic], topic
     # The node configurations: the controller's and the inverter's parameters are the graph's; the
-    # plant's differ only where the graph waits for its recorder to start.
+    # plant's differ only where the graph waits for its recorder to start and where its plant tells
+    # its supervisor how it steps (the progress file of the stall watchdog).
     from heli_afsmc.bag import _ros_string
 
     first = lambda raw: {d["node"]: d for d in map(json.loads, map(_ros_string, raw[topics.NODE_CONFIG])) if d["reason"] == "start"}  # noqa: E731
@@ -123,7 +124,7 @@ def test_offline_bag_carries_the_graph_bags_payloads(graph_flights, tmp_path):
     for node in ("heli_controller_node", "heli_inverter_node"):
         assert o_cfg[node]["parameters"] == g_cfg[node]["parameters"], node
         assert o_cfg[node]["parameters_sha256"] == g_cfg[node]["parameters_sha256"], node
-    start = {"min_state_subscribers", "require_subscribers", "wait_for_recorder"}
+    start = {"min_state_subscribers", "require_subscribers", "wait_for_recorder", "progress_file"}
     differ = {k for k in g_cfg["heli_sim_node"]["parameters"] if g_cfg["heli_sim_node"]["parameters"][k] != o_cfg["heli_sim_node"]["parameters"].get(k)}
     assert differ <= start, differ
     # The saturation figures read from either bag are the flight's.
@@ -150,7 +151,7 @@ def test_graph_bag_holds_the_offline_bags_messages_with_their_stamps(graph_fligh
     offline = _messages(write_offline_bag(tmp_path / "offline.mcap", off.record, SHORT, "afsmc"))
     for graph in graph_flights:
         messages = _messages(graph.bag_path)
-        for topic in offline:
+        for topic in set(offline) - {topics.NODE_CONFIG}:  # the plant's configuration differs (the test above)
             assert messages[topic] == offline[topic], topic
 
 

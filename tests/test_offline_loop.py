@@ -62,7 +62,11 @@ CASES = [  # (scenario, limits, how the flight ends) - the end is asserted so th
     (Scenario(duration_s=4.0), None, ExitStatus.COMPLETE),
     (Scenario(duration_s=4.0, plant_scale={"m": 1.2, "Cm1": 0.8}, wind="none", initial_yaw=0.5), None, ExitStatus.COMPLETE),
     (Scenario(duration_s=3.0), TIGHT, ExitStatus.COMPLETE),  # clamps on every tick
-    (Scenario(duration_s=10.0, plant_scale={"Ixx": 0.05, "Lb": 0.1}), None, ExitStatus.DIVERGED),  # both diverge, with clamps
+    # A weak roll axis: the inverter refuses a command first (the bound procedure's gains drive it there within 1.1 s).
+    (Scenario(duration_s=10.0, plant_scale={"Ixx": 0.05, "Lb": 0.1}), None, ExitStatus.INVERTER_REFUSED),
+    # Weak in pitch too: SMC's command is refused, AFSMC leaves the path first (diverged), with clamps.
+    (Scenario(duration_s=10.0, plant_scale={"Ixx": 0.05, "Lb": 0.1, "Iyy": 0.2}), None,
+     {"smc": ExitStatus.INVERTER_REFUSED, "afsmc": ExitStatus.DIVERGED}),
 ]
 
 
@@ -75,6 +79,7 @@ def test_compiled_loop_is_the_python_tick_bit_for_bit(scenario, limits, ends, na
     res = fly_offline(Simulator(scenario, NOMINAL), make_controller(config, name, NOMINAL), Inverter(NOMINAL, limits or ActuatorLimits()),
                       make_trajectory(scenario.trajectory), scenario.duration_s, progress=lambda t, wall: seconds.append(t))
     rec = res.record
+    ends = ends[name] if isinstance(ends, dict) else ends
     assert status is ends and res.status is status
     np.testing.assert_array_equal(rec.states, states)
     np.testing.assert_array_equal(rec.actuators, ua)

@@ -8,7 +8,7 @@ cache after any of those files changes. Here the cache lives in
 of the project's packages (paths and contents; a few ms), so any change to any source starts a
 fresh cache and unchanged sources share one. ``<base>`` is ``$NUMBA_CACHE_DIR`` if the user set
 it, else ``$XDG_CACHE_HOME/heli-afsmc`` (``~/.cache/heli-afsmc``); the newest :data:`KEEP`
-``numba-*`` directories there are kept and older ones removed.
+``numba-*`` directories there, and any used in the last :data:`GRACE_S`, are kept, older ones removed.
 
 The hook: ``heli_common/__init__.py`` calls :func:`configure`, and every other top-level package's
 ``__init__`` imports ``heli_common`` first, so this runs before any project module decorates a
@@ -25,6 +25,7 @@ import hashlib
 import os
 import shutil
 import sys
+import time
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -32,8 +33,12 @@ PACKAGES = ("heli_common", "heli_sim_node", "trajectory_node", "heli_controller_
             "heli_bag_recorder", "heli_foxglove_bridge", "heli_afsmc")
 """The project's top-level packages, side by side under one directory (the checkout or site-packages)."""
 
-KEEP = 4
-"""How many ``numba-*`` cache directories (the newest) survive a prune: a few recent checkouts stay warm."""
+KEEP = 8
+"""How many ``numba-*`` cache directories (the newest) survive a prune: a few recent checkouts stay
+warm (one holding every kernel takes 4.5 MB here)."""
+
+GRACE_S = 3600.0
+"""A directory a process started with in the last hour is never pruned: other checkouts' flights may be using it."""
 
 BASE_ENV = "HELI_AFSMC_NUMBA_CACHE_BASE"
 """Carries the chosen base to child processes, whose inherited ``NUMBA_CACHE_DIR`` is already ours."""
@@ -82,8 +87,8 @@ def configure(roots: Iterable[Path] | None = None) -> Path:
 
 
 def _prune(base: Path, keep: Path) -> None:
-    """Remove all but the :data:`KEEP` newest ``numba-*`` directories of ``base`` (never ``keep``)."""
+    """Remove the ``numba-*`` directories of ``base`` beyond the :data:`KEEP` newest and unused for :data:`GRACE_S` (never ``keep``)."""
     siblings = sorted((p for p in base.glob("numba-*") if p.is_dir()), key=lambda p: p.stat().st_mtime, reverse=True)
     for old in siblings[KEEP:]:
-        if old != keep:
+        if old != keep and time.time() - old.stat().st_mtime > GRACE_S:
             shutil.rmtree(old, ignore_errors=True)

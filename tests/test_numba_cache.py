@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from heli_common import numba_cache
@@ -93,10 +94,12 @@ def test_project_kernels_are_cached_under_the_sources_hash_and_shared_by_process
     assert [p.name for p in tmp_path.iterdir()] == [expected.name]
 
 
-def test_prune_keeps_the_newest_directories_and_the_current_one(tmp_path):
-    dirs = [tmp_path / f"numba-{i:016x}" for i in range(numba_cache.KEEP + 3)]
-    for age, d in enumerate(reversed(dirs)):
+def test_prune_keeps_the_newest_directories_the_recent_ones_and_the_current_one(tmp_path):
+    now, keep = time.time(), numba_cache.KEEP
+    ages = [0.0] * keep + [numba_cache.GRACE_S / 2] + [1e9] * 3  # the newest KEEP, one recent beyond them, three long unused
+    dirs = [tmp_path / f"numba-{i:016x}" for i in range(len(ages))]
+    for d, age in zip(dirs, ages, strict=True):
         d.mkdir()
-        os.utime(d, (1e9 - age, 1e9 - age))  # dirs[0] oldest
-    numba_cache._prune(tmp_path, keep=dirs[0])
-    assert sorted(tmp_path.iterdir()) == [dirs[0], *dirs[-numba_cache.KEEP:]]
+        os.utime(d, (now - age, now - age))
+    numba_cache._prune(tmp_path, keep=dirs[-1])  # the current one, whatever its age
+    assert sorted(tmp_path.iterdir()) == dirs[:keep + 1] + [dirs[-1]]

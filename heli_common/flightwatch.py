@@ -117,9 +117,13 @@ def whole_flight_timing(board: tuple[int, int, int, bool], control_hz: int, end_
 # --- the starvation guard ------------------------------------------------------------------------
 
 RT_POLICIES = (os.SCHED_FIFO, os.SCHED_RR)
-# Of the whole machine (all CPUs): a pace-1.0 flight's five SCHED_FIFO nodes took 80 % of two
-# cores over 2 s under load (load average 51); a livelock takes the 95 % that RT throttling leaves.
-DEFAULT_MAX_SHARE = 0.9
+# Of the whole machine (all CPUs): a healthy pace-1.0 flight's five SCHED_FIFO nodes take 67-80 %
+# of two cores in steady state (measured over 5 s, and over 2 s at load average 51), and more for a
+# moment while the recorder writes a chunk; at 0.9 the guard demoted a healthy 120 s flight. The
+# kernel's RT throttling caps them at 95 %: a whole window there means the throttle, not the
+# flight, is what bounds them, i.e. the rest of the machine is starving. A spinning thread (the
+# livelock's signature) is caught sooner by the per-thread share.
+DEFAULT_MAX_SHARE = 0.95
 DEFAULT_MAX_THREAD_SHARE = 0.95  # of one core: only a thread that never blocks stays above it for a whole window
 LOOK_S = 0.1  # the guard's period: it reads /proc and sleeps
 

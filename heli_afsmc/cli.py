@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, sibling_domain_id
-from heli_controller_node import CONTROLLERS
+from heli_controller_node import law_names
 from heli_foxglove_bridge.live import DEFAULT_PORT as LIVE_PORT
 
 ENGINES = ("offline", "graph", "processes")
@@ -171,6 +171,8 @@ def fly(args) -> dict:
         with _as_cli_error(ValueError, ArithmeticError):  # a plant the scenario's checks let through that cannot be built
             res = fly_scenario(scenario, config, args.controller, progress=progress.update, limits=limits)
         record, wall = res.record, res.wall_time_s
+        if res.refusal:
+            print(f"heli-afsmc: {res.refusal}", file=sys.stderr)
         if res.interrupt is not None:
             record.duration_s = None  # what was flown, not a flight that stopped early by itself
         if args.bag:
@@ -239,7 +241,7 @@ def _metrics_of_interrupted(out: Path) -> None:
 def _adaptation(record, config, scenario, rise_time_s) -> dict:
     from heli_afsmc.analysis.metrics import adaptation_metrics
 
-    return adaptation_metrics(record.t_command, record.f_hat, config.theta_max_position, rise_time_s, scenario.wind)
+    return adaptation_metrics(record.t_command, record.f_hat, config.afsmc.theta_max_position, rise_time_s, scenario.wind)
 
 
 def _offline_adaptation(scenario_dict: dict | None, params) -> dict:
@@ -466,7 +468,11 @@ def bounds(args) -> dict:
     with _as_cli_error(ValueError):
         limits = load_limits(args.params)
     corners = design_corners(config.design_uncertainty)
-    names = [n for n in ("smc", "afsmc") if args.controller in (None, n)]
+    from heli_controller_node.config import SwitchingGains
+
+    names = [n for n in law_names() if isinstance(config.sections.get(n), SwitchingGains) and args.controller in (None, n)]
+    if not names:
+        raise CliError(f"bounds: {args.controller} has no switching gains (the procedure sets eta of the sliding-mode laws)")
     say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
     print(f"design class: nominal and {len(corners) - 1} corners at +-{config.design_uncertainty:g} "
           f"({', '.join(c for c in corners if c != 'nominal')}); t >= 15 s of each plant's own flight")
@@ -578,6 +584,7 @@ def study_cmd(args) -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    laws = law_names()  # every registered law, entry points included
     parser = _Parser(prog="heli-afsmc", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -595,7 +602,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fly", help="fly one flight and write OUT/metrics.json")
     p.add_argument("--engine", choices=ENGINES, default="offline")
-    p.add_argument("--controller", choices=CONTROLLERS, default="afsmc")
+    p.add_argument("--controller", choices=laws, default="afsmc")
     p.add_argument("--out", type=_path, required=True)
     graph_engine(p)
     p.add_argument("--progress-file", type=_path, default=None, help=argparse.SUPPRESS)
@@ -650,7 +657,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("up", help="start the whole graph as processes (the launch file), logs prefixed by node name, until Ctrl-C")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
     p.add_argument("--record", type=_path, default=None, help="also start heli_bag_recorder, writing this bag")
-    p.add_argument("--controller", choices=CONTROLLERS, default=None, help="override the parameter file's controller")
+    p.add_argument("--controller", choices=laws, default=None, help="override the parameter file's controller")
     common(p)
     p.set_defaults(func=up_cmd)
 
@@ -677,7 +684,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bounds", help="check each switching gain against its mismatch bound over the design class")
     p.add_argument("--json", type=_path, default=None, help="write bound, D, eta, margin and pass per controller and channel here")
-    p.add_argument("--controller", choices=CONTROLLERS, default=None, help="only this controller (default: both)")
+    p.add_argument("--controller", choices=laws, default=None, help="only this law (default: every law with switching gains)")
     p.add_argument("--design", action="store_true", help="run the fixed-point design of eta instead of checking the configured one")
     p.add_argument("--verbose", action="store_true", help="print each flight's bound to stderr")
     common(p)

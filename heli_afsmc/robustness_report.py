@@ -28,7 +28,7 @@ from heli_common.imperfections import Sensors, turbulence_from_dict
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.scenario import Scenario, load_scenario
 from heli_controller_node.config import ControllerConfig
-from heli_controller_node.sliding import make_controller
+from heli_controller_node.registry import make_controller
 
 TURBULENCE = turbulence_from_dict({"model": "dryden", "intensity": "moderate", "seed": 1})[0]
 """Moderate low-altitude Dryden turbulence at the paper's 10 m (MIL-F-8785C), the default drag."""

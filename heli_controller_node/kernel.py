@@ -1,27 +1,29 @@
-"""Compiled arithmetic of the controllers: fuzzy basis, command filter, one control tick.
+"""Compiled arithmetic of the sliding-mode laws (SMC, AFSMC, ISMC): fuzzy basis, command filter, one tick.
 
-:mod:`.sliding` holds the controller objects (gains, retuning, reset, the loops' API);
-the arithmetic they run every tick is here, in numba, written as scalar loops (no fast-math,
-so no reassociation or fused multiply-add). Every engine and the node call these same
-functions, so the offline engine and the ROS graph stay bit-identical to each other.
+:mod:`.sliding` holds the law objects (gains, retuning, reset); the arithmetic they run every
+tick is here, in numba, written as scalar loops (no fast-math, so no reassociation or fused
+multiply-add), ending in the nominal inversion of :mod:`.inversion`. Every engine and the node
+call these same functions, so the offline engine and the ROS graph stay bit-identical to each other.
 
 Numerics against a numpy formulation: ``math.exp`` is libm's, numpy's ``np.exp`` on an
 AVX-512 machine is its own SIMD routine (they differ by 1 ulp in about 5 % of arguments), and
 sums run left to right rather than numpy's pairwise order. Tests check the kernels against the
 numpy formulas to a few ulps (``tests/test_controller_kernel.py``).
 
-Layouts (the controller packs and unpacks them; see :class:`~.sliding.SlidingController`):
+Layouts of :func:`step`'s law arrays (the protocol of :mod:`.law`; only :mod:`.sliding` packs them):
 
-``meas`` (12,), ``ref`` (10,)
-    The state and reference layouts of :mod:`heli_common.signals`.
-``params`` (PARAMS_SIZE,)
+``params`` (:func:`params_size` (n),) with n fuzzy sets per input
     ``c (6), k (6), eta (6), boundary_layer, tan(tilt_max), m, g, Ixx, Iyy, Izz, Ixz,
     adaptation gain (6, sign included), theta_max (6), adaptation period s, fuzzy (0 or 1),
-    sigma-modification 1/s, dead zone on |S| (6), adaptation freeze bound on |S| (6, 0 = none)``.
-``filter_state`` (3, 3)
-    Command-filter state: rows value, rate, acceleration; columns phi, theta, psi.
+    sigma-modification 1/s, dead zone on |S| (6), adaptation freeze bound on |S| (6, 0 = none),
+    c_i (6), integral (0 or 1), control period s, n, filter transition (3x3), filter input gain (3),
+    error centres (6 x n), inverse error widths (6), error-rate centres (6 x n), inverse error-rate widths (6)``.
+``state`` (:func:`state_size` (n),)
+    ``filter (3x3: rows value, rate, acceleration; columns phi, theta, psi), integral of e (6),
+    f_hat (6), theta (6 x n^2), xi (6 x n^2)``.
 ``outputs`` (OUTPUTS_SIZE,)
-    ``U (4) [Tm N, Q N m], e (6), e_dot (6), S (6), gamma_dot (3), attitude command (3)``.
+    The head of :mod:`.law` (``U (4), S (6), f_hat (6)``), then ``e (6), e_dot (6), gamma_dot (3),
+    attitude command (3), integral of e (6)``.
 """
 
 from __future__ import annotations
@@ -31,23 +33,31 @@ import math
 import numpy as np
 from numba import njit
 
+from heli_controller_node.inversion import body_acceleration, body_torques, euler_rates, thrust_and_attitude, wrap_angle
+from heli_controller_node.law import ADAPT, APPROX, CONTROL, HEAD_SIZE, OUT_F_HAT, OUT_S, OUT_U, RESTART
+
 # Offsets into ``params``.
 C, K, ETA, BL, TAN_TILT, MASS, GRAV, IXX, IYY, IZZ, IXZ, GAIN, THETA_MAX, DT_ADAPT, FUZZY, SIGMA_MOD, DEAD_ZONE, S_FREEZE = (
     0, 6, 12, 18, 19, 20, 21, 22, 23, 24, 25, 26, 32, 38, 39, 40, 41, 47)
-PARAMS_SIZE = 53
+C_I, INTEGRAL, DT_CONTROL, NSETS, TRANSITION, INPUT_GAIN, SETS = 53, 59, 60, 61, 62, 71, 74
+# Offsets into ``state`` (theta and xi follow, their size set by n).
+FILTER, Z, FHAT, THETA = 0, 9, 15, 21
 # Offsets into ``outputs``, and the slices a caller reads.
-U, E, ED, S, GDOT, CMD = 0, 4, 10, 16, 22, 25
-OUTPUTS_SIZE = 28
-OUT_U, OUT_E, OUT_E_DOT, OUT_S = slice(U, U + 4), slice(E, E + 6), slice(ED, ED + 6), slice(S, S + 6)
-OUT_GAMMA_DOT, OUT_ATTITUDE_COMMAND = slice(GDOT, GDOT + 3), slice(CMD, CMD + 3)
-# Bits of ``loops``.
-ADAPT, APPROX, CONTROL, RESTART = 1, 2, 4, 8
+U, S, F_HAT = OUT_U.start, OUT_S.start, OUT_F_HAT.start
+E, ED, GDOT, CMD, ZOUT = HEAD_SIZE, HEAD_SIZE + 6, HEAD_SIZE + 12, HEAD_SIZE + 15, HEAD_SIZE + 18
+OUTPUTS_SIZE = HEAD_SIZE + 24
+OUT_E, OUT_E_DOT = slice(E, E + 6), slice(ED, ED + 6)
+OUT_GAMMA_DOT, OUT_ATTITUDE_COMMAND, OUT_INTEGRAL = slice(GDOT, GDOT + 3), slice(CMD, CMD + 3), slice(ZOUT, ZOUT + 6)
 
 
-@njit(cache=True)
-def wrap_angle(a):
-    """Wrap to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+def params_size(n: int) -> int:
+    """Length of ``params`` with ``n`` fuzzy sets per input."""
+    return SETS + 12 * n + 12
+
+
+def state_size(n: int) -> int:
+    """Length of ``state`` with ``n`` fuzzy sets per input (n^2 rules)."""
+    return THETA + 12 * n * n
 
 
 @njit(cache=True)
@@ -95,15 +105,11 @@ def filter_advance(transition, input_gain, x, command):
 
 
 @njit(cache=True)
-def errors(meas, ref, params, filter_state, outputs):
+def errors(meas, ref, params, filter_state, z, outputs):
     """Tracking errors ``e = x_d - x`` (3.31), ``e_dot``, surfaces ``S = e_dot + c e`` (3.32)
-    and the measured Euler rates ``gamma_dot = H(gamma) omega``, into ``outputs``."""
-    phi, theta = meas[6], meas[7]
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-    p, q, r = meas[9], meas[10], meas[11]
-    gd0 = p + (st * sf / ct) * q + (st * cf / ct) * r
-    gd1 = cf * q - sf * r
-    gd2 = (sf / ct) * q + (cf / ct) * r
+    (``+ c_i z`` with the integral ``z`` of e, for ISMC) and the measured Euler rates
+    ``gamma_dot = H(gamma) omega``, into ``outputs``."""
+    gd0, gd1, gd2 = euler_rates(meas)
     outputs[GDOT], outputs[GDOT + 1], outputs[GDOT + 2] = gd0, gd1, gd2
     for i in range(3):
         outputs[E + i] = ref[i] - meas[i]
@@ -115,6 +121,9 @@ def errors(meas, ref, params, filter_state, outputs):
     outputs[ED + 5] = filter_state[1, 2] - gd2
     for i in range(6):
         outputs[S + i] = outputs[ED + i] + params[C + i] * outputs[E + i]
+    if params[INTEGRAL] != 0.0:
+        for i in range(6):
+            outputs[S + i] = outputs[S + i] + params[C_I + i] * z[i]
 
 
 @njit(cache=True)
@@ -123,8 +132,9 @@ def control(meas, ref, params, filter_state, transition, input_gain, f_hat, outp
 
     Position loop -> tilt-limited desired force -> ``Tm`` and the desired roll and pitch;
     attitude loop -> ``omega_dot = H^-1 (gamma_dd_cmd - H_dot omega)`` ->
-    ``Q = J omega_dot + omega x J omega`` (see :mod:`.sliding`)."""
+    ``Q = J omega_dot + omega x J omega`` (:mod:`.inversion`, see :mod:`.sliding`)."""
     bl = params[BL]
+    integral = params[INTEGRAL] != 0.0
     v = np.empty(6)
     for i in range(6):
         s = outputs[S + i]
@@ -132,49 +142,19 @@ def control(meas, ref, params, filter_state, transition, input_gain, f_hat, outp
             sw = min(max(s / bl, -1.0), 1.0)
         else:
             sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-        v[i] = params[C + i] * outputs[ED + i] + params[K + i] * s + params[ETA + i] * sw - f_hat[i]
-    m, g = params[MASS], params[GRAV]
-    fx = m * (ref[6] + v[0])
-    fy = m * (ref[7] + v[1])
-    fz = m * (ref[8] + v[2]) + m * g
-    fz = max(fz, 0.1 * m * g)
-    h = math.hypot(fx, fy)
-    hmax = fz * params[TAN_TILT]
-    if h > hmax:
-        fx, fy = fx * hmax / h, fy * hmax / h
-    phi, theta, psi = meas[6], meas[7], meas[8]
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    tm = fx * (cf * cp * st + sf * sp) + fy * (cf * sp * st - sf * cp) + fz * (ct * cf)
-    # Desired roll/pitch: body z along the force, with the desired yaw.
-    norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-    zx, zy, zz = fx / norm, fy / norm, fz / norm
-    cy, sy = math.cos(ref[9]), math.sin(ref[9])
-    zx, zy = cy * zx + sy * zy, -sy * zx + cy * zy
-    phi_c = math.atan2(-zy, math.hypot(zx, zz))
-    theta_c = math.atan2(zx, zz)
-    g1 = filter_state[2, 0] + v[3]
-    g2 = filter_state[2, 1] + v[4]
-    g3 = filter_state[2, 2] + v[5]
-    wp, wq, wr = meas[9], meas[10], meas[11]
-    phid, thd = outputs[GDOT], outputs[GDOT + 1]
-    tt, sec = st / ct, 1.0 / ct
-    sec2 = sec * sec
-    # H_dot omega (rows of dH/dt, tests/reference_plant.py euler_rate_matrix_dot; its first column is zero).
-    hw1 = (phid * tt * cf + thd * sf * sec2) * wq + (-phid * tt * sf + thd * cf * sec2) * wr
-    hw2 = -phid * sf * wq - phid * cf * wr
-    hw3 = (phid * cf * sec + thd * sf * st * sec2) * wq + (-phid * sf * sec + thd * cf * st * sec2) * wr
-    b1, b2, b3 = g1 - hw1, g2 - hw2, g3 - hw3
-    # H^-1 = [[1, 0, -s(theta)], [0, c(phi), s(phi) c(theta)], [0, -s(phi), c(phi) c(theta)]].
-    a1 = b1 - st * b3
-    a2 = cf * b2 + sf * ct * b3
-    a3 = -sf * b2 + cf * ct * b3
-    ixx, iyy, izz, ixz = params[IXX], params[IYY], params[IZZ], params[IXZ]
-    jx, jy, jz = ixx * wp - ixz * wr, iyy * wq, -ixz * wp + izz * wr
+        if integral:  # S_dot = -k S - eta sw(S) on S = e_dot + c e + c_i z
+            v[i] = params[C + i] * outputs[ED + i] + params[C_I + i] * outputs[E + i] + params[K + i] * s + params[ETA + i] * sw - f_hat[i]
+        else:
+            v[i] = params[C + i] * outputs[ED + i] + params[K + i] * s + params[ETA + i] * sw - f_hat[i]
+    tm, phi_c, theta_c, _, _ = thrust_and_attitude(meas, ref[9], ref[6] + v[0], ref[7] + v[1], ref[8] + v[2],
+                                                   params[MASS], params[GRAV], params[TAN_TILT])
+    a1, a2, a3 = body_acceleration(meas, outputs[GDOT], outputs[GDOT + 1],
+                                   filter_state[2, 0] + v[3], filter_state[2, 1] + v[4], filter_state[2, 2] + v[5])
+    q1, q2, q3 = body_torques(meas, a1, a2, a3, params[IXX], params[IYY], params[IZZ], params[IXZ])
     outputs[U] = tm
-    outputs[U + 1] = ixx * a1 - ixz * a3 + (wq * jz - wr * jy)
-    outputs[U + 2] = iyy * a2 + (wr * jx - wp * jz)
-    outputs[U + 3] = -ixz * a1 + izz * a3 + (wp * jy - wq * jx)
+    outputs[U + 1] = q1
+    outputs[U + 2] = q2
+    outputs[U + 3] = q3
     # Advance the filter towards the new command (yaw unwrapped next to the filter's value).
     outputs[CMD] = phi_c
     outputs[CMD + 1] = theta_c
@@ -186,20 +166,22 @@ def control(meas, ref, params, filter_state, transition, input_gain, f_hat, outp
 def _adaptation_frozen(params, outputs, ch):
     """Windup guard (off when the bound is 0): channel ``ch``'s weights are held while ``|S|``
     is beyond ``params[S_FREEZE + ch]``, the edge of the fuzzy system's domain (see
-    :class:`~.sliding.AFSMC`)."""
+    :class:`~.afsmc.AFSMC`)."""
     bound = params[S_FREEZE + ch]
     return bound > 0.0 and abs(outputs[S + ch]) > bound
 
 
 @njit(cache=True)
-def step(meas, ref, loops, params, filter_state, transition, input_gain, theta, f_hat, e_centers, e_inv, edot_centers, edot_inv, xi, outputs):
-    """One tick: the loops flagged in ``loops`` (bits ADAPT, APPROX, CONTROL, RESTART) in the
-    order adaptation, approximation, control, after computing the errors once.
+def step(meas, ref, loops, params, state, outputs):
+    """One tick (the step of :mod:`.law`): the loops flagged in ``loops`` (bits ADAPT, APPROX,
+    CONTROL, RESTART) in the order adaptation, approximation, control, after computing the errors once.
 
-    RESTART sets the command filter at rest on the measured attitude first. The adaptation
-    params is ``theta <- Proj(theta - dt gain S xi)`` with the box projection ``|theta| <= theta_max``
+    RESTART sets the command filter at rest on the measured attitude first (and, for ISMC, the
+    integral so that ``S(0) = 0``: ``z = -(e_dot + c e) / c_i``). The adaptation
+    is ``theta <- Proj(theta - dt gain S xi)`` with the box projection ``|theta| <= theta_max``
     (ERRATA 6); the approximation is ``f_hat = theta^T xi`` per channel (3.40). Both only run
-    when ``params[FUZZY]`` is 1 (AFSMC); the SMC's ``f_hat`` stays zero.
+    when ``params[FUZZY]`` is 1 (AFSMC); otherwise ``f_hat`` stays zero. With ``params[INTEGRAL]``
+    1 (ISMC) the integral of e advances by one control period after the control loop.
 
     Robust modifications of the adaptive law, each off at 0 (then the update is the paper's
     law above, operation for operation):
@@ -209,16 +191,35 @@ def step(meas, ref, loops, params, filter_state, transition, input_gain, theta, 
     * sigma-modification ``params[SIGMA_MOD]`` = sigma: ``theta_dot = -gain S xi - sigma theta``
       (Ioannou and Kokotovic's leakage), so a weight that noise pushes away decays back with
       time constant 1/sigma; the leak runs whether or not the channel is in its dead zone."""
+    n = int(params[NSETS])
+    rules = n * n
+    transition = params[TRANSITION:TRANSITION + 9].reshape(3, 3)
+    input_gain = params[INPUT_GAIN:INPUT_GAIN + 3]
+    e_centers = params[SETS:SETS + 6 * n].reshape(6, n)
+    e_inv = params[SETS + 6 * n:SETS + 6 * n + 6]
+    edot_centers = params[SETS + 6 * n + 6:SETS + 12 * n + 6].reshape(6, n)
+    edot_inv = params[SETS + 12 * n + 6:SETS + 12 * n + 12]
+    filter_state = state[FILTER:FILTER + 9].reshape(3, 3)
+    z = state[Z:Z + 6]
+    f_hat = state[FHAT:FHAT + 6]
+    theta = state[THETA:THETA + 6 * rules].reshape(6, rules)
+    xi = state[THETA + 6 * rules:THETA + 12 * rules].reshape(6, rules)
     if loops & RESTART:
         for j in range(3):
             filter_state[0, j] = meas[6 + j]
             filter_state[1, j] = 0.0
             filter_state[2, j] = 0.0
-    errors(meas, ref, params, filter_state, outputs)
+        for i in range(6):
+            z[i] = 0.0
+    errors(meas, ref, params, filter_state, z, outputs)
+    if (loops & RESTART) and params[INTEGRAL] != 0.0:
+        for i in range(6):
+            if params[C_I + i] > 0.0:
+                z[i] = -outputs[S + i] / params[C_I + i]
+        errors(meas, ref, params, filter_state, z, outputs)
     fuzzy = params[FUZZY] != 0.0 and (loops & (ADAPT | APPROX)) != 0
     if fuzzy:
         fuzzy_basis(outputs[E:E + 6], outputs[ED:ED + 6], e_centers, e_inv, edot_centers, edot_inv, xi)
-        rules = xi.shape[1]
         if loops & ADAPT:
             dt = params[DT_ADAPT]
             leak = params[SIGMA_MOD]
@@ -244,3 +245,10 @@ def step(meas, ref, loops, params, filter_state, transition, input_gain, theta, 
                 f_hat[ch] = acc
     if loops & CONTROL:
         control(meas, ref, params, filter_state, transition, input_gain, f_hat, outputs)
+        if params[INTEGRAL] != 0.0:
+            dt = params[DT_CONTROL]
+            for i in range(6):
+                z[i] = z[i] + dt * outputs[E + i]
+    for i in range(6):
+        outputs[F_HAT + i] = f_hat[i]
+        outputs[ZOUT + i] = z[i]

@@ -1,10 +1,12 @@
-"""heli_controller_node: SMC or AFSMC (parameter ``controller``) with three sim-time timers.
+"""heli_controller_node: any registered law (parameter ``controller``) with three sim-time timers.
 
 The control, approximation and adaptation loops each have a timer at their own rate on sim
 time (the paper's Fig. 5). Timers and messages arrive in either order: :mod:`.ticks` matches
 them on stamps and says when tick k is due; the node then runs the due loops in the fixed order
 adaptation, approximation, control (the offline engine's order) and publishes ``U`` stamped t_k
 on ``/heli/virtual_control``. A repeated state for a finished tick re-publishes the same U.
+A law that raises or gives a non-finite U is refused (one error line naming it and the tick) and
+publishes nothing more until it is reconfigured: the plant's failsafe takes over.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from heli_common.ros.messages import VALIDATORS, load_compiled, reference, vehic
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
 from heli_common.validation import BadMessageError
-from heli_controller_node.config import CONTROLLER_SPECS, ControllerConfig
-from heli_controller_node.sliding import Loops, make_controller, reconfigured
+from heli_controller_node.config import ControllerConfig, controller_specs
+from heli_controller_node.law import LawError, Loops
+from heli_controller_node.registry import make_controller, reconfigured
 from heli_controller_node.ticks import LOOPS, DueTick, Repeat, TickAssembly
 
 NODE_NAME = "heli_controller_node"
@@ -34,12 +37,13 @@ SUBSCRIPTIONS = ((topics.POSE, PoseStamped, "pose", "pose"), (topics.TWIST, Twis
 class HeliControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.params = declare(self, CONTROLLER_SPECS, on_change=self._reconfigure, check=ControllerConfig.from_parameters)
+        self.params = declare(self, controller_specs(), on_change=self._reconfigure, check=ControllerConfig.from_parameters)
         self.controller = make_controller(ControllerConfig.from_parameters(self.params))
         rates = self.controller.config.rates
         self.period_ns = rates.control_period_ns
         self.ticks = TickAssembly(rates)
         self.last_command: bytes | None = None
+        self.refused: str | None = None  # the law's refusal: nothing is published until it is reconfigured
         self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.guard = InputGuard(self)
         for topic, typ, name, kind in SUBSCRIPTIONS:
@@ -53,6 +57,7 @@ class HeliControllerNode(Node):
     def _reconfigure(self, values: dict) -> None:
         """Accepted run-time changes take effect at the next tick (:func:`.sliding.reconfigured`)."""
         self.controller = reconfigured(self.controller, ControllerConfig.from_parameters(values))
+        self.refused = None
 
     # -- stamps -------------------------------------------------------------------------------
 
@@ -80,12 +85,17 @@ class HeliControllerNode(Node):
             if self.last_command is not None:
                 self.pub.publish(self.last_command)  # the plant repeated a step: answer it again
             return
-        if due is None:
+        if due is None or self.refused is not None:
             return
         inputs = due.inputs
         x = vehicle_state(inputs["pose"], inputs["twist"])
         ref = reference(inputs["ref_pose"], inputs["ref_twist"], inputs["ref_accel"])
-        out = self.controller.step(x, ref, Loops(control=True, approximation=due.approximation, adaptation=due.adaptation))
+        try:
+            out = self.controller.checked_step(x, ref, Loops(control=True, approximation=due.approximation, adaptation=due.adaptation), due.k)
+        except LawError as exc:
+            self.refused = str(exc)
+            self.get_logger().error(self.refused)
+            return
         self.last_command = wrench(due.k * self.period_ns, out.u)
         self.pub.publish(self.last_command)
         self.ticks.done(due.k)

@@ -1,4 +1,4 @@
-"""Hierarchical sliding-mode controllers for the underactuated helicopter: SMC and AFSMC.
+"""The hierarchical sliding-mode family (SMC, AFSMC, ISMC): the law object they share.
 
 The affine model (2.26) has a 6x4 input matrix g(gamma), so g^-1 of (3.34)/(3.43) does not
 exist (ERRATA, gaps). Both controllers therefore use the same two-loop structure:
@@ -12,256 +12,125 @@ exist (ERRATA, gaps). Both controllers therefore use the same two-loop structure
   eta sw(S) - f_hat``; then ``omega_dot = H^-1 (gamma_dd_cmd - H_dot omega)`` and
   ``Q = J omega_dot + omega x J omega`` inverts the nominal part of (2.22)/(2.28).
 
-``f_hat`` is the learned residual on top of the nominal model: zero for SMC, ``theta^T xi``
-for AFSMC (3.40), with the adaptive law derived from (3.46)-(3.47) for ``e = x_d - x``:
-``theta_dot = -(1/rho) S xi`` (ERRATA 6), projected onto ``|theta| <= theta_max``.
+``f_hat`` is the learned residual on top of the nominal model: zero for SMC and ISMC,
+``theta^T xi`` for AFSMC (3.40), with the adaptive law derived from (3.46)-(3.47) for
+``e = x_d - x``: ``theta_dot = -(1/rho) S xi`` (ERRATA 6), projected onto ``|theta| <= theta_max``
+(:mod:`.afsmc`). ISMC adds ``c_i`` times the integral of e to S (:mod:`.ismc`).
 
 The three AFSMC loops - adaptation, approximation, control law - are separate parts of the
 tick's kernel (:mod:`.kernel`), each switched on by a bit, so that they can run at separate
-rates (Fig. 5); :meth:`SlidingController.step` runs the ones due at a tick in that fixed order,
+rates (Fig. 5); :meth:`~.law.ControlLaw.step` runs the ones due at a tick in that fixed order,
 after computing the tracking errors once.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from heli_common.params import NOMINAL, HeliParams
-from heli_common.signals import REFERENCE_SIZE, STATE_SIZE, Reference, VehicleState
+from heli_common.paramspec import ParamSpec
 from heli_controller_node import kernel
 from heli_controller_node.command_filter import CommandFilter
-from heli_controller_node.config import ControllerConfig, SwitchingGains
-from heli_controller_node.fuzzy import FuzzyBasis
+from heli_controller_node.config import SwitchingGains, vector_spec
+from heli_controller_node.law import ControlLaw
 
 
-@dataclass(frozen=True)
-class Loops:
-    """Which loops run at a tick."""
-
-    control: bool = True
-    approximation: bool = True
-    adaptation: bool = True
+def switching_specs(name: str, label: str, eta_position, eta_attitude) -> tuple[ParamSpec, ...]:
+    """The switching section ``<name>.eta_position``, ``eta_attitude``, ``boundary_layer`` of a sliding law."""
+    return (vector_spec(f"{name}.eta_position", eta_position, f"{label} switching gain eta per axis, m/s^2"),
+            vector_spec(f"{name}.eta_attitude", eta_attitude, f"{label} switching gain eta per Euler angle, rad/s^2"),
+            ParamSpec(f"{name}.boundary_layer", "float", 0.0, f"{label} boundary layer width (0 = sign(S))", 0.0, 1e6))
 
 
-ALL_LOOPS = Loops()
+def switching_gains(values, name: str) -> SwitchingGains:
+    """The switching section of law ``name`` from validated flat values."""
+    return SwitchingGains(np.asarray(values[f"{name}.eta_position"], dtype=float), np.asarray(values[f"{name}.eta_attitude"], dtype=float),
+                          values[f"{name}.boundary_layer"])
 
 
-@dataclass
-class TrackingErrors:
-    """Errors and sliding variables of the six channels ``[x, y, z, phi, theta, psi]``."""
-
-    e: np.ndarray  # (6,)
-    e_dot: np.ndarray  # (6,)
-    s: np.ndarray  # (6,)
-    gamma_dot: np.ndarray  # (3,) measured Euler rates
-
-
-@dataclass
-class ControlOutput:
-    """Virtual control ``U = [Tm, Q1, Q2, Q3]`` (N, N m) and what produced it."""
-
-    u: np.ndarray
-    errors: TrackingErrors
-    f_hat: np.ndarray
-    attitude_command: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-
-def loop_bits(loops: Loops) -> int:
-    """``loops`` as the kernel's bit mask."""
-    return ((kernel.CONTROL if loops.control else 0) | (kernel.APPROX if loops.approximation else 0)
-            | (kernel.ADAPT if loops.adaptation else 0))
-
-
-class SlidingController:
-    """The hierarchical sliding-mode law shared by SMC and AFSMC.
+class SlidingController(ControlLaw):
+    """The hierarchical sliding-mode law shared by SMC, AFSMC and ISMC.
 
     The arithmetic of a tick is :func:`heli_controller_node.kernel.step` (compiled); this
-    object holds its gains (``law``), the command filter, the learned weights and ``f_hat``.
-
-    Parameters
-    ----------
-    config : ControllerConfig
-        Gains, filter, rates; each subclass takes its own switching gains from it.
-    params : HeliParams
-        The model the controller believes in (always the nominal Table 2).
+    object packs its gains into ``law_params`` and keeps the command filter, the integral of e,
+    the learned weights and ``f_hat`` in ``law_state`` (the layouts of :mod:`.kernel`);
+    :attr:`theta`, :attr:`xi`, :attr:`integral` and ``filter.x`` are views of it.
+    A subclass sets ``name``, its SPECS and parse, and ``sets`` (fuzzy sets per input).
     """
 
-    name = "sliding"
-    fuzzy = False
+    DIAGNOSTICS: ClassVar = {"e": kernel.OUT_E, "e_dot": kernel.OUT_E_DOT, "gamma_dot": kernel.OUT_GAMMA_DOT,
+                             "attitude_command": kernel.OUT_ATTITUDE_COMMAND, "integral": kernel.OUT_INTEGRAL}
+    kernel = kernel.step  # the class attribute of the protocol; below it, methods still see the module
 
-    def __init__(self, config: ControllerConfig, params: HeliParams = NOMINAL) -> None:
-        self.params = params
-        self.dt = 1.0 / config.rates.control_hz
-        self.law_params = np.zeros(kernel.PARAMS_SIZE)
-        self._init_basis(config)
-        self.retune(config)
-        self.filter = CommandFilter(config.filter_omega, self.dt, 3)
-        self.f_hat = np.zeros(6)
-        self.outputs = np.zeros(kernel.OUTPUTS_SIZE)
-        self._meas = np.empty(STATE_SIZE)
-        self._ref = np.empty(REFERENCE_SIZE)
-        self._restart = True
-        self._load_kernel()
+    def sets(self, config) -> int:
+        """Fuzzy sets per input of this law (1 placeholder set for a law without a fuzzy system)."""
+        return 1
 
-    def _load_kernel(self) -> None:
-        """Load the compiled tick (numba's disk cache, ~0.2 s once per process) now, on scratch
-        copies of the state, so that the first real tick is not late (in a paced flight a late
-        first command would trip the plant's failsafe)."""
-        kernel.step(np.zeros(STATE_SIZE), np.zeros(REFERENCE_SIZE), kernel.RESTART | kernel.ADAPT | kernel.APPROX | kernel.CONTROL,
-                    *(a.copy() for a in self.kernel_arguments()))
+    def setup(self, config) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = self.sets(config)
+        law = np.zeros(kernel.params_size(n))
+        law[kernel.NSETS] = n
+        self._pack(config, law)
+        state = np.zeros(kernel.state_size(n))
+        return law, state, np.zeros(kernel.OUTPUTS_SIZE)
 
-    def kernel_arguments(self) -> tuple:
-        """:func:`kernel.step`'s arguments after ``loops``: this controller's gains, filter state and
-        matrices, weights, approximation, fuzzy sets, basis and output buffers (updated in place by a tick)."""
-        b, f = self.basis, self.filter
-        return (self.law_params, f.x, f.transition, f.input_gain, self.theta, self.f_hat, b.e_centers, b.e_inv, b.edot_centers,
-                b.edot_inv, self.xi, self.outputs)
+    def __init__(self, config, params: HeliParams = NOMINAL) -> None:
+        super().__init__(config, params)
+        self._views()
 
-    def take_restart(self) -> bool:
-        """Whether the next tick restarts the command filter (its first tick), and clear that: for a caller that runs the tick itself."""
-        restart, self._restart = self._restart, False
-        return restart
+    def _views(self) -> None:
+        n = int(self.law_params[kernel.NSETS])
+        s, rules = self.law_state, n * n
+        self.filter.x = s[kernel.FILTER:kernel.FILTER + 9].reshape(3, 3)
+        self.integral = s[kernel.Z:kernel.Z + 6]
+        self.theta = s[kernel.THETA:kernel.THETA + 6 * rules].reshape(6, rules)
+        self.xi = s[kernel.THETA + 6 * rules:kernel.THETA + 12 * rules].reshape(6, rules)
 
-    def _init_basis(self, config: ControllerConfig) -> None:
-        # The base law has no fuzzy system: placeholders of the kernel's types, never read.
-        self.basis = FuzzyBasis(np.zeros((6, 1)), np.ones(6), np.zeros((6, 1)), np.ones(6))
-        self.theta = np.zeros((6, 1))
-        self.xi = np.zeros((6, 1))
+    @property
+    def f_hat(self) -> np.ndarray:
+        """The approximation ``f_hat`` (6,): the law's state (a view)."""
+        return self.law_state[kernel.FHAT:kernel.FHAT + 6]
 
-    def retune(self, config: ControllerConfig) -> None:
-        """Take new gains (same rates), keeping the filter state and what was learned.
+    def gains(self, config) -> SwitchingGains:
+        """This law's switching section."""
+        return config.sections[self.name]
 
-        The command filter's pole is fixed at construction: changing it needs a new controller."""
-        self.config = config
-        self.gains: SwitchingGains = getattr(config, self.name)  # config.smc or config.afsmc
+    def _pack(self, config, law: np.ndarray) -> None:
+        """Write the gains into ``law`` (the layout of :mod:`.kernel`)."""
+        self.filter = CommandFilter(config.filter_omega, 1.0 / config.rates.control_hz, 3)
         self.c = np.concatenate([config.c_position, config.c_attitude])
         self.k = np.concatenate([config.k_position, config.k_attitude])
-        self.eta = np.concatenate([self.gains.eta_position, self.gains.eta_attitude])
-        p, law = self.params, self.law_params
+        g = self.gains(config)
+        self.eta = np.concatenate([g.eta_position, g.eta_attitude])
+        p = self.params
         law[kernel.C:kernel.C + 6] = self.c
         law[kernel.K:kernel.K + 6] = self.k
         law[kernel.ETA:kernel.ETA + 6] = self.eta
-        law[kernel.BL] = self.gains.boundary_layer
+        law[kernel.BL] = g.boundary_layer
         law[kernel.TAN_TILT] = math.tan(math.radians(config.tilt_max_deg))
         law[kernel.MASS], law[kernel.GRAV] = p.m, p.g
         law[kernel.IXX], law[kernel.IYY], law[kernel.IZZ], law[kernel.IXZ] = p.Ixx, p.Iyy, p.Izz, p.Ixz
         law[kernel.DT_ADAPT] = 1.0 / config.rates.adaptation_hz
-        law[kernel.FUZZY] = 1.0 if self.fuzzy else 0.0
+        law[kernel.DT_CONTROL] = 1.0 / config.rates.control_hz
+        law[kernel.TRANSITION:kernel.TRANSITION + 9] = self.filter.transition.ravel()
+        law[kernel.INPUT_GAIN:kernel.INPUT_GAIN + 3] = self.filter.input_gain
+        n = int(law[kernel.NSETS])
+        law[kernel.SETS + 6 * n:kernel.SETS + 6 * n + 6] = 1.0  # inverse widths of the placeholder sets (never read without fuzzy)
+        law[kernel.SETS + 12 * n + 6:kernel.SETS + 12 * n + 12] = 1.0
 
-    def step_vector(self, meas: np.ndarray, ref: np.ndarray, loops: int) -> np.ndarray:
-        """One tick on packed inputs (the engines' fast path).
+    def retune(self, config) -> None:
+        """Take new gains (same rates), keeping the filter state and what was learned or integrated.
 
-        Parameters
-        ----------
-        meas : ndarray, shape (12,)
-            Measured state, the state layout of :mod:`heli_common.signals`.
-        ref : ndarray, shape (10,)
-            The reference layout of :mod:`heli_common.signals`.
-        loops : int
-            Bit mask of the loops due (:func:`loop_bits`).
-
-        Returns
-        -------
-        ndarray, shape (28,)
-            The controller's own output buffer (overwritten by the next call), read with
-            ``kernel.OUT_U`` (U), ``OUT_E``, ``OUT_E_DOT``, ``OUT_S``, ``OUT_GAMMA_DOT``, ``OUT_ATTITUDE_COMMAND``.
-        """
-        if self._restart:
-            loops |= kernel.RESTART
-            self._restart = False
-        kernel.step(meas, ref, loops, *self.kernel_arguments())
-        return self.outputs
-
-    def step(self, x: VehicleState, ref: Reference, loops: Loops = ALL_LOOPS) -> ControlOutput | None:
-        """Run the loops due at this tick in the order adaptation, approximation, control."""
-        out = self.step_vector(x.pack(self._meas), ref.pack(self._ref), loop_bits(loops))
-        if not loops.control:
-            return None
-        errs = TrackingErrors(out[kernel.OUT_E].copy(), out[kernel.OUT_E_DOT].copy(), out[kernel.OUT_S].copy(), out[kernel.OUT_GAMMA_DOT].copy())
-        return ControlOutput(out[kernel.OUT_U].copy(), errs, self.f_hat.copy(), out[kernel.OUT_ATTITUDE_COMMAND].copy())
-
-
-class SMC(SlidingController):
-    """Traditional sliding-mode control (3.34) on the nominal model, hierarchical."""
-
-    name = "smc"
-
-
-class AFSMC(SlidingController):
-    """Adaptive fuzzy sliding-mode control (3.43) with the adaptive law from (3.46)-(3.47).
-
-    Windup guard (``afsmc.freeze_outside_domain``, off by default: the paper's law): the weights
-    of a channel are held while its ``|S|`` exceeds ``S_max = max |e_dot centre| + c max |e centre|``,
-    the sliding variable at the edge of the fuzzy sets. The fuzzy system's approximation bound
-    ``eps_N`` of (3.48) holds on that compact domain only, so the Lyapunov argument of
-    (3.46)-(3.47) says nothing outside it; inside it the law is unchanged, and outside it theta is
-    constant (still within the projection's box), so the parameter error stays bounded. What it
-    guards against is measured: with a rate-limited servo the tail servo cannot follow, ``S_psi``
-    leaves the domain and the yaw weights, integrating an error the actuator cannot remove,
-    drive the loop into a growing limit cycle (``tests/test_adaptation_guard.py``).
-
-    Parameters
-    ----------
-    config : ControllerConfig
-    params : HeliParams
-    adaptation_sign : float
-        +1 for the law derived from the Lyapunov function (``theta_dot = -(1/rho) S xi``);
-        -1 reverses it. Only tests use -1, to show that the derived sign is the stable one.
-    """
-
-    name = "afsmc"
-    fuzzy = True
-
-    def __init__(self, config: ControllerConfig, params: HeliParams = NOMINAL, adaptation_sign: float = 1.0) -> None:
-        self.adaptation_sign = adaptation_sign
-        super().__init__(config, params)
-
-    def _init_basis(self, config: ControllerConfig) -> None:
-        self.basis = FuzzyBasis(config.fuzzy_e_centers, config.fuzzy_e_sigma, config.fuzzy_edot_centers, config.fuzzy_edot_sigma)
-        if self.basis.channels != 6:
-            raise ValueError(f"fuzzy sets: need 6 channels, got {self.basis.channels}")
-        self.theta = np.zeros((6, self.basis.rules))
-        self.xi = np.zeros((6, self.basis.rules))
-
-    def fuzzy_domain_s(self) -> np.ndarray:
-        """``|S|`` (6,) at the edge of each channel's fuzzy domain: ``max |e_dot centre| + c max |e centre|``."""
-        b = self.basis
-        return np.abs(b.edot_centers).max(axis=1) + self.c * np.abs(b.e_centers).max(axis=1)
-
-    def retune(self, config: ControllerConfig) -> None:
-        """New gains and adaptation gains/bounds; the weights are kept (then projected on the new bound).
-        The fuzzy sets are fixed at construction."""
+        The command filter's pole is fixed at construction: changing it needs a new controller."""
         super().retune(config)
-        self.gain = np.array([config.gain_position] * 3 + [config.gain_attitude] * 3) * self.adaptation_sign
-        self.theta_max = np.array([config.theta_max_position] * 3 + [config.theta_max_attitude] * 3)
-        self.law_params[kernel.GAIN:kernel.GAIN + 6] = self.gain
-        self.law_params[kernel.THETA_MAX:kernel.THETA_MAX + 6] = self.theta_max
-        self.law_params[kernel.SIGMA_MOD] = config.sigma_modification
-        self.law_params[kernel.DEAD_ZONE:kernel.DEAD_ZONE + 6] = [config.dead_zone_position] * 3 + [config.dead_zone_attitude] * 3
-        self.law_params[kernel.S_FREEZE:kernel.S_FREEZE + 6] = self.fuzzy_domain_s() if config.freeze_outside_domain else 0.0
-        np.clip(self.theta, -self.theta_max.reshape(6, 1), self.theta_max.reshape(6, 1), out=self.theta)
+        self._views()
 
+    def needs_fresh(self, config) -> bool:
+        return config.filter_omega != self.config.filter_omega
 
-def make_controller(config: ControllerConfig, name: str | None = None, params: HeliParams = NOMINAL) -> SlidingController:
-    """The controller called ``name`` (default: ``config.controller``)."""
-    cls = {"afsmc": AFSMC, "smc": SMC}.get(name or config.controller)
-    if cls is None:
-        raise ValueError(f"controller: unknown {name or config.controller!r}; choose afsmc or smc")
-    return cls(config, params)
-
-
-def reconfigured(controller: SlidingController, config: ControllerConfig) -> SlidingController:
-    """``controller`` under ``config``, changed at run time (the node's parameters): new gains keep
-    the filter state and the learned weights (:meth:`SlidingController.retune`); a new controller
-    type, command-filter pole or fuzzy sets need a fresh controller, which is returned instead."""
-    old = controller.config
-    fresh = (config.controller != old.controller or config.filter_omega != old.filter_omega
-             or any(not np.array_equal(getattr(config, n), getattr(old, n))
-                    for n in ("fuzzy_e_centers", "fuzzy_edot_centers", "fuzzy_e_sigma", "fuzzy_edot_sigma")))
-    if fresh:
-        return make_controller(config)
-    controller.retune(config)
-    return controller
+    def reset(self) -> None:
+        super().reset()
+        self._views()

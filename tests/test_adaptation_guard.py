@@ -20,8 +20,9 @@ from heli_afsmc.engines.offline import fly_scenario
 from heli_common.params import NOMINAL
 from heli_common.scenario import Actuators, Scenario
 from heli_common.signals import Reference, VehicleState
+from heli_controller_node.afsmc import AFSMC
 from heli_controller_node.config import ControllerConfig
-from heli_controller_node.sliding import AFSMC, Loops
+from heli_controller_node.law import Loops
 
 RATE_LIMITED = Actuators(profile="servo", delay_s=0.0, tau_s=(0.05,) * 4, rate_limit=(10.0,) * 4,
                          range=((-math.inf, math.inf),) * 4, flapping_tau_s=0.0)

@@ -9,9 +9,11 @@ import pytest
 from heli_common.rotations import euler_from_quaternion, euler_rate_matrix, quaternion_from_euler
 from heli_common.signals import Reference, VehicleState, measure
 from heli_controller_node import kernel
+from heli_controller_node.afsmc import AFSMC
 from heli_controller_node.config import ControllerConfig
 from heli_controller_node.fuzzy import FuzzyBasis
-from heli_controller_node.sliding import AFSMC, SMC, Loops, loop_bits
+from heli_controller_node.law import Loops, loop_bits
+from heli_controller_node.smc import SMC
 
 # exp differs by at most 1 ulp between libm (the kernel) and numpy's SIMD routine, and the
 # kernel sums 25 terms left to right where numpy sums pairwise: a few ulps relative per xi.
@@ -43,8 +45,8 @@ def test_fuzzy_kernel_equals_the_numpy_formula(seed):
     rng = np.random.default_rng(seed)
     e, ed = rng.normal(size=6) * 0.3, rng.normal(size=6) * 2.0
     ctrl = AFSMC(cfg)
-    expect = numpy_basis(e, ed, cfg.fuzzy_e_centers, np.asarray(cfg.fuzzy_e_sigma), cfg.fuzzy_edot_centers,
-                         np.asarray(cfg.fuzzy_edot_sigma))
+    expect = numpy_basis(e, ed, cfg.afsmc.fuzzy_e_centers, np.asarray(cfg.afsmc.fuzzy_e_sigma), cfg.afsmc.fuzzy_edot_centers,
+                         np.asarray(cfg.afsmc.fuzzy_edot_sigma))
     np.testing.assert_allclose(firing_strengths(ctrl.basis, e, ed), expect, rtol=ULPS, atol=1e-300)
 
 
@@ -71,11 +73,11 @@ def test_one_afsmc_tick_equals_the_numpy_formulation(seed):
     e[5] = (e[5] + math.pi) % (2 * math.pi) - math.pi
     ed = np.concatenate([ref.velocity - x.velocity, filt[1] - gdot])
     s = ed + ctrl.c * e
-    np.testing.assert_allclose(out.errors.gamma_dot, gdot, rtol=ULPS, atol=1e-15)
-    np.testing.assert_allclose(out.errors.e, e, rtol=ULPS, atol=1e-15)
-    np.testing.assert_allclose(out.errors.s, s, rtol=ULPS, atol=1e-14)
-    xi = numpy_basis(e, ed, cfg.fuzzy_e_centers, np.asarray(cfg.fuzzy_e_sigma), cfg.fuzzy_edot_centers,
-                     np.asarray(cfg.fuzzy_edot_sigma))
+    np.testing.assert_allclose(out.diagnostics["gamma_dot"], gdot, rtol=ULPS, atol=1e-15)
+    np.testing.assert_allclose(out.diagnostics["e"], e, rtol=ULPS, atol=1e-15)
+    np.testing.assert_allclose(out.s, s, rtol=ULPS, atol=1e-14)
+    xi = numpy_basis(e, ed, cfg.afsmc.fuzzy_e_centers, np.asarray(cfg.afsmc.fuzzy_e_sigma), cfg.afsmc.fuzzy_edot_centers,
+                     np.asarray(cfg.afsmc.fuzzy_edot_sigma))
     bound = ctrl.theta_max.reshape(6, 1)
     theta = np.clip(theta0 - (s / cfg.rates.adaptation_hz).reshape(6, 1) * ctrl.gain.reshape(6, 1) * xi, -bound, bound)
     np.testing.assert_allclose(ctrl.theta, theta, rtol=1e-12, atol=1e-14)
@@ -123,7 +125,7 @@ def test_robust_adaptation_sigma_modification_and_dead_zone(sigma, dead):
     ctrl.theta[:] = rng.normal(size=ctrl.theta.shape)
     theta0 = ctrl.theta.copy()
     out = ctrl.step(*random_inputs(rng), Loops(control=True, approximation=False, adaptation=True))
-    s = out.errors.s.reshape(6, 1)
+    s = out.s.reshape(6, 1)
     learn = ~((dead > 0) & (np.abs(s) <= dead))
     if dead > 0:
         assert learn.any() and not learn.all()  # these inputs put some channels inside the zone, some outside
@@ -139,7 +141,7 @@ def test_robust_adaptation_sigma_modification_and_dead_zone(sigma, dead):
 def test_run_time_gains_keep_what_was_learned_and_new_fuzzy_sets_start_afresh():
     from dataclasses import replace
 
-    from heli_controller_node.sliding import reconfigured
+    from heli_controller_node.registry import reconfigured
 
     cfg = ControllerConfig.from_file()
     ctrl = AFSMC(cfg)
@@ -149,9 +151,9 @@ def test_run_time_gains_keep_what_was_learned_and_new_fuzzy_sets_start_afresh():
     learned = ctrl.theta.copy()
     assert np.any(learned != 0.0)
     eta = replace(cfg.afsmc, eta_attitude=np.array([0.2, 0.2, 0.2]))
-    same = reconfigured(ctrl, replace(cfg, afsmc=eta))
+    same = reconfigured(ctrl, cfg.with_section("afsmc", eta))
     assert same is ctrl and list(same.eta[3:]) == [0.2, 0.2, 0.2]
     np.testing.assert_array_equal(same.theta, learned)  # the projection bound is unchanged: nothing is clipped
-    fresh = reconfigured(ctrl, replace(cfg, fuzzy_e_sigma=np.asarray(cfg.fuzzy_e_sigma) * 2.0))
+    fresh = reconfigured(ctrl, cfg.with_section("afsmc", replace(cfg.afsmc, fuzzy_e_sigma=np.asarray(cfg.afsmc.fuzzy_e_sigma) * 2.0)))
     assert fresh is not ctrl and not np.any(fresh.theta)
     assert isinstance(reconfigured(ctrl, replace(cfg, controller="smc")), SMC)

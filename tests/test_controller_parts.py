@@ -71,7 +71,7 @@ def test_parameter_file_equals_the_declared_defaults():
 @pytest.mark.parametrize(
     "override,match",
     [
-        ({"controller": "pid"}, "controller"),
+        ({"controller": "lqr"}, "controller"),
         ({"shared.c_position": [1.0, -1.0, 1.0]}, "shared.c_position"),
         ({"smc.eta_position": [1.0, 1.0]}, "3 values"),
         ({"afsmc.gain_position": float("nan")}, "finite"),

@@ -10,8 +10,8 @@ from heli_afsmc.analysis.metrics import ACTUATORS, compute_metrics
 from heli_afsmc.engines.offline import fly_scenario
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.scenario import Scenario, load_scenario, scenario_from_dict
+from heli_controller_node.afsmc import AFSMC
 from heli_controller_node.config import ControllerConfig
-from heli_controller_node.sliding import AFSMC
 
 HEAVY_WEAK = load_scenario(DEFAULT_PARAMS_FILE.parent / "scenarios" / "heavy_weak.yaml").plant_scale  # a design-class corner
 PAPER_AFSMC_MAE_M = 0.0072

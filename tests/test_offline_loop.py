@@ -8,6 +8,7 @@ equal bit for bit, including how a flight stops (clamps, divergence, inverter re
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -17,9 +18,10 @@ from heli_afsmc.engines.offline import STOP_DISTANCE_M, fly_offline
 from heli_common.params import NOMINAL
 from heli_common.scenario import Scenario
 from heli_common.signals import POSITION, STATE_SIZE, measure, pack_references
+from heli_controller_node import BUILTIN_LAWS
 from heli_controller_node.config import ControllerConfig
-from heli_controller_node.kernel import ADAPT, APPROX, CONTROL, OUT_U
-from heli_controller_node.sliding import make_controller
+from heli_controller_node.law import ADAPT, APPROX, CONTROL, OUT_U
+from heli_controller_node.registry import make_controller
 from heli_inverter_node.inverter import REFUSED, ActuatorLimits, Inverter
 from heli_sim_node.simulator import Simulator
 from trajectory_node.reference import make_trajectory
@@ -62,11 +64,13 @@ CASES = [  # (scenario, limits, how the flight ends) - the end is asserted so th
     (Scenario(duration_s=4.0), None, ExitStatus.COMPLETE),
     (Scenario(duration_s=4.0, plant_scale={"m": 1.2, "Cm1": 0.8}, wind="none", initial_yaw=0.5), None, ExitStatus.COMPLETE),
     (Scenario(duration_s=3.0), TIGHT, ExitStatus.COMPLETE),  # clamps on every tick
-    (Scenario(duration_s=10.0, plant_scale={"Ixx": 0.05, "Lb": 0.1}), None, ExitStatus.DIVERGED),  # both diverge, with clamps
+    (Scenario(duration_s=10.0, plant_scale={"Ixx": 0.05, "Lb": 0.1}), None, "lost"),  # every law loses it, with clamps
 ]
+LOST = (ExitStatus.DIVERGED, ExitStatus.INVERTER_REFUSED)
+"""How a law loses the vehicle: it leaves the reference, or tumbles until U is not finite (sec(theta) at 90 deg)."""
 
 
-@pytest.mark.parametrize("name", ["smc", "afsmc"])
+@pytest.mark.parametrize("name", list(BUILTIN_LAWS))
 @pytest.mark.parametrize("scenario, limits, ends", CASES)
 def test_compiled_loop_is_the_python_tick_bit_for_bit(scenario, limits, ends, name):
     states, ua, u, f_hat, status, clamps = python_ticks(scenario, name, limits)
@@ -75,13 +79,13 @@ def test_compiled_loop_is_the_python_tick_bit_for_bit(scenario, limits, ends, na
     res = fly_offline(Simulator(scenario, NOMINAL), make_controller(config, name, NOMINAL), Inverter(NOMINAL, limits or ActuatorLimits()),
                       make_trajectory(scenario.trajectory), scenario.duration_s, progress=lambda t, wall: seconds.append(t))
     rec = res.record
-    assert status is ends and res.status is status
+    assert (status in LOST if ends == "lost" else status is ends) and res.status is status
     np.testing.assert_array_equal(rec.states, states)
     np.testing.assert_array_equal(rec.actuators, ua)
     np.testing.assert_array_equal(rec.virtual_control, u)
     np.testing.assert_array_equal(rec.f_hat, f_hat)
     assert rec.actuator_clamps == clamps
-    if limits is TIGHT or ends is ExitStatus.DIVERGED:
+    if limits is TIGHT or ends == "lost":
         assert clamps > 0  # the cases that exercise the clamp count do clamp
     assert seconds == [float(s) for s in range(1, len(ua) // scenario.rates.control_hz + 1)][:len(seconds)]
     if status is ExitStatus.COMPLETE:
@@ -97,10 +101,11 @@ def test_simulator_step_index_follows_the_compiled_loop():
 
 def test_compiled_loop_stops_where_the_inverter_refuses():
     # A U with no finite Ua (a NaN switching gain makes U NaN at the first tick): the flight stops
-    # there, before any command is held, as the Python tick stops.
+    # there, before any command is held, as the Python tick stops, and the refusal names the law and the tick.
     from heli_controller_node import kernel
 
     controller = make_controller(ControllerConfig.from_file(None), "afsmc", NOMINAL)
     controller.law_params[kernel.ETA] = math.nan
     res = fly_offline(Simulator(Scenario(duration_s=1.0), NOMINAL), controller, Inverter(NOMINAL), make_trajectory("figure8"), 1.0)
     assert res.status is ExitStatus.INVERTER_REFUSED and len(res.record.t_command) == 0 and len(res.record.t) == 1
+    assert re.fullmatch(r"controller afsmc: non-finite U \[nan, .*\] at tick 0 \(t = 0 s\)", res.refusal)

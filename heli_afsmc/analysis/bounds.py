@@ -163,7 +163,7 @@ def with_gains(config: ControllerConfig, controller: str, eta: np.ndarray) -> Co
     """``config`` with ``controller``'s eta replaced by ``eta`` (6,)."""
     g: SwitchingGains = getattr(config, controller)
     eta = np.asarray(eta, dtype=float)
-    return replace(config, **{controller: replace(g, eta_position=eta[:3].copy(), eta_attitude=eta[3:].copy())})
+    return config.with_section(controller, replace(g, eta_position=eta[:3].copy(), eta_attitude=eta[3:].copy()))
 
 
 def design_eta(bound: np.ndarray, d: np.ndarray, margin: float = DESIGN_MARGIN, step: float = DESIGN_STEP) -> np.ndarray:

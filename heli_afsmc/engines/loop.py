@@ -1,7 +1,9 @@
 """The offline engine's tick loop, compiled: the very kernels the nodes call, with no Python between them.
 
 Per control tick, as :func:`heli_afsmc.engines.offline.fly_offline` documents: ``measure`` (the
-state through the quaternion), ``heli_controller_node.kernel.step`` (the loops due),
+state through the quaternion), the law's compiled step (the loops due; any registered law, passed
+as a first-class function of :data:`heli_controller_node.law.STEP_SIGNATURE`, so this loop is
+compiled and cached once for every law),
 ``heli_inverter_node.inverter.invert_clamp``, hold the command, ``heli_sim_node.dynamics.rk4_steps``
 over the control period, then the stop checks. The kernels are the ones every engine and node
 uses; only the loop around them is compiled here (it costs most of a tick in Python).
@@ -15,19 +17,21 @@ import numpy as np
 from numba import njit
 
 from heli_common.signals import measure
-from heli_controller_node.kernel import S, U, step
+from heli_controller_node.law import OUT_F_HAT, OUT_S, OUT_U
 from heli_inverter_node.inverter import REFUSED, invert_clamp
 from heli_sim_node.actuators import applied_now
 from heli_sim_node.dynamics import rk4_steps
 from heli_sim_node.sensors import reading_into
 
-RUNNING, STOP_REFUSED, STOP_BAD_COMMAND, STOP_DIVERGED = 0, 1, 2, 3
-"""How :func:`fly_ticks` ended: all ticks flown, the inverter refused, a non-finite command, the vehicle diverged."""
+RUNNING, STOP_REFUSED, STOP_BAD_COMMAND, STOP_DIVERGED, STOP_LAW_FAULT = 0, 1, 2, 3, 4
+"""How :func:`fly_ticks` ended: all ticks flown, the inverter refused, a non-finite command, the
+vehicle diverged, the law raised (``fault[0]`` set) or gave a non-finite U."""
+U, S, F_HAT = OUT_U.start, OUT_S.start, OUT_F_HAT.start
 
 
 @njit(cache=True)
 def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
-              law, filter_state, transition, input_gain, theta, f_hat, e_centers, e_inv, edot_centers, edot_inv, xi, outputs,
+              law_step, law_params, law_state, outputs, fault,
               inv_params, limits, ua_log, u_log, fhat_log,
               plant_state, held_ua, step0, physics_hz, plant_params, wind_code, stop_distance, counters,
               extra, act, act_state, delay_buf, applied_log, sliding_log, measured_log, sensing, normals, bias, sigma, hold_every, delay_ticks, line, held):
@@ -41,8 +45,11 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         Row ``k * substeps`` holds the state at tick k; rows after it are filled here.
     ref_rows : ndarray, shape (n_ctrl, 10)
         The reference of every tick. ``loops_due`` (n_ctrl,) int: the loop bits of every tick.
-    law ... outputs
-        :func:`heli_controller_node.kernel.step`'s arguments after ``loops`` (the controller's arrays, updated in place).
+    law_step, law_params, law_state, outputs
+        The law's compiled step and its arrays (updated in place), :mod:`heli_controller_node.law`.
+    fault : ndarray, shape (1,)
+        Set non-zero by the caller's hook when the law's step raised (a first-class function
+        cannot propagate it): the flight stops at that tick.
     inv_params, limits
         :func:`heli_inverter_node.inverter.invert_clamp`'s model and limits (4, 2).
     ua_log, u_log : ndarray, shape (n_ctrl, 4); fhat_log : ndarray, shape (n_ctrl, 6)
@@ -67,7 +74,7 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
     Returns
     -------
     int
-        RUNNING, STOP_REFUSED, STOP_BAD_COMMAND or STOP_DIVERGED (after ``counters[0]`` ticks).
+        RUNNING, STOP_REFUSED, STOP_BAD_COMMAND, STOP_DIVERGED or STOP_LAW_FAULT (after ``counters[0]`` ticks).
     """
     meas = np.empty(12)
     sensed = np.empty(12)
@@ -86,9 +93,10 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
             measured_log[k, i] = sensed[i]
         measure(sensed, meas)
         loops = loops_due[k] | (first_loops if k == k0 else 0)
-        step(meas, ref_rows[k], loops, law, filter_state, transition, input_gain, theta, f_hat, e_centers, e_inv,
-             edot_centers, edot_inv, xi, outputs)
+        law_step(meas, ref_rows[k], loops, law_params, law_state, outputs)
         u = outputs[U:U + 4]
+        if fault[0] != 0.0:
+            return STOP_LAW_FAULT
         clamped = invert_clamp(u, inv_params, limits, ua_log[k])
         if clamped == REFUSED:
             return STOP_REFUSED
@@ -104,7 +112,7 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         for i in range(4):
             u_log[k, i] = u[i]
         for i in range(6):
-            fhat_log[k, i] = f_hat[i]
+            fhat_log[k, i] = outputs[F_HAT + i]
             sliding_log[k, i] = outputs[S + i]
         rows = extra if no_extra else extra[(k - k0) * substeps:(k - k0 + 1) * substeps]
         rk4_steps(plant_state, held_ua, substeps, step_k, physics_hz, plant_params, wind_code,

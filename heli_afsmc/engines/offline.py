@@ -15,19 +15,20 @@ the same tick written in Python.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from heli_afsmc.analysis.metrics import DIVERGENCE_M, ExitStatus, FlightRecord
-from heli_afsmc.engines.loop import RUNNING, STOP_BAD_COMMAND, STOP_REFUSED, fly_ticks
+from heli_afsmc.engines.loop import RUNNING, STOP_BAD_COMMAND, STOP_LAW_FAULT, STOP_REFUSED, fly_ticks
 from heli_common.params import NOMINAL
 from heli_common.scenario import Scenario
 from heli_common.signals import ATTITUDE, POSITION, STATE_SIZE, pack_references
 from heli_controller_node.config import ControllerConfig
-from heli_controller_node.kernel import ADAPT, APPROX, CONTROL, RESTART
-from heli_controller_node.sliding import SlidingController, make_controller
+from heli_controller_node.law import ADAPT, APPROX, CONTROL, OUT_U, RESTART, ControlLaw, LawError
+from heli_controller_node.registry import make_controller
 from heli_inverter_node.inverter import ActuatorLimits, Inverter
 from heli_sim_node.simulator import Simulator
 from trajectory_node.reference import Trajectory, make_trajectory
@@ -43,9 +44,10 @@ class OfflineResult:
     status: ExitStatus
     wall_time_s: float
     interrupt: KeyboardInterrupt | None = None  # Ctrl-C or SIGTERM stopped the flight here: the caller re-raises it
+    refusal: str | None = None  # one line naming the law and the tick, when a non-finite U stopped the flight
 
 
-def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverter, trajectory: Trajectory,
+def fly_offline(sim: Simulator, controller: ControlLaw, inverter: Inverter, trajectory: Trajectory,
                 duration_s: float, progress=None) -> OfflineResult:
     """Fly ``duration_s`` and return the physics-rate record and how the flight ended.
 
@@ -53,8 +55,10 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
     ----------
     sim : Simulator
         The plant, at its initial state; its rates set the loops' rates.
-    controller : SlidingController
-        Configured with the same rates.
+    controller : ControlLaw
+        Any registered law, configured with the same rates. One that raises stops the flight
+        with a :class:`~heli_controller_node.law.LawError` naming it and the tick; a non-finite U
+        is refused by the inverter (status INVERTER_REFUSED) and named in ``refusal``.
     inverter : Inverter
         U -> Ua with the actuator clamp.
     trajectory : Trajectory
@@ -83,7 +87,8 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
         | np.where(ticks % rates.adaptation_every == 0, ADAPT, 0)
     status = ExitStatus.COMPLETE
     counters = np.zeros(2, dtype=np.int64)  # ticks done, clamped actuator commands
-    args = controller.kernel_arguments()
+    law = (controller.compiled(), controller.law_params, controller.law_state, controller.outputs)
+    fault, raised = np.zeros(1), []
     first_loops = RESTART if controller.take_restart() else 0
     inv_params, limits = inverter.kernel_arguments()
     plant_state, held_ua, plant_params, wind_code = sim.kernel_arguments()
@@ -94,7 +99,14 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
                                                          sensors.held) if sensing else (NONE_12, NONE_12, 1, 0, np.zeros((1, 12)), NONE_12)
     no_rows = np.empty((0, 3))
     start = time.perf_counter()
-    interrupt = None
+    interrupt = refusal = None
+    hook = sys.unraisablehook
+
+    def law_raised(unraisable) -> None:  # the law's step raised inside the compiled loop
+        fault[0] = 1.0
+        raised.append(unraisable.exc_value)
+
+    sys.unraisablehook = law_raised
     try:
         # One compiled call per simulated second: the progress callback (and Ctrl-C) runs between them.
         for k0 in range(0, n_ctrl, rates.control_hz):
@@ -104,7 +116,7 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
                 turbulence_log[k0:k1] = extra[::substeps]
             normals = sensors.normals(k0, k1) if sensing else no_rows
             before = int(counters[0])
-            stop = fly_ticks(k0, k1, first_loops if k0 == 0 else 0, states, substeps, ref_rows, loops_due, *args,
+            stop = fly_ticks(k0, k1, first_loops if k0 == 0 else 0, states, substeps, ref_rows, loops_due, *law, fault,
                              inv_params, limits, ua_log, u_log, fhat_log, plant_state, held_ua, sim.step_index, rates.physics_hz,
                              plant_params, wind_code, STOP_DISTANCE_M, counters,
                              extra, act, act_state, delay_buf, applied_log, sliding_log, measured_log,
@@ -112,6 +124,13 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
             sim.step_index += (int(counters[0]) - before) * substeps
             if sensing:
                 sensors.tick = int(counters[0]) - 1
+            k = int(counters[0])
+            if stop == STOP_LAW_FAULT:
+                raise LawError(f"controller {controller.name}: raised {type(raised[0]).__name__}: {raised[0]} at tick {k} "
+                               f"(t = {k / rates.control_hz:g} s)")
+            u = controller.outputs[OUT_U]
+            if stop == STOP_REFUSED and not np.all(np.isfinite(u)):
+                refusal = f"controller {controller.name}: non-finite U {u.tolist()} at tick {k} (t = {k / rates.control_hz:g} s)"
             if stop == STOP_BAD_COMMAND:
                 raise ValueError(f"actuator command must be 4 finite values, got {ua_log[int(counters[0])].tolist()!r}")
             if stop != RUNNING:
@@ -121,6 +140,8 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
                 progress(k1 / rates.control_hz, time.perf_counter() - start)
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM between two simulated seconds: the record keeps the ticks flown
         interrupt, status = exc, ExitStatus.INTERRUPTED
+    finally:
+        sys.unraisablehook = hook
     ticks_done, clamps = int(counters[0]), int(counters[1])
     wall = time.perf_counter() - start
     n_phys = ticks_done * substeps + 1
@@ -133,11 +154,11 @@ def fly_offline(sim: Simulator, controller: SlidingController, inverter: Inverte
         sliding=sliding_log[:ticks_done].copy(), measured=measured_log[:ticks_done].copy(),
         turbulence=turbulence_log[:ticks_done].copy() if sim.turbulence is not None else None,
     )
-    return OfflineResult(rec, status, wall, interrupt)
+    return OfflineResult(rec, status, wall, interrupt, refusal)
 
 
 def fly_scenario(scenario: Scenario, config: ControllerConfig, controller_name: str | None = None, progress=None,
-                 controller: SlidingController | None = None, limits: ActuatorLimits | None = None) -> OfflineResult:
+                 controller: ControlLaw | None = None, limits: ActuatorLimits | None = None) -> OfflineResult:
     """Build the plant, controller (or take ``controller``), inverter and trajectory of ``scenario`` and fly them.
 
     The controller and the inverter use the nominal Table 2 model; ``limits`` default to the

@@ -146,8 +146,8 @@ def control(meas, ref, params, filter_state, transition, input_gain, f_hat, outp
             v[i] = params[C + i] * outputs[ED + i] + params[C_I + i] * outputs[E + i] + params[K + i] * s + params[ETA + i] * sw - f_hat[i]
         else:
             v[i] = params[C + i] * outputs[ED + i] + params[K + i] * s + params[ETA + i] * sw - f_hat[i]
-    tm, phi_c, theta_c, _, _ = thrust_and_attitude(meas, ref[9], ref[6] + v[0], ref[7] + v[1], ref[8] + v[2],
-                                                   params[MASS], params[GRAV], params[TAN_TILT])
+    tm, phi_c, theta_c, limited, floored = thrust_and_attitude(meas, ref[9], ref[6] + v[0], ref[7] + v[1], ref[8] + v[2],
+                                                               params[MASS], params[GRAV], params[TAN_TILT])
     a1, a2, a3 = body_acceleration(meas, outputs[GDOT], outputs[GDOT + 1],
                                    filter_state[2, 0] + v[3], filter_state[2, 1] + v[4], filter_state[2, 2] + v[5])
     q1, q2, q3 = body_torques(meas, a1, a2, a3, params[IXX], params[IYY], params[IZZ], params[IXZ])
@@ -160,6 +160,7 @@ def control(meas, ref, params, filter_state, transition, input_gain, f_hat, outp
     outputs[CMD + 1] = theta_c
     outputs[CMD + 2] = filter_state[0, 2] + wrap_angle(ref[9] - filter_state[0, 2])
     filter_advance(transition, input_gain, filter_state, outputs[CMD:CMD + 3])
+    return limited, floored
 
 
 @njit(cache=True)
@@ -181,7 +182,8 @@ def step(meas, ref, loops, params, state, outputs):
     is ``theta <- Proj(theta - dt gain S xi)`` with the box projection ``|theta| <= theta_max``
     (ERRATA 6); the approximation is ``f_hat = theta^T xi`` per channel (3.40). Both only run
     when ``params[FUZZY]`` is 1 (AFSMC); otherwise ``f_hat`` stays zero. With ``params[INTEGRAL]``
-    1 (ISMC) the integral of e advances by one control period after the control loop.
+    1 (ISMC) the integral of e advances by one control period after the control loop, except on
+    x, y while the tilt limit cuts the desired force and on z while it is at its floor (anti-windup).
 
     Robust modifications of the adaptive law, each off at 0 (then the update is the paper's
     law above, operation for operation):
@@ -244,10 +246,12 @@ def step(meas, ref, loops, params, state, outputs):
                     acc += theta[ch, r] * xi[ch, r]
                 f_hat[ch] = acc
     if loops & CONTROL:
-        control(meas, ref, params, filter_state, transition, input_gain, f_hat, outputs)
+        limited, floored = control(meas, ref, params, filter_state, transition, input_gain, f_hat, outputs)
         if params[INTEGRAL] != 0.0:
             dt = params[DT_CONTROL]
             for i in range(6):
+                if (i < 2 and limited) or (i == 2 and floored):
+                    continue  # anti-windup: no integration into a force the tilt limit or the floor cuts
                 z[i] = z[i] + dt * outputs[E + i]
     for i in range(6):
         outputs[F_HAT + i] = f_hat[i]

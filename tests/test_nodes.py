@@ -29,7 +29,7 @@ def test_controller_rejects_invalid_parameters_and_keeps_the_old_ones(ctx):
         before = node.get_parameter("smc.eta_position").value
         for name, value, why in [
             ("smc.eta_position", [-1.0, 1.0, 1.0], "outside"),
-            ("controller", "pid", "not one of"),
+            ("controller", "lqr", "not one of"),
             ("shared.c_position", [1.0, 1.0], "3 values"),
             ("afsmc.gain_position", -5.0, ""),
         ]:

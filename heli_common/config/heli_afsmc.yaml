@@ -34,7 +34,7 @@
 
 heli_controller_node:
   ros__parameters:
-    controller: afsmc            # afsmc | smc
+    controller: afsmc            # a registered law: afsmc | smc | ismc | one a package registers (README "Controllers")
     shared:
       c_position: [1.5, 1.5, 1.5]      # sliding-surface slope c of S = e_dot + c e, 1/s
       k_position: [2.0, 2.0, 2.0]      # linear reaching gain k (k S beside eta sign S), 1/s
@@ -64,6 +64,13 @@ heli_controller_node:
       # Windup guard, off (the paper's law): hold a channel's weights while |S| is beyond the edge of
       # its fuzzy domain, max|e_dot centre| + c max|e centre| (sliding.AFSMC). On in config/servo.yaml.
       freeze_outside_domain: false
+    ismc:                              # integral SMC: S = e_dot + c e + c_i int(e), int(e) started so that S(0) = 0
+      eta_position: [10.4, 6.3, 12.2]  # m/s^2: >= 1.1 (B + D), B of r = f - f_nominal (the bound procedure, as SMC)
+      eta_attitude: [20.5, 14.1, 7.8]  # rad/s^2: >= 1.1 B
+      boundary_layer: 0.0              # as SMC's: 0: sign(S); > 0: sat(S / boundary_layer)
+      c_i_position: [0.5625, 0.5625, 0.5625]  # 1/s^2, rule c_i = c^2 / 4 (c = shared.c_position 1.5): on S = 0,
+                                       # e_dd + c e_dot + c_i e = 0 is critically damped, double pole at -c/2
+      c_i_attitude: [56.25, 56.25, 25.0]      # 1/s^2, the same rule on shared.c_attitude [15, 15, 10]
     fuzzy:                             # 5 Gaussian sets per input, 25 rules per channel
       position_e_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]        # m
       position_e_sigma: 0.25

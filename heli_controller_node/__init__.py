@@ -3,7 +3,7 @@
 Interface: :mod:`.law` (the protocol every law implements), :mod:`.registry` (the laws by name:
 the built-in ones below and third-party ones under the entry point group
 ``heli_afsmc.controllers``). Laws: :mod:`.smc`, :mod:`.afsmc`, :mod:`.ismc` (the sliding-mode
-family of :mod:`.sliding`, compiled in :mod:`.kernel`); all end in the nominal
+family of :mod:`.sliding`, compiled in :mod:`.kernel`), :mod:`.pid`; all end in the nominal
 inversion of :mod:`.inversion`. Parts: :mod:`.config` (shared gains, rates), :mod:`.fuzzy`
 (3.38-3.40), :mod:`.command_filter`; node: :mod:`.node`.
 """
@@ -14,6 +14,7 @@ BUILTIN_LAWS: dict[str, str] = {
     "afsmc": "heli_controller_node.afsmc:AFSMC",
     "smc": "heli_controller_node.smc:SMC",
     "ismc": "heli_controller_node.ismc:ISMC",
+    "pid": "heli_controller_node.pid:CascadedPID",
 }
 """The laws this package implements, name -> ``module:class``."""
 ENTRY_POINT_GROUP = "heli_afsmc.controllers"

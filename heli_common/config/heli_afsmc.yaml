@@ -34,7 +34,7 @@
 
 heli_controller_node:
   ros__parameters:
-    controller: afsmc            # a registered law: afsmc | smc | ismc | one a package registers (README "Controllers")
+    controller: afsmc            # a registered law: afsmc | smc | ismc | pid | one a package registers (README "Controllers")
     shared:
       c_position: [1.5, 1.5, 1.5]      # sliding-surface slope c of S = e_dot + c e, 1/s
       k_position: [2.0, 2.0, 2.0]      # linear reaching gain k (k S beside eta sign S), 1/s
@@ -71,6 +71,20 @@ heli_controller_node:
       c_i_position: [0.5625, 0.5625, 0.5625]  # 1/s^2, rule c_i = c^2 / 4 (c = shared.c_position 1.5): on S = 0,
                                        # e_dd + c e_dot + c_i e = 0 is critically damped, double pole at -c/2
       c_i_attitude: [56.25, 56.25, 25.0]      # 1/s^2, the same rule on shared.c_attitude [15, 15, 10]
+    pid:                               # cascaded PID, ArduPilot-like (heli_controller_node/pid.py). Rule: the nominal
+      # inversion makes each loop an integrator (m V_dot = F, J omega_dot = Q - omega x J omega, Table 2's m and J),
+      # so a P gain is that loop's bandwidth w (rad/s); each inner loop is at least 3x its outer loop; the outer
+      # loops take the sliding laws' shared slopes; a PI's zero sits a decade below its bandwidth (ki = w^2 / 10);
+      # D = 0 (an integrator plant needs none, the feed-forwards carry the derivatives).
+      kp_position: [1.5, 1.5, 1.5]     # w_pos = shared.c_position 1.5 rad/s
+      kp_velocity: [4.5, 4.5, 4.5]     # w_vel = 3 w_pos
+      ki_velocity: [2.025, 2.025, 2.025]  # w_vel^2 / 10
+      imax_velocity: [3.43, 3.43, 1.96]   # m/s^2: x, y half the acceleration the tilt limit allows, g tan(35 deg) / 2;
+                                       # z 0.2 g. Anti-windup beside the bound: x, y hold while tilt limited, z while floored
+      kp_angle: [15.0, 15.0, 10.0]     # w_ang = shared.c_attitude [15, 15, 10] rad/s (>= 3 w_vel = 13.5)
+      kp_rate: [45.0, 45.0, 30.0]      # w_rate = 3 w_ang
+      ki_rate: [202.5, 202.5, 90.0]    # w_rate^2 / 10
+      imax_rate: [45.0, 45.0, 30.0]    # rad/s^2: w_rate x 1 rad/s, the correction of a 1 rad/s rate error
     fuzzy:                             # 5 Gaussian sets per input, 25 rules per channel
       position_e_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]        # m
       position_e_sigma: 0.25

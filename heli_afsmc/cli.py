@@ -260,7 +260,7 @@ def _offline_adaptation(scenario_dict: dict | None, params) -> dict:
 
 
 def compare(args) -> dict:
-    """Fly SMC and AFSMC in parallel (one process each, own ROS domain), then report from the bags."""
+    """Fly every registered law in parallel (one process each, own ROS domain), then report from the bags."""
     import os
     import subprocess
 
@@ -276,8 +276,8 @@ def compare(args) -> dict:
     out = _prepare_out(Path(args.out))
     _check_resources(scenario, args.engine, out)
     base = domain_id()
-    procs, files = [], {}
-    for i, name in enumerate(("smc", "afsmc")):
+    procs, files, laws = [], {}, law_names()
+    for i, name in enumerate(laws):
         cmd = [sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", args.engine, "--controller", name,
                "--out", str(out / name), "--progress-file", str(out / f".{name}.progress")]
         if args.engine == "offline":
@@ -300,19 +300,19 @@ def compare(args) -> dict:
             p.wait()
     for f in files.values():
         f.unlink(missing_ok=True)
-    failed = [n for n, p in zip(("smc", "afsmc"), procs) if p.returncode != 0]
+    failed = [n for n, p in zip(laws, procs) if p.returncode != 0]
     if failed:
         raise CliError(f"flight(s) failed: {', '.join(failed)}")
-    return report(out, args.engine, args.params)
+    return report(out, args.engine, args.params, laws)
 
 
-def report(out: Path, engine: str, params: Path | None = None) -> dict:
-    """comparison.md (and the figures, from the bags) for out/smc and out/afsmc."""
+def report(out: Path, engine: str, params: Path | None = None, laws: tuple[str, ...] | None = None) -> dict:
+    """comparison.md (and the figures, from the bags) for out/<law> of every law flown (default: every registered law)."""
     from heli_afsmc.bag import load_flight, metrics_from_bag
     from heli_afsmc.report import write_comparison
 
     metrics, records = {}, {}
-    for name in ("smc", "afsmc"):
+    for name in laws or law_names():
         bag, m = out / name / "flight.mcap", json.loads((out / name / "metrics.json").read_text())
         if engine != "offline" or bag.exists():
             loaded = load_flight(bag)
@@ -320,7 +320,8 @@ def report(out: Path, engine: str, params: Path | None = None) -> dict:
             if engine != "offline":  # recomputed from the bag, as `heli-afsmc metrics BAG` does
                 m = metrics_from_bag(bag, loaded) | {"wall_time_s": m.get("wall_time_s")}
         metrics[name] = m
-    adaptation = metrics["afsmc"].get("adaptation") or _offline_adaptation(metrics["afsmc"].get("scenario"), params)
+    afsmc = metrics.get("afsmc")
+    adaptation = afsmc and (afsmc.get("adaptation") or _offline_adaptation(afsmc.get("scenario"), params))
     write_comparison(metrics, out, adaptation)
     if records:
         from heli_afsmc.figures import plot_all

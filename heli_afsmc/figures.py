@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from heli_afsmc.analysis.metrics import ACTUATORS, FlightRecord, error_norm  # noqa: E402
 
-COLORS = {"smc": "tab:red", "afsmc": "tab:blue"}
+COLORS = {"smc": "tab:red", "afsmc": "tab:blue", "ismc": "tab:orange", "pid": "tab:green"}
 CYCLE = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
 FORMATS = ("png", "pdf", "svg")
 _COLOR_OF: dict[str, str] = {}
@@ -45,7 +45,7 @@ def _stride(points: np.ndarray) -> np.ndarray:
 
 
 def _label(name: str) -> str:
-    return {"smc": "SMC", "afsmc": "AFSMC"}.get(name, name)
+    return {"smc": "SMC", "afsmc": "AFSMC", "ismc": "ISMC", "pid": "PID"}.get(name, name)
 
 
 def _color(name: str) -> str:

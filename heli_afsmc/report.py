@@ -145,15 +145,22 @@ def _what_is_reproduced(s: dict, a: dict, adaptation: dict | None) -> list[str]:
     return lines
 
 
+def _law_label(name: str) -> str:
+    """A law's name as the tables print it (the built-in ones in capitals, as the paper writes SMC and AFSMC)."""
+    from heli_controller_node import BUILTIN_LAWS
+
+    return {"pid": "PID"}.get(name, name.upper() if name in BUILTIN_LAWS else name)
+
+
 def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None, sections: Sequence[str] = ()) -> str:
-    """The report from both controllers' metrics.json; ``adaptation`` is AFSMC's
+    """The report from every flown law's metrics.json (``metrics`` by law name, in registry order); ``adaptation`` is AFSMC's
     :func:`~heli_afsmc.analysis.metrics.adaptation_metrics` when its metrics lack them (bags do
     not carry f_hat); ``sections`` (markdown) are appended before the definitions, e.g. the
     actuator study's :func:`study_section`."""
     s, a = metrics.get("smc", {}), metrics.get("afsmc", {})
     scenario = (s or a).get("scenario") or {}
     paper = is_papers_scenario(scenario)
-    lines = [f"# SMC vs AFSMC: {scenario_summary(scenario)}", ""]
+    lines = [f"# {' vs '.join(_law_label(n) for n in metrics)}: {scenario_summary(scenario)}", ""]
     eng = {m.get("engine") for m in metrics.values()}
     sim = {m.get("sim_time_s") for m in metrics.values()}
     bags = all(m.get("bag") for m in metrics.values())
@@ -166,28 +173,28 @@ def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None
                   "shown beside these.", "", "## Whole flight", ""]
     lines += ["| controller | source | MSE (m^2) | MAE (m) | IAE paper (sum over 1 ms) | IAE (m s) | rise time (s) | max overshoot |",
               "|---|---|---|---|---|---|---|---|"]
-    for name, m in (("smc", s), ("afsmc", a)):
-        p = PAPER[name]
-        label = name.upper()
-        if paper:
+    for name, m in metrics.items():
+        p = PAPER.get(name)
+        label = _law_label(name)
+        if paper and p:
             lines.append(f"| {label} | paper | {p['mse']} | {p['mae']} | {p['iae']} | - | {p['rise']} | {p['overshoot']} % |")
         if m:
             lines.append(f"| {label} | measured | {_f(m['mse_m2'])} | {_f(m['mae_m'])} | {_f(m['iae_paper'], '{:.0f}')} | "
                          f"{_f(m['iae_m_s'])} | {_f(m['rise_time_s'])} | {_f(m['overshoot_pct'], '{:.2f}')} % |")
     lines += ["", "## After the transient (t >= 15 s)", "", "| controller | MAE (m) | max error (m) | diverged |", "|---|---|---|---|"]
-    for name, m in (("smc", s), ("afsmc", a)):
+    for name, m in metrics.items():
         if m:
-            lines.append(f"| {name.upper()} | {_f(m['mae_after_15s_m'])} | {_f(m['max_error_after_15s_m'])} | {m['diverged']} |")
+            lines.append(f"| {_law_label(name)} | {_f(m['mae_after_15s_m'])} | {_f(m['max_error_after_15s_m'])} | {m['diverged']} |")
     lines += ["", "## Chattering (t >= 15 s)", "",
               "| controller | measure | theta_m | theta_t | a_s | b_s | sum |", "|---|---|---|---|---|---|---|"]
-    for name, m in (("smc", s), ("afsmc", a)):
+    for name, m in metrics.items():
         if not m:
             continue
         for key, unit in (("tv_per_s", "rad/s"), ("hf_rms", "rad")):
             c = m["chattering"][key]
             vals = [c[k] for k in ACTUATOR_NAMES]
             total = sum(v for v in vals if v is not None)
-            lines.append(f"| {name.upper()} | {key} ({unit}) | " + " | ".join(_f(v) for v in vals) + f" | {_f(total)} |")
+            lines.append(f"| {_law_label(name)} | {key} ({unit}) | " + " | ".join(_f(v) for v in vals) + f" | {_f(total)} |")
     lines += _chattering_in_units(s, a)
     lines += _what_is_reproduced(s, a, adaptation or a.get("adaptation"))
     for section in sections:

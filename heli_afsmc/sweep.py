@@ -186,8 +186,11 @@ def _dimension(path: Any, d: Any) -> Dimension:
 
 
 def _controllers(raw: Any, where: Path) -> tuple[tuple[ControllerEntry, ...], list]:
-    from heli_controller_node.config import CONTROLLERS, ControllerConfig
+    from heli_controller_node import law_names
+    from heli_controller_node.config import ControllerConfig
     from heli_inverter_node.config import load_limits
+
+    laws = law_names()
 
     if not isinstance(raw, list) or not raw:
         raise SpecError("SPEC key 'controllers': expected a non-empty list, e.g. [{name: smc}, {name: afsmc}]")
@@ -202,8 +205,8 @@ def _controllers(raw: Any, where: Path) -> tuple[tuple[ControllerEntry, ...], li
         if bad:
             raise SpecError(f"SPEC key '{key}.{bad[0]}': unknown; known: {', '.join(CONTROLLER_KEYS)}")
         name = c.get("name")
-        if name not in CONTROLLERS:
-            raise SpecError(f"SPEC key '{key}.name': expected one of {', '.join(CONTROLLERS)}, got {name!r}")
+        if name not in laws:
+            raise SpecError(f"SPEC key '{key}.name': expected one of {', '.join(laws)}, got {name!r}")
         label = c.get("label", name)
         if not isinstance(label, str) or not label or label in labels:
             raise SpecError(f"SPEC key '{key}.label': expected a label no other controller has, got {label!r}")
@@ -471,14 +474,15 @@ def engine_error_row(task: FlightTask, exc: BaseException) -> dict[str, Any]:
 
 def warm_up() -> float:
     """Import the flight code and compile or load from numba's cache every kernel a flight calls
-    (0.05 s flights of both laws); seconds taken, imports included."""
+    (0.05 s flights of every registered law); seconds taken, imports included."""
     start = time.perf_counter()
     from heli_afsmc.analysis.metrics import compute_metrics
     from heli_afsmc.engines.offline import fly_scenario
+    from heli_controller_node import law_names
     from heli_controller_node.config import ControllerConfig
 
     config = ControllerConfig.from_file(None)
-    for name in ("smc", "afsmc"):
+    for name in law_names():
         compute_metrics(fly_scenario(Scenario(duration_s=0.05), config, name).record)
     provenance()
     return time.perf_counter() - start

@@ -147,7 +147,6 @@ def ranked_dimensions(rho: Mapping[str, Mapping[str, float]]) -> list[str]:
 
 def sweep_markdown(rows: Sequence[Mapping[str, Any]], spec, run=None) -> str:
     labels = [c.label for c in spec.controllers]
-    names = {c.label: c.name for c in spec.controllers}
     summary = controller_summary(rows, labels)
     success_rule = "status ok" + "".join(f" and {k} <= {v:g}" for k, v in spec.success.items())
     lines = [f"# Monte Carlo sweep: {spec.source}", "",
@@ -181,12 +180,12 @@ def sweep_markdown(rows: Sequence[Mapping[str, Any]], spec, run=None) -> str:
             for k in keys:
                 med, p90, mx = _stats(_values(ok, k))
                 lines.append(f"| {label} | {k.rsplit('.', 1)[1]} | {_g(med)} | {_g(p90)} | {_g(mx)} |")
-    pairs = [(a, b) for a in labels if names[a] == "afsmc" for b in labels if names[b] == "smc"]
+    pairs = [(a, b) for i, a in enumerate(labels) for b in labels[i + 1:]]
     if pairs:
-        lines += ["", "## Paired: AFSMC against SMC on the same samples", "",
-                  "A win: AFSMC succeeds where SMC fails, or both succeed and AFSMC's mae_after_15s_m is lower (losses mirrored; "
+        lines += ["", "## Paired: each law against each other on the same samples", "",
+                  "A win for A: A succeeds where B fails, or both succeed and A's mae_after_15s_m is lower (losses mirrored; "
                   "both failing or equal errors: a tie). Win rate = wins / (wins + losses).", "",
-                  "| AFSMC | SMC | wins | losses | ties | win rate (Wilson 95 %) |", "|---|---|---|---|---|---|"]
+                  "| A | B | wins of A | losses of A | ties | win rate of A (Wilson 95 %) |", "|---|---|---|---|---|---|"]
         for a, b in pairs:
             p = paired(rows, a, b)
             lo, hi = p["wilson"]

@@ -49,6 +49,17 @@ def test_graph_equals_offline(graph_flights):
     assert not mg["diverged"]
 
 
+@pytest.mark.parametrize("name, offset", [("smc", 52), ("ismc", 53), ("pid", 54)])
+def test_graph_equals_offline_for_every_law(name, offset, tmp_path):
+    # AFSMC above; every other built-in law through the same interface, bit for bit.
+    import os
+
+    g = fly_graph(SHORT, name, tmp_path, domain_id=(int(os.environ["ROS_DOMAIN_ID"]) + offset) % 100 + 1)
+    off = fly_scenario(SHORT, ControllerConfig.from_file(), name)
+    np.testing.assert_array_equal(g.record.position, off.record.position[::SHORT.rates.substeps])
+    np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+
+
 def test_two_graph_runs_give_identical_payloads(graph_flights):
     a, b = (_raw(g.bag_path) for g in graph_flights)
     assert set(a) == set(topics.BAG_TYPES)

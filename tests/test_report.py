@@ -8,6 +8,7 @@ import pytest
 
 from heli_afsmc.cli import main
 from heli_afsmc.progress import Progress
+from heli_controller_node import law_names
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +20,7 @@ def compared(tmp_path_factory):
 
 def test_comparison_agrees_with_metrics_recomputed_from_the_bags(compared, capsys):
     md = (compared / "comparison.md").read_text()
-    for name in ("smc", "afsmc"):
+    for name in law_names():
         capsys.readouterr()
         assert main(["metrics", str(compared / name / "flight.mcap")]) == 0
         again = json.loads(capsys.readouterr().out)

@@ -125,3 +125,9 @@ def test_a_non_finite_u_is_refused_naming_the_law_and_the_tick():
 def test_a_law_of_the_wrong_layout_is_refused_before_it_flies():
     with pytest.raises(LawError, match=r"^controller short: outputs must be a contiguous float64 vector of >= 16 values, got \(3,\)"):
         _fly(Short)
+
+
+def test_the_readme_example_is_the_package_the_tests_install():
+    readme = (Path(__file__).parent.parent / "README.md").read_text()
+    assert (EXAMPLE / "heli_pd_example" / "__init__.py").read_text() in readme
+    assert 'pd = "heli_pd_example:PD"' in (EXAMPLE / "pyproject.toml").read_text()

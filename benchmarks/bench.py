@@ -21,6 +21,7 @@ import yaml
 
 from heli_common.ros import topics
 from heli_common.ros.rosenv import apply_network_defaults, domain_id
+from heli_controller_node import BUILTIN_LAWS
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -53,8 +54,8 @@ def _controller_steps(controller: str) -> dict:
     from heli_common.scenario import Scenario
     from heli_common.signals import measure, pack_references
     from heli_controller_node.config import ControllerConfig
-    from heli_controller_node.kernel import ADAPT, APPROX, CONTROL
-    from heli_controller_node.sliding import make_controller
+    from heli_controller_node.law import ADAPT, APPROX, CONTROL
+    from heli_controller_node.registry import make_controller
     from trajectory_node.reference import make_trajectory
 
     scenario, config = Scenario(duration_s=20.0), ControllerConfig.from_file()
@@ -79,7 +80,7 @@ def _graph(controller: str, duration: float, split: bool, executor: str = "singl
     from heli_afsmc.engines.graph import fly_graph
     from heli_bag_recorder.node import HeliBagRecorder
     from heli_common.scenario import Scenario
-    from heli_controller_node.sliding import SlidingController
+    from heli_controller_node.law import ControlLaw
     from heli_inverter_node.inverter import Inverter
     from heli_sim_node.simulator import Simulator
 
@@ -101,7 +102,7 @@ def _graph(controller: str, duration: float, split: bool, executor: str = "singl
 
     if split:
         wrap(Simulator, "advance", "physics")
-        wrap(SlidingController, "step", "controller")
+        wrap(ControlLaw, "step", "controller")
         wrap(Inverter, "__call__", "inverter")
         wrap(HeliBagRecorder, "_on_raw", "recording")
     with tempfile.TemporaryDirectory() as d:
@@ -595,8 +596,8 @@ def main() -> int:
     apply_network_defaults()
     results: dict = {"machine": _machine()}
     steps = [
-        ("offline_afsmc", "offline", ("afsmc", "120")), ("offline_smc", "offline", ("smc", "120")),
-        ("steps_afsmc", "steps", ("afsmc",)), ("steps_smc", "steps", ("smc",)),
+        *((f"offline_{law}", "offline", (law, "120")) for law in BUILTIN_LAWS),
+        *((f"steps_{law}", "steps", (law,)) for law in BUILTIN_LAWS),
         ("floor_events_raw", "floor", ("events", "raw")), ("floor_events_msg", "floor", ("events", "msg")),
         ("floor_single_raw", "floor", ("single", "raw")),
         ("pattern_events", "pattern", ("events",)), ("pattern_single", "pattern", ("single",)),
@@ -651,7 +652,7 @@ def report(r: dict) -> str:
         "(peak RSS is that process's).", "",
         "| what | wall (s) | sim s per wall s | peak RSS (MB) |", "|---|---|---|---|",
     ]
-    for key, label in (("offline_afsmc", "offline engine, AFSMC, 120 s"), ("offline_smc", "offline engine, SMC, 120 s"),
+    for key, label in (*((f"offline_{law}", f"offline engine, {law.upper()}, 120 s") for law in BUILTIN_LAWS),
                        ("graph_afsmc", "in-process graph (EventsExecutor, the default), AFSMC, 120 s"),
                        ("graph_smc", "in-process graph (EventsExecutor), SMC, 120 s"),
                        ("graph_single_afsmc", "in-process graph, SingleThreadedExecutor, AFSMC, 120 s"),
@@ -669,7 +670,7 @@ def report(r: dict) -> str:
               + ", ".join(f"{v:.0f}" for v in (r["graph_afsmc"].get("memory") or {}).get("rss_tenths_mb", [])) + " MB.",
               "", "## Controller step (one call of the control loop, with the adaptation and approximation loops when due)", "",
               "| controller | median (us) | p99 (us) |", "|---|---|---|"]
-    for key, label in (("steps_smc", "SMC"), ("steps_afsmc", "AFSMC")):
+    for key, label in ((f"steps_{law}", law.upper()) for law in BUILTIN_LAWS):
         lines.append(f"| {label} | {r[key]['median_us']:.1f} | {r[key]['p99_us']:.1f} |")
     lines += ["", "## Messaging floor (same executor, same run)", "",
               "A bare publish -> callback -> publish -> callback round trip between two nodes (WrenchStamped, the graph's "

@@ -105,6 +105,15 @@ def filter_advance(transition, input_gain, x, command):
 
 
 @njit(cache=True)
+def filter_at_rest(x, meas):
+    """The command filter's state (3, 3) at rest on the measured attitude (a law's first tick)."""
+    for j in range(3):
+        x[0, j] = meas[6 + j]
+        x[1, j] = 0.0
+        x[2, j] = 0.0
+
+
+@njit(cache=True)
 def errors(meas, ref, params, filter_state, z, outputs):
     """Tracking errors ``e = x_d - x`` (3.31), ``e_dot``, surfaces ``S = e_dot + c e`` (3.32)
     (``+ c_i z`` with the integral ``z`` of e, for ISMC) and the measured Euler rates
@@ -207,10 +216,7 @@ def step(meas, ref, loops, params, state, outputs):
     theta = state[THETA:THETA + 6 * rules].reshape(6, rules)
     xi = state[THETA + 6 * rules:THETA + 12 * rules].reshape(6, rules)
     if loops & RESTART:
-        for j in range(3):
-            filter_state[0, j] = meas[6 + j]
-            filter_state[1, j] = 0.0
-            filter_state[2, j] = 0.0
+        filter_at_rest(filter_state, meas)
         for i in range(6):
             z[i] = 0.0
     errors(meas, ref, params, filter_state, z, outputs)

@@ -33,7 +33,7 @@ from numba import njit
 from heli_controller_node.command_filter import CommandFilter
 from heli_controller_node.config import vector_spec
 from heli_controller_node.inversion import body_acceleration, body_rates_from_euler, body_torques, euler_rates, thrust_and_attitude, wrap_angle
-from heli_controller_node.kernel import filter_advance
+from heli_controller_node.kernel import filter_advance, filter_at_rest
 from heli_controller_node.law import CONTROL, HEAD_SIZE, RESTART, ControlLaw
 
 # Offsets into ``params``.
@@ -59,10 +59,7 @@ def step(meas, ref, loops, params, state, outputs):
     """One tick of the cascade (module doc); the step of :mod:`.law`."""
     filt = state[FILTER:FILTER + 9].reshape(3, 3)
     if loops & RESTART:
-        for j in range(3):
-            filt[0, j] = meas[6 + j]
-            filt[1, j] = 0.0
-            filt[2, j] = 0.0
+        filter_at_rest(filt, meas)
         for i in range(6):
             state[I_VEL + i] = 0.0
     if not loops & CONTROL:

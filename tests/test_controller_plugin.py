@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -26,10 +27,13 @@ SHORT = Scenario(duration_s=3.0)
 
 
 @pytest.fixture(scope="module")
-def pd_installed():
-    """The example package installed into this venv for this module's tests, then removed (other tests see the built-in laws only)."""
+def pd_installed(tmp_path_factory):
+    """The example package installed into this venv for this module's tests, then removed (other tests see the built-in laws only).
+    Built from a copy, so that the build leaves nothing in the source tree."""
     pip = [sys.executable, "-m", "pip", "-q", "--disable-pip-version-check"]
-    subprocess.run(pip + ["install", "--no-deps", "--no-build-isolation", "--no-cache-dir", str(EXAMPLE)], check=True,
+    source = tmp_path_factory.mktemp("example") / "example_law"
+    shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
+    subprocess.run(pip + ["install", "--no-deps", "--no-build-isolation", "--no-cache-dir", str(source)], check=True,
                    capture_output=True)
     try:
         yield

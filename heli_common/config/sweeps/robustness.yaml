@@ -31,6 +31,8 @@ dimensions:
   initial_position.1: {uniform: [-3.5, 3.5]}
   initial_position.2: {uniform: [-0.5, 0.5]}
   initial_yaw: {uniform: [-0.3, 0.3]}
-controllers:
+controllers:                     # every built-in law (the report pairs each against each other)
   - {name: smc}
   - {name: afsmc}
+  - {name: ismc}
+  - {name: pid}

@@ -217,7 +217,7 @@ BAD_SPECS = [
     ({"dimensions": {"wind": {"choice": ["paper", "gale"]}}}, "'wind'"),
     ({"dimensions": {"actuators.delay_s": {"uniform": [0, 0.01]}}}, "'actuators.delay_s'"),  # only with profile servo
     ({"dimensions": {"duration_s": {"grid": [16.0, 20.0]}}}, "'samples'"),  # 3 samples over 2 grid cells
-    ({"controllers": [{"name": "pid"}]}, "controllers[0].name"),
+    ({"controllers": [{"name": "lqr"}]}, "controllers[0].name"),
     ({"controllers": [{"name": "smc"}, {"name": "smc"}]}, "controllers[1].label"),
     ({"controllers": [{"name": "smc", "overrides": {"smc.eta_position": [1.0, -1.0, 1.0]}}]}, "smc.eta_position"),
     ({"controllers": [{"name": "smc", "params": "missing.yaml"}]}, "controllers[0]"),

@@ -3,9 +3,11 @@
 Sub-commands: ``fly`` (one flight, any engine), ``compare`` (SMC and AFSMC side by side, with
 comparison.md and the figures), ``sweep SPEC`` (a Monte Carlo
 study on Dask), ``metrics BAG`` (metrics.json from a bag alone), ``plot BAG...``
-(Figs 6-9 from bags), ``export BAG`` (one CSV or Parquet table per topic), ``recover BAG``, ``study actuators`` (the paper's flight on servo actuators),
+(Figs 6-9 from bags), ``export BAG`` (one CSV or Parquet table per topic), ``recover BAG``,
+``study actuators|robustness|front`` (servo actuators; turbulence and noise; each controller over
+switching-gain scales and an ensemble of plants),
 ``bounds`` (the model-mismatch bounds behind the switching gains), and the ros2-CLI jobs: ``up``
-(start the graph), ``param get|set|describe``, ``graph``.
+(start the graph), ``param get|set|describe|list|dump|load``, ``graph``, ``bag info|echo|hz|play``.
 Run ``heli-afsmc COMMAND --help`` for each one's options.
 """
 
@@ -17,10 +19,11 @@ import math
 import signal
 import sys
 import threading
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
-from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, sibling_domain_id
+from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, parse_domain
 from heli_controller_node import law_names
 from heli_foxglove_bridge.live import DEFAULT_PORT as LIVE_PORT
 
@@ -98,6 +101,9 @@ def _summary(out: Path, metrics: dict) -> str:
     parts = [f"wrote {out / 'metrics.json'}" + (f" and {out / 'flight.mcap'}" if (out / "flight.mcap").exists() else ""),
              "mae after 15 s " + ("n/a (shorter flight)" if mae is None else f"{mae * 1000:.2f} mm"),
              _diverged_words(metrics)]
+    changes = metrics.get("parameter_changes")
+    if changes:
+        parts.append(f"{len(changes)} run-time parameter change(s) from t = {changes[0]['t_s']:.3f} s (metrics.json: segments)")
     if metrics.get("interrupted"):
         parts.append("INTERRUPTED")
     if rt:
@@ -123,12 +129,54 @@ def _load(args):
         return config, load_scenario(args.scenario, config.rates).with_duration(args.duration)
 
 
+def _controller(args, config) -> str:
+    """The control law a flight flies. A parameter file given with ``--params`` that names one
+    (``heli_controller_node: controller``) decides; ``--controller`` naming another is refused
+    (one flight, one stated law); without either, the default file's (afsmc)."""
+    from heli_common.paramspec import load_node_parameters
+    from heli_controller_node.config import NODE_NAME
+
+    in_file = None
+    if args.params is not None and not getattr(args, "for_compare", False):  # compare flies both laws whatever the file says
+        with _as_cli_error(ValueError):
+            in_file = load_node_parameters(NODE_NAME, args.params).get("controller")
+    if args.controller and in_file and args.controller != in_file:
+        raise CliError(f"--controller {args.controller} conflicts with {args.params}, which names controller: {in_file}; "
+                       "drop --controller (the file decides) or change the file")
+    return args.controller or in_file or config.controller
+
+
 def _check_engine_options(args) -> None:
     """Refuse ``--executor`` and ``--pace`` where they do not apply."""
     if args.engine != "graph" and args.executor:
         raise CliError("--executor applies to the in-process graph (--engine graph) only")
     if args.engine == "offline" and args.pace:
         raise CliError("--pace applies to the graph engines only")
+
+
+def _flight_domains(args, count: int = 1) -> list[int]:
+    """The ROS domain(s) of graph flights, each checked empty (one graph per domain): ``--domain N``
+    (default ROS_DOMAIN_ID) and for more than one flight the next free ones after it;
+    ``--domain free``: the first free ones from ROS_DOMAIN_ID on."""
+    from heli_afsmc.rosjobs import RosJobError, check_domain_free, free_domains
+
+    with _as_cli_error(ValueError, RosJobError):
+        if args.domain == "free":
+            return free_domains(domain_id(), count)
+        base = domain_id() if args.domain is None else parse_domain(args.domain)
+        check_domain_free(base)
+        return [base, *free_domains(base, count - 1, skip=(base,))]
+
+
+def _use_domain(args) -> int:
+    """Check (or choose) the one domain of a graph flight and fly in it: ROS_DOMAIN_ID is set for the nodes."""
+    import os
+
+    (d,) = _flight_domains(args)
+    if args.domain == "free":
+        print(f"heli-afsmc: ROS_DOMAIN_ID {d} (the first free one from {domain_id()})", file=sys.stderr)
+    os.environ["ROS_DOMAIN_ID"] = str(d)
+    return d
 
 
 def _fifo_priority(args) -> int:
@@ -151,6 +199,7 @@ def fly(args) -> dict:
     from heli_afsmc.progress import Progress
 
     config, scenario = _load(args)
+    args.controller = _controller(args, config)
     _check_engine_options(args)
     fifo_priority = _fifo_priority(args)
     if args.live is not None and args.engine == "offline":
@@ -159,8 +208,15 @@ def fly(args) -> dict:
         raise CliError(f"--live: port {args.live} is not in 0..65535")
     if args.bag and args.engine != "offline":
         raise CliError("--bag applies to the offline engine (the graph engines always write OUT/flight.mcap)")
+    if scenario.suite is not None and args.engine != "offline":
+        raise CliError(f"scenario key 'sensors.suite': {scenario.suite.name} flies through the estimator, which only the offline "
+                       "engine runs so far; use --engine offline")
+    if args.domain is not None and args.engine == "offline":
+        raise CliError("--domain applies to the graph engines (the offline engine uses no ROS domain)")
     out = _prepare_out(Path(args.out))
     _check_resources(scenario, args.engine, out)
+    if args.engine != "offline":
+        _use_domain(args)
     progress = Progress(f"{args.controller}/{args.engine}", scenario.duration_s, file=args.progress_file, pace=args.pace)
     if args.engine == "offline":
         from heli_afsmc.engines.offline import fly_scenario
@@ -180,24 +236,34 @@ def fly(args) -> dict:
             from heli_bag_recorder.writer import BagWriteError
 
             with _as_cli_error(ValueError, BagWriteError):
-                write_offline_bag(out / "flight.mcap", record, scenario, args.controller)
+                write_offline_bag(out / "flight.mcap", record, scenario, args.controller, args.params,
+                                  interrupted=res.interrupt is not None)
     else:
-        from heli_afsmc.engines.graph import fly_graph
+        from heli_afsmc.engines.graph import FlightStalledError, fly_graph
 
         try:
-            with _as_cli_error(RuntimeError, OSError, ValueError, ArithmeticError):
+            with _as_cli_error(OSError, ValueError, ArithmeticError):
                 res = fly_graph(scenario, args.controller, out, params_file=args.params, pace=args.pace,
                                 processes=args.engine == "processes", progress=progress.update, executor=args.executor,
                                 live_port=args.live, fifo_priority=fifo_priority)
+        except FlightStalledError as exc:  # its nodes were stopped and the bag finalised: keep what was flown, say so
+            progress.done()
+            metrics = _metrics_of_interrupted(out, scenario.rates.control_hz, exc.stall.to_dict(), quiet=True)
+            rt = ((metrics or {}).get("realtime") or {}).get("realtime_factor")
+            raise CliError(str(exc) + (f"; {rt:.2f}x real time over the whole flight" if rt is not None else "")
+                           + (f"; wrote {out / 'metrics.json'}" if metrics else "")) from None
+        except RuntimeError as exc:
+            raise CliError(str(exc)) from exc
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the bag was finalised; keep what was flown
             progress.done()
-            _metrics_of_interrupted(out)
+            _metrics_of_interrupted(out, scenario.rates.control_hz)
             raise
         progress.done()
         from heli_afsmc.bag import flight_info, metrics_from_bag
 
         # Exactly what `heli-afsmc metrics BAG` computes (the record was just read from the bag).
         metrics = metrics_from_bag(res.bag_path, (res.record, flight_info(res.bag_path)))
+        _whole_flight_realtime(out, metrics, scenario.rates.control_hz)
         metrics["wall_time_s"] = res.wall_time_s
         if res.memory:
             metrics["memory"] = res.memory
@@ -211,7 +277,11 @@ def fly(args) -> dict:
         return metrics
     progress.done()
     metrics = compute_metrics(record)
-    metrics.update(controller=args.controller, engine=args.engine, wall_time_s=wall, scenario=scenario.to_dict())
+    from heli_afsmc.bag import node_config_summary
+    from heli_afsmc.offline_bag import offline_node_configs
+
+    metrics.update(controller=args.controller, engine=args.engine, wall_time_s=wall, scenario=scenario.to_dict(),
+                   node_config=node_config_summary({d["node"]: d for d in offline_node_configs(scenario, args.controller, args.params)}))
     if res.interrupt is not None:
         metrics["interrupted"] = True
     if args.controller == "afsmc":
@@ -223,19 +293,48 @@ def fly(args) -> dict:
     return metrics
 
 
-def _metrics_of_interrupted(out: Path) -> None:
-    """metrics.json from the bag of an interrupted graph flight, marked ``interrupted``; nothing if it has no flight yet."""
+def _metrics_of_interrupted(out: Path, control_hz: int, stalled: dict | None = None, quiet: bool = False) -> dict | None:
+    """metrics.json from the bag of an interrupted (or, with ``stalled``, a stalled) graph flight,
+    marked ``interrupted``, its real-time figures over its whole wall time up to now; None if it has
+    no flight yet. ``quiet``: no summary line (the caller says what happened)."""
     from heli_afsmc.bag import BagError, load_flight, metrics_from_bag
 
+    end_ns = time.monotonic_ns()
     bag = out / "flight.mcap"
     try:
         record, info = load_flight(bag)
     except BagError:
-        return
+        return None
     record.duration_s = None  # what was flown, not a flight that stopped early by itself
     metrics = metrics_from_bag(bag, (record, info)) | {"interrupted": True}
+    _whole_flight_realtime(out, metrics, control_hz, end_ns, stalled)
     _write_json(out / "metrics.json", metrics)
-    print(_summary(out, metrics))
+    if not quiet:
+        print(_summary(out, metrics))
+    return metrics
+
+
+def _whole_flight_realtime(out: Path, metrics: dict, control_hz: int, end_ns: int | None = None, stalled: dict | None = None) -> None:
+    """``metrics["realtime"]`` over the flight's whole wall time, from the plant's progress board:
+    first step to last for a flight that ended by itself, to ``end_ns`` for one that was stopped (a
+    stalled or interrupted flight never reads as keeping time); ``stalled`` goes in as ``realtime.stalled``."""
+    from heli_afsmc.engines.graph import PROGRESS_FILE
+    from heli_common.flightwatch import ProgressBoard, whole_flight_timing
+
+    realtime = metrics.get("realtime")
+    path = out / PROGRESS_FILE
+    if realtime is None or not path.exists() or path.stat().st_size == 0:
+        return
+    board = ProgressBoard(path)
+    try:
+        figures = whole_flight_timing(board.read(), control_hz, end_ns or time.monotonic_ns())
+    finally:
+        board.close()
+    if figures is not None:
+        realtime.update(ticks=figures["ticks"], sim_time_s=figures["sim_time_s"], wall_time_s=figures["wall_time_s"],
+                        realtime_factor=figures["realtime_factor"])
+    if stalled is not None:
+        realtime["stalled"] = stalled
 
 
 def _adaptation(record, config, scenario, rise_time_s) -> dict:
@@ -273,12 +372,24 @@ def compare(args) -> dict:
 
     with _as_cli_error(ValueError):
         load_limits(args.params)
-    out = _prepare_out(Path(args.out))
-    _check_resources(scenario, args.engine, out)
-    base = domain_id()
-    procs, files, laws = [], {}, law_names()
-    for i, name in enumerate(laws):
-        cmd = [sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", args.engine, "--controller", name,
+    final = _prepare_out(Path(args.out))
+    _check_resources(scenario, args.engine, final)
+    laws = law_names()
+    if args.engine == "offline":
+        if args.domain is not None:
+            raise CliError("--domain applies to the graph engines (the offline engine uses no ROS domain)")
+        domains = [None] * len(laws)
+    else:
+        domains = _flight_domains(args, len(laws))
+        print("compare: " + ", ".join(f"{n} in ROS_DOMAIN_ID {d}" for n, d in zip(laws, domains)), file=sys.stderr, flush=True)
+    # Flown and reported in a fresh directory beside OUT, moved into OUT once complete: an
+    # interrupted or failed compare leaves OUT as it was.
+    import tempfile
+
+    out = Path(tempfile.mkdtemp(prefix=f".{final.resolve().name}.", suffix=".partial", dir=final.resolve().parent))
+    procs, files = [], {}
+    for name, dom in zip(laws, domains):
+        cmd = [sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", args.engine, "--controller", name, "--for-compare",
                "--out", str(out / name), "--progress-file", str(out / f".{name}.progress")]
         if args.engine == "offline":
             cmd.append("--bag")  # the figures are drawn from bags
@@ -287,12 +398,16 @@ def compare(args) -> dict:
                           ("--fifo-priority", args.fifo_priority)):
             if val or (val == 0 and flag == "--fifo-priority"):  # 0 turns it off: passed on
                 cmd += [flag, str(val)]
+        if dom is not None:
+            cmd += ["--domain", str(dom)]
         env = apply_network_defaults(dict(os.environ))
-        env["ROS_DOMAIN_ID"] = str(sibling_domain_id(base, i))
         files[name] = out / f".{name}.progress"
         procs.append(subprocess.Popen(cmd, env=env))
     try:
         watch(files, procs)
+    except KeyboardInterrupt:
+        print(f"compare: interrupted; {final} is unchanged, what was flown is in {out}", file=sys.stderr)
+        raise
     finally:
         for p in procs:
             if p.poll() is None:
@@ -302,11 +417,35 @@ def compare(args) -> dict:
         f.unlink(missing_ok=True)
     failed = [n for n, p in zip(laws, procs) if p.returncode != 0]
     if failed:
-        raise CliError(f"flight(s) failed: {', '.join(failed)}")
-    return report(out, args.engine, args.params, laws)
+        raise CliError(f"flight(s) failed: {', '.join(failed)}; {final} is unchanged, what was flown is in {out}")
+    metrics = report(out, args.engine, args.params, laws, studies_dir=final)
+    moved = _move_into(out, final)
+    print(f"moved {', '.join(moved)} into {final}")
+    return metrics
 
 
-def report(out: Path, engine: str, params: Path | None = None, laws: tuple[str, ...] | None = None) -> dict:
+def _move_into(work: Path, final: Path) -> list[str]:
+    """Every entry of the complete ``work`` directory into ``final``, each replacing the one of its
+    name (renames on one file system); ``work`` is removed."""
+    import shutil
+
+    old = work.with_suffix(".old")
+    old.mkdir()
+    names = sorted(p.name for p in work.iterdir())
+    try:
+        for name in names:
+            if (final / name).exists():
+                (final / name).rename(old / name)
+            (work / name).rename(final / name)
+    except OSError as exc:
+        raise CliError(f"cannot move the comparison into {final}: {exc.strerror or exc}; it is complete in {work}") from exc
+    shutil.rmtree(old, ignore_errors=True)
+    work.rmdir()
+    return names
+
+
+def report(out: Path, engine: str, params: Path | None = None, laws: tuple[str, ...] | None = None,
+           studies_dir: Path | None = None) -> dict:
     """comparison.md (and the figures, from the bags) for out/<law> of every law flown (default: every registered law)."""
     from heli_afsmc.bag import load_flight, metrics_from_bag
     from heli_afsmc.report import write_comparison
@@ -322,7 +461,7 @@ def report(out: Path, engine: str, params: Path | None = None, laws: tuple[str, 
         metrics[name] = m
     afsmc = metrics.get("afsmc")
     adaptation = afsmc and (afsmc.get("adaptation") or _offline_adaptation(afsmc.get("scenario"), params))
-    write_comparison(metrics, out, adaptation)
+    write_comparison(metrics, out, adaptation, studies_dir=studies_dir)
     if records:
         from heli_afsmc.figures import plot_all
 
@@ -400,7 +539,7 @@ def plot_cmd(args) -> list:
         zoom = (t0, t1)
     if args.tmax is not None and not (math.isfinite(args.tmax) and args.tmax > 0):
         raise CliError(f"--tmax: expected a positive time in seconds, got {args.tmax!r}")
-    records = {}
+    records, laws = {}, {}
     for i, bag in enumerate(args.bags):
         with _as_cli_error(BagError):
             record, info = load_flight(bag)
@@ -408,11 +547,28 @@ def plot_cmd(args) -> list:
         while label in records:  # never merge two bags: the second of a name gets its position
             label = f"{label} #{i + 1}"
         records[label] = record
+        laws[label] = info.get("controller") or label
+    note = duration_note(records, args.tmax)
+    if note:
+        print(note)
     _prepare_out(Path(args.out))
-    paths = plot_all(records, Path(args.out), zoom=zoom, fmt=args.format, tmax=args.tmax)
+    paths = plot_all(records, Path(args.out), zoom=zoom, fmt=args.format, tmax=args.tmax, laws=laws)
     for p in paths:
         print(p)
     return paths
+
+
+def duration_note(records: dict, tmax: float | None = None) -> str | None:
+    """A line saying that the bags drawn together differ in duration (each drawn over its own
+    length), or None when they agree within one state tick (or ``tmax`` cuts them all to one length)."""
+    ends = {label: float(rec.t[-1]) if len(rec.t) else 0.0 for label, rec in records.items()}
+    if tmax is not None:
+        ends = {label: min(end, tmax) for label, end in ends.items()}
+    tick = max((float(rec.t[-1] - rec.t[0]) / (len(rec.t) - 1) for rec in records.values() if len(rec.t) > 1), default=0.0)
+    if len(ends) < 2 or max(ends.values()) - min(ends.values()) <= tick + 1e-9:
+        return None
+    return ("note: the bags differ in duration (" + ", ".join(f"{label} {end:.1f} s" for label, end in ends.items())
+            + "); each is drawn over its own length, --tmax cuts them all")
 
 
 def _bag_label(bag: Path, info: dict) -> str:
@@ -441,10 +597,19 @@ def export_cmd(args) -> dict:
 
 def recover_cmd(args) -> dict:
     """Rebuild a readable bag from one whose recorder was killed."""
+    from heli_afsmc.bag import BagError, check_bag, topic_summary
     from heli_afsmc.recover import recover
 
     bag = Path(args.bag)
     out = Path(args.out) if args.out else bag.with_name(bag.stem + ".recovered.mcap")
+    try:
+        check_bag(bag)
+        _types, counts = topic_summary(bag)
+    except (BagError, ValueError, OSError):
+        pass  # damaged: recovered below
+    else:
+        print(f"{bag} is complete (footer and summary intact, {sum(counts.values())} messages): nothing to recover, nothing written")
+        return {"messages": sum(counts.values()), "out": None}
     try:
         rep = recover(bag, out)
     except (OSError, ValueError) as exc:
@@ -460,7 +625,7 @@ def bounds(args) -> dict:
     The procedure is :mod:`heli_afsmc.analysis.bounds`; ``--design`` runs its fixed-point
     iteration instead and prints the eta each controller's rule gives."""
 
-    from heli_afsmc.analysis.bounds import CHANNELS, DESIGN_MARGIN, DESIGN_STEP, design, design_corners, evaluate
+    from heli_afsmc.analysis.bounds import CHANNELS, DESIGN_MARGIN, DESIGN_STEP, TILT_LIMITED_WARN, design, design_corners, evaluate
     from heli_afsmc.analysis.metrics import HIGHPASS_HZ
     from heli_inverter_node.config import load_limits
 
@@ -487,12 +652,19 @@ def bounds(args) -> dict:
         else:
             b = evaluate(scenario, config, name, corners, limits=limits, progress=say)
             result[name] = b.to_dict()
-        pushing, peak = b.over_class("pushing"), b.over_class("peak")
-        print(f"\n{name.upper()}, r = {result[name]['r']}; bound = max |r| below {HIGHPASS_HZ:g} Hz; unfiltered: "
-              "max -sign(S) r and max |r|\n  channel   bound     D     eta   margin  pass | unfiltered: -sign(S) r    |r|  | bound set by")
+        plain, with_clip = b.over_class("plain"), b.over_class("with_clip")
+        print(f"\n{name.upper()}, {result[name]['rho']}\n  bound = max LP(-sign(S) (rho - clip)), LP {HIGHPASS_HZ:g} Hz over the whole record, "
+              "clip = the tilt limiter's on x, y; beside it the bound with the clip and the plain max |LP r|, "
+              f"r = {'f - f_nominal' if name == 'smc' else 'f - f_nominal - f_hat'} alone\n"
+              "  channel   bound     D     eta   margin  pass | with clip  pass | plain |LP r| | bound set by")
         for i, ch in enumerate(CHANNELS):
             print(f"  {ch:7s} {b.bound[i]:7.3f} {b.d[i]:5.2f} {b.eta[i]:7.3f} {b.margin[i]:+8.3f}  {'pass' if b.passed[i] else 'FAIL'} |"
-                  f"          {pushing[i]:9.3f} {peak[i]:8.3f} | {b.worst_corner[i]}")
+                  f" {with_clip[i]:9.3f}  {'pass' if b.eta[i] >= with_clip[i] + b.d[i] else 'FAIL'} | {plain[i]:12.3f} | {b.worst_corner[i]}")
+        tilt, at = b.tilt_limited
+        if tilt is not None:
+            print(f"  desired force on the tilt limit: at most {100 * tilt:.1f} % of the ticks after 15 s ({at})"
+                  + (f"; WARNING: above {100 * TILT_LIMITED_WARN:g} %, the position loop rides the tilt limiter at these gains"
+                     if tilt > TILT_LIMITED_WARN else ""))
         if args.design:
             print(f"  rounds (eta flown): {result[name]['design_rounds']}")
         failed += [f"{name} {ch}" for ch, ok in zip(CHANNELS, b.passed) if not ok]
@@ -512,10 +684,11 @@ def up_cmd(args) -> int:
     from heli_common.scheduling import DEFAULT_FIFO_PRIORITY
 
     config, scenario = _load(args)
+    controller = _controller(args, config)
+    _use_domain(args)
     sim = scenario_to_parameters(scenario) | {"pace": float(args.pace)}
-    overrides = {"heli_sim_node": sim, "trajectory_node": {"scenario.trajectory": scenario.trajectory}}
-    if args.controller:
-        overrides["heli_controller_node"] = {"controller": args.controller}
+    overrides = {"heli_sim_node": sim, "trajectory_node": {"scenario.trajectory": scenario.trajectory},
+                 "heli_controller_node": {"controller": controller}}
     record = None
     if args.record:
         if Path(args.record).is_dir():  # the recorder would fail only once every node is starting
@@ -540,16 +713,65 @@ def param_cmd(args) -> list:
         raise CliError(f"param {args.action} needs NODE and NAME")
     if args.action == "set" and args.value is None:
         raise CliError("param set needs NODE NAME VALUE")
+    if args.action == "load" and not args.name:
+        raise CliError("param load needs NODE FILE (a parameter file, e.g. one `param dump NODE FILE` wrote)")
+    if args.action in ("list", "dump") and args.value is not None:
+        raise CliError(f"param {args.action} takes NODE" + (" [FILE]" if args.action == "dump" else ""))
+    if args.action == "dump":  # `param dump NODE FILE`: the file is the second word
+        args.name, args.value = None, args.name
     with _as_cli_error(RosJobError):
         lines = param(args.action, args.node, args.name, args.value, args.timeout)
     print("\n".join(lines))
     return lines
 
 
-def graph_cmd(args) -> list:
-    from heli_afsmc.rosjobs import graph
+def bag_cmd(args):
+    """``bag info|echo|hz|play``: :mod:`heli_afsmc.bagtools`."""
+    from heli_afsmc import bagtools
+    from heli_afsmc.bag import BagError
 
-    lines = graph(args.settle)
+    if args.action in ("echo", "hz") and not args.topic:
+        raise CliError(f"bag {args.action} needs BAG TOPIC")
+    if args.action in ("info", "play") and args.topic:
+        raise CliError(f"bag {args.action} takes BAG only" + (" (choose topics with --topics)" if args.action == "play" else ""))
+    if args.action != "play" and (args.topics or args.live is not None or args.rate != 1.0):
+        raise CliError("--rate, --topics and --live apply to bag play")
+    if args.action != "echo" and args.limit is not None:
+        raise CliError("--limit applies to bag echo")
+    with _as_cli_error(BagError, ValueError, OSError):
+        if args.action == "info":
+            lines = bagtools.info(args.bag)
+            print("\n".join(lines))
+            return lines
+        if args.action == "hz":
+            line = bagtools.hz(args.bag, args.topic)
+            print(line)
+            return line
+        if args.action == "echo":
+            for doc in bagtools.echo(args.bag, args.topic, args.limit):
+                print(doc)
+            return None
+        if args.live is not None and not 0 <= args.live <= 65535:
+            raise CliError(f"--live: port {args.live} is not in 0..65535")
+        n = bagtools.play(args.bag, args.rate, args.topics, args.live, say=lambda line: print(line, file=sys.stderr, flush=True))
+    print(f"played {n} messages")
+    return n
+
+
+def setpoint_cmd(args) -> str:
+    from heli_afsmc.rosjobs import RosJobError, setpoint
+
+    with _as_cli_error(RosJobError):
+        line = setpoint((args.x, args.y, args.z), args.yaw, args.timeout)
+    print(line)
+    return line
+
+
+def graph_cmd(args) -> list:
+    from heli_afsmc.rosjobs import RosJobError, graph
+
+    with _as_cli_error(RosJobError):
+        lines = graph(args.settle, args.wait)
     print("\n".join(lines))
     return lines
 
@@ -562,10 +784,20 @@ def _after_the_transient(args, what: str) -> None:
         raise CliError(f"--duration: {what} measures after t = {AFTER_S:g} s; give at least {AFTER_S + 1.0:g} s")
 
 
+FRONT_OPTIONS = ("scenario", "plants", "scales", "workers", "scheduler", "seed", "resume")
+
+
 def study_cmd(args) -> dict:
-    """Fly a study (offline) into OUT: ``actuators`` (its figures, actuators.md, actuators.json) or
-    ``robustness`` (robustness.md: turbulence and sensor noise); compare's comparison.md includes both."""
+    """Fly a study (offline) into OUT: ``actuators`` (its figures, actuators.md, actuators.json),
+    ``robustness`` (robustness.md: turbulence and sensor noise) or ``front`` (front.parquet,
+    front.md, fig12_front.png); compare's comparison.md includes them (the front's verdict first)."""
     _after_the_transient(args, f"the {args.study} study")
+    if args.study != "front":
+        given = [o for o in FRONT_OPTIONS if getattr(args, o) not in (None, False)]
+        if given:
+            raise CliError(f"--{given[0]} applies to study front")
+    else:
+        return _front_cmd(args)
     if args.study == "robustness":
         from heli_afsmc.robustness_report import write_robustness
 
@@ -584,9 +816,56 @@ def study_cmd(args) -> dict:
     return summary
 
 
+def _front_cmd(args) -> dict:
+    from heli_afsmc.front import DEFAULT_PLANTS, DEFAULT_SCALES, FIGURE, FRONT_PARQUET, FrontError, front
+    from heli_afsmc.progress import TaskProgress
+    from heli_afsmc.report import FRONT_MD
+    from heli_afsmc.sweep import SweepError
+
+    if args.smooth_params is not None or args.soak:
+        raise CliError(f"--{'smooth-params' if args.smooth_params is not None else 'soak'} does not apply to study front "
+                       "(give the smooth laws' file as --params)")
+    for flag, path in (("--params", args.params), ("--scenario", args.scenario)):
+        if path is not None and not Path(path).is_file():
+            raise CliError(f"{flag}: no such file {path}")
+    out = _prepare_out(Path(args.out))
+    progress = TaskProgress("front")
+    try:
+        with _as_cli_error(FrontError, SweepError):
+            run = front(out, scheduler=args.scheduler, workers=args.workers, plants=args.plants or DEFAULT_PLANTS,
+                        scales=args.scales or DEFAULT_SCALES, params=args.params, scenario=args.scenario, duration_s=args.duration,
+                        seed=args.seed, resume=args.resume, progress=progress.update)
+    finally:
+        progress.done()
+    print(f"wrote {out / FRONT_MD}, {FRONT_PARQUET} and {FIGURE} ({len(run.rows)} flights, {run.flown} flown now, "
+          f"{run.wall_s:.1f} s on {run.workers} worker(s))")
+    return {"front": str(out / FRONT_MD), "flights": len(run.rows), "wall_s": run.wall_s}
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return n
+
+
+def _scale(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive finite factor, got {text!r}")
+    return x
+
+
 def build_parser() -> argparse.ArgumentParser:
     laws = law_names()  # every registered law, entry points included
     parser = _Parser(prog="heli-afsmc", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--version", action=_Version, nargs=0, help="show the version (and the git commit of a checkout) and exit")
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p):
@@ -595,6 +874,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--params", type=_path, default=None, help="parameter file (default: config/heli_afsmc.yaml)")
 
     def graph_engine(p):
+        p.add_argument("--domain", default=None, metavar="ID|free",
+                       help="graph engines: the ROS domain to fly in, checked empty first (default ROS_DOMAIN_ID); free: the first free one")
         p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (graph engines; 1 = real time; 0 = lockstep)")
         p.add_argument("--executor", choices=EXECUTORS, default=None,
                        help="in-process graph executor: EventsExecutor (default) or SingleThreadedExecutor")
@@ -603,10 +884,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fly", help="fly one flight and write OUT/metrics.json")
     p.add_argument("--engine", choices=ENGINES, default="offline")
-    p.add_argument("--controller", choices=laws, default="afsmc")
+    p.add_argument("--controller", choices=laws, default=None,
+                   help="the control law (default: the --params file's, else afsmc; one naming another than the file is refused)")
     p.add_argument("--out", type=_path, required=True)
     graph_engine(p)
     p.add_argument("--progress-file", type=_path, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--for-compare", action="store_true", help=argparse.SUPPRESS)  # compare's flights: --controller over the file
     p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, default=None, metavar="PORT",
                    help=f"graph engines: serve the flight to Foxglove at ws://127.0.0.1:PORT (default {LIVE_PORT})")
     p.add_argument("--bag", action="store_true",
@@ -658,29 +941,60 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("up", help="start the whole graph as processes (the launch file), logs prefixed by node name, until Ctrl-C")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
     p.add_argument("--record", type=_path, default=None, help="also start heli_bag_recorder, writing this bag")
-    p.add_argument("--controller", choices=laws, default=None, help="override the parameter file's controller")
+    p.add_argument("--controller", choices=laws, default=None,
+                   help="the control law (default: the --params file's, else afsmc; one naming another than the file is refused)")
+    p.add_argument("--domain", default=None, metavar="ID|free",
+                   help="the ROS domain to start the graph in, checked empty first (default ROS_DOMAIN_ID); free: the first free one")
     common(p)
     p.set_defaults(func=up_cmd)
 
-    p = sub.add_parser("param", help="get, set or describe a running node's parameters (ros2 param)")
-    p.add_argument("action", choices=("get", "set", "describe"))
-    p.add_argument("node")
-    p.add_argument("name", nargs="?", default=None)
+    p = sub.add_parser("param", help="a running node's parameters: get, set, describe, list, dump (a params file), load one (ros2 param)")
+    p.add_argument("action", choices=("get", "set", "describe", "list", "dump", "load"))
+    p.add_argument("node", help="the node's name, with or without the leading / (as `graph` prints it)")
+    p.add_argument("name", nargs="?", default=None, help="the parameter (get, set, describe), or the file (dump: written, else printed; load: read)")
     p.add_argument("value", nargs="?", default=None, help="for set: a YAML value, e.g. 0.5 or '[1.0, 2.0, 3.0]'")
-    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node's parameter services")
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node's parameter services (discovery)")
     p.set_defaults(func=param_cmd)
 
+    p = sub.add_parser("setpoint", help="send a running graph's trajectory_node a point to move to (/heli/setpoint)")
+    for axis in "xyz":
+        p.add_argument(axis, type=float, help=f"{axis}, m (world frame, z up)")
+    p.add_argument("--yaw", type=float, default=0.0, help="yaw, rad (default 0)")
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for trajectory_node")
+    p.set_defaults(func=setpoint_cmd)
+    p = sub.add_parser("bag", help="a recorded bag: info (topics, counts, rates, duration), echo TOPIC (YAML), hz TOPIC, play (ros2 bag)")
+    p.add_argument("action", choices=("info", "echo", "hz", "play"))
+    p.add_argument("bag", type=_path)
+    p.add_argument("topic", nargs="?", default=None, help="echo, hz: the topic")
+    p.add_argument("--limit", type=_positive_int, default=None, help="echo: at most this many messages")
+    p.add_argument("--rate", type=float, default=1.0, help="play: times real time of the log times (0: as fast as possible)")
+    p.add_argument("--topics", nargs="+", default=None, help="play: only these topics (default: every one)")
+    p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, default=None, metavar="PORT",
+                   help=f"play: to a Foxglove live view at ws://127.0.0.1:PORT (default {LIVE_PORT}) instead of the ROS graph")
+    p.set_defaults(func=bag_cmd)
+
     p = sub.add_parser("graph", help="list the running graph's nodes, topics, types, publishers and subscribers (ros2 node/topic list)")
-    p.add_argument("--settle", type=float, default=2.0, help="seconds of discovery before listing")
+    p.add_argument("--settle", type=float, default=2.0, help="list once the discovered nodes and endpoints stayed the same this long (s)")
+    p.add_argument("--wait", type=float, default=10.0, help="list at the latest after this long (s), with what was discovered")
     p.set_defaults(func=graph_cmd)
 
-    p = sub.add_parser("study", help="offline studies: actuators (servo lags, the servo profile), robustness (turbulence, sensor noise)")
-    p.add_argument("study", choices=("actuators", "robustness"))
+    p = sub.add_parser("study", help="offline studies: actuators (servo lags, the servo profile), robustness (turbulence, sensor "
+                       "noise), front (each controller at several switching-gain scales over an ensemble of plants)")
+    p.add_argument("study", choices=("actuators", "robustness", "front"))
     p.add_argument("--out", type=_path, required=True)
     p.add_argument("--duration", type=float, default=None, help="flight length, s (default: the paper's 120 s)")
     p.add_argument("--params", type=_path, default=None, help="parameter file of the sign(S) laws (default: config/heli_afsmc.yaml)")
     p.add_argument("--smooth-params", type=_path, default=None, help="parameter file of the smooth laws (default: config/servo.yaml)")
     p.add_argument("--soak", action="store_true", help="robustness: also the 30-minute soak flight's adaptation under noise (about 4 min)")
+    p.add_argument("--scenario", type=_path, default=None, help="front: the base scenario (default: the paper's); plants and starts are drawn")
+    p.add_argument("--plants", type=_positive_int, default=None, help="front: plants of the ensemble (default 50)")
+    p.add_argument("--scales", type=_scale, nargs="+", default=None, metavar="S",
+                   help="front: factors on the switching gains (default: 9 on a log grid from 1/32 to 8)")
+    p.add_argument("--seed", type=_non_negative_int, default=None, help="front: the ensemble's seed (default: config/sweeps/robustness.yaml's)")
+    p.add_argument("--resume", action="store_true", help="front: keep the flights OUT already has for this front, fly the rest")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None, help="front: an existing Dask scheduler, tcp://HOST:PORT (default: an embedded LocalCluster)")
+    where.add_argument("--workers", type=_positive_int, default=None, help="front: LocalCluster worker processes (default: one per core)")
     p.set_defaults(func=study_cmd)
 
     p = sub.add_parser("bounds", help="check each switching gain against its mismatch bound over the design class")
@@ -691,6 +1005,30 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.set_defaults(func=bounds)
     return parser
+
+
+class _Version(argparse.Action):
+    """``--version``, looked up only when asked for (it may run git)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.exit(0, f"{parser.prog} {_version()}\n")
+
+
+def _version() -> str:
+    """The installed package's version, and the commit of the source tree it runs from when that is a git checkout."""
+    import subprocess
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        v = version("heli-afsmc")
+    except PackageNotFoundError:
+        v = "(not installed)"
+    try:
+        commit = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "describe", "--always", "--dirty"],
+                                capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return v + (f" (git {commit})" if commit else "")
 
 
 class Terminated(KeyboardInterrupt):
@@ -708,6 +1046,10 @@ def main(argv: list[str] | None = None) -> int:
         print("heli-afsmc: error: --duration must be positive", file=sys.stderr)
         return 2
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() else None
+    if previous is not None and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        # A shell starts a background job (`heli-afsmc up &` in a script) with SIGINT ignored:
+        # SIGINT stops a flight there as it does in the foreground, and as SIGTERM does.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         args.func(args)
     except CliError as exc:

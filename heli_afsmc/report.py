@@ -15,6 +15,8 @@ PAPER = {  # Table 3 of the paper, as printed
 
 STUDY_MD = "actuators.md"
 """The actuator study's markdown (:mod:`heli_afsmc.study`), included in comparison.md when present."""
+FRONT_MD = "front.md"
+"""The front study's per-point tables (:mod:`heli_afsmc.front`); comparison.md leads with its verdict."""
 ROBUSTNESS_MD = "robustness.md"
 """The turbulence and sensor-noise flights (:mod:`heli_afsmc.robustness_report`), included when present."""
 
@@ -42,8 +44,9 @@ def scenario_summary(scenario: dict) -> str:
     parts.append("plant " + (", ".join(f"{k} x{v:g}" for k, v in sorted(scale.items())) if scale else "nominal (Table 2)"))
     act = (scenario.get("actuators") or {}).get("profile", "ideal")
     parts.append(f"actuators {act}")
-    if scenario.get("sensors"):
-        parts.append("sensors with noise")
+    sensors = scenario.get("sensors")
+    if sensors:
+        parts.append(f"sensor suite {sensors['suite']} through the estimator" if "suite" in sensors else "sensors with noise")
     parts.append(f"{scenario.get('duration_s'):g} s")
     return "; ".join(parts)
 
@@ -80,6 +83,28 @@ def _chattering_in_units(s: dict, a: dict) -> list[str]:
     lines += ["", "hf_rms_norm is each actuator's hf_rms times its trim sensitivity (the change of the channel it moves per "
               "rad at the nominal hover trim), so that a radian of the tail collective (a few N m of yaw torque) is not "
               "added to a radian of the main collective (hundreds of N of thrust) as the summed-radian figure above does."]
+    return lines
+
+
+def _saturation(metrics: dict[str, dict]) -> list[str]:
+    """How often each law flown runs into its limits (metrics.json ``saturation``), beside the chattering."""
+    rows = [(_law_label(name), m.get("saturation")) for name, m in metrics.items() if m and m.get("saturation")]
+    if not rows:
+        return []
+    lines = ["", "### Saturation (t >= 15 s)", "",
+             "| controller | on the tilt limit (fraction of ticks) | mean demanded tilt (deg) | limiter bias x, y (m/s^2) | "
+             + " | ".join(f"{n} clamped (inverter / servo)" for n in ACTUATOR_NAMES) + " |", "|---" * (4 + len(ACTUATOR_NAMES)) + "|"]
+    for name, sat in rows:
+        bias = sat.get("limiter_bias_m_s2") or {}
+        at = sat.get("at_limit_fraction") or {}
+        cells = [f"{_f((at.get(n) or {}).get('inverter'), '{:.3f}')} / {_f((at.get(n) or {}).get('servo'), '{:.3f}')}" for n in ACTUATOR_NAMES]
+        lines.append(f"| {name} | {_f(sat.get('tilt_limited_fraction'), '{:.3f}')} | {_f(sat.get('demanded_tilt_mean_deg'), '{:.1f}')} | "
+                     f"{_f(bias.get('x'), '{:+.2f}')}, {_f(bias.get('y'), '{:+.2f}')} | " + " | ".join(cells) + " |")
+    lines += ["", "On the tilt limit: the position loop's demanded force leans beyond the tilt limit from vertical and the "
+              "controller clips it onto that cone (its horizontal part is what the clip shortens); limiter bias: the mean "
+              "acceleration the clip adds to the command, which the loop sees as model mismatch. Clamped: the fraction of "
+              "commands the inverter clamped at its limits, and where the actuator profile has a range, at or beyond it "
+              "(n/a: the ideal profile has none)."]
     return lines
 
 
@@ -133,10 +158,18 @@ def _what_is_reproduced(s: dict, a: dict, adaptation: dict | None) -> list[str]:
                          "at the projection bound, an extra gain set by theta_max, not a learned model of the plant.")
         mean, std = adaptation.get("mean_after_15s") or {}, adaptation.get("std_after_15s") or {}
         if mean:
-            lines.append("- What the fuzzy system learns: after 15 s f_hat acts as a bias estimator, mean (std) "
-                         + ", ".join(f"{c} {mean[c]:+.2f} ({std[c]:.2f})" for c in ("x", "y", "z")) + " m/s^2; "
-                         "for scale, the tail rotor's side force that the nominal model leaves out is Tt / m = "
-                         f"{_tail_side_acceleration():+.2f} m/s^2 at the nominal hover trim.")
+            bias = (a.get("saturation") or {}).get("limiter_bias_m_s2") or {}
+            line = ("- What the fuzzy system learns: after 15 s f_hat acts as a bias estimator, mean (std) "
+                    + ", ".join(f"{c} {mean[c]:+.2f} ({std[c]:.2f})" for c in ("x", "y", "z")) + " m/s^2.")
+            if bias.get("x") is not None and bias.get("y") is not None:
+                line += (f" Most of that horizontal bias is the tilt limiter's: its clip adds {bias['x']:+.2f} (x) and "
+                         f"{bias['y']:+.2f} (y) m/s^2 to the command on average (the loop sees it as mismatch), against "
+                         f"{_tail_side_acceleration():+.2f} m/s^2 on y of the tail rotor's side force Tt / m that the nominal model "
+                         "leaves out (at the nominal hover trim).")
+            else:
+                line += (f" For scale, the tail rotor's side force the nominal model leaves out is Tt / m = {_tail_side_acceleration():+.2f} "
+                         "m/s^2 at the nominal hover trim; this record does not say how much the tilt limiter's clip adds.")
+            lines.append(line)
         wg = adaptation.get("wind_gain") or {}
         if wg and all(wg.get(c) is not None for c in ("x", "y", "z")):
             lines.append("- It does not learn the wind: the amplitude of f_hat at the wind's frequency is "
@@ -152,15 +185,22 @@ def _law_label(name: str) -> str:
     return {"pid": "PID"}.get(name, name.upper() if name in BUILTIN_LAWS else name)
 
 
-def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None, sections: Sequence[str] = ()) -> str:
+def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None, sections: Sequence[str] = (),
+                        verdict: str | None = None) -> str:
     """The report from every flown law's metrics.json (``metrics`` by law name, in registry order); ``adaptation`` is AFSMC's
     :func:`~heli_afsmc.analysis.metrics.adaptation_metrics` when its metrics lack them (bags do
     not carry f_hat); ``sections`` (markdown) are appended before the definitions, e.g. the
-    actuator study's :func:`study_section`."""
+    actuator study's :func:`study_section`; ``verdict`` (markdown, the front study's
+    :func:`heli_afsmc.front.verdict_section`) leads, before the one gain point flown here."""
     s, a = metrics.get("smc", {}), metrics.get("afsmc", {})
     scenario = (s or a).get("scenario") or {}
     paper = is_papers_scenario(scenario)
     lines = [f"# {' vs '.join(_law_label(n) for n in metrics)}: {scenario_summary(scenario)}", ""]
+    if verdict:
+        lines += [verdict.rstrip(), "", "## One gain point: the parameter file's switching gains (scale 1 of the front)", ""]
+    lines += ["The tables below are one flight per controller at the parameter file's gains: one gain point, not a comparison "
+              "of the laws (" + ("the verdict above compares them over their fronts)." if verdict else
+                                 "`heli-afsmc study front --out` this directory puts the comparison over their fronts first)."), ""]
     eng = {m.get("engine") for m in metrics.values()}
     sim = {m.get("sim_time_s") for m in metrics.values()}
     bags = all(m.get("bag") for m in metrics.values())
@@ -196,6 +236,7 @@ def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None
             total = sum(v for v in vals if v is not None)
             lines.append(f"| {_law_label(name)} | {key} ({unit}) | " + " | ".join(_f(v) for v in vals) + f" | {_f(total)} |")
     lines += _chattering_in_units(s, a)
+    lines += _saturation(metrics)
     lines += _what_is_reproduced(s, a, adaptation or a.get("adaptation"))
     for section in sections:
         lines += ["", section.rstrip()]
@@ -218,10 +259,11 @@ def comparison_markdown(metrics: dict[str, dict], adaptation: dict | None = None
               "closed-loop time constant near 0.25 s (tens of m/s^2). The after-transient figures are the fair comparison.",
               "- Table 3's rows are not mutually consistent: the AFSMC IAE (859) matches a sum of e over 1 ms samples, "
               "while the SMC row does not fit the same convention with its own MAE. Both conventions are reported here.",
-              "- The switching gains are not tuned for looks: each eta is the fixed point of its own condition over the design "
-              "class (m and rotor coefficients +-20 %), SMC's on the whole model mismatch, AFSMC's on what is left after f_hat, "
-              "plus the wind bound (3.35-3.37 vs 3.48; `heli-afsmc bounds`, README \"Switching gains\"). The bound is the "
-              "mismatch below 5 Hz; unfiltered, neither condition can be met by any eta under sign(S).",
+              "- The switching gains are not tuned for looks: each eta comes from its own condition over the design class "
+              "(m and rotor coefficients +-20 %): the Lyapunov quantity -sign(S) rho averaged below 5 Hz, rho reconstructed "
+              "from the flight's sliding dynamics (SMC: the whole mismatch with the cascade's residuals; AFSMC: what f_hat "
+              "leaves), plus the wind bound (3.35-3.37 vs 3.48; `heli-afsmc bounds`, README \"Switching gains\"). The tilt "
+              "limiter's clip is left out of rho: it grows with eta, and with it no eta meets the condition.",
               "- The plant is the full model (2.1-2.9) while both controllers use the simplified affine model: about 5 N "
               "of unmodelled sideways tail-rotor force at hover, and the flapping-tilted thrust, are what the adaptation "
               "absorbs. Table 2 implies a hover collective of about 0.93 rad and a tail collective of about 2.95 rad: "
@@ -240,12 +282,17 @@ def study_section(study_dir: Path, name: str = STUDY_MD) -> str | None:
     return path.read_text() if path.is_file() else None
 
 
-def write_comparison(metrics: dict[str, dict], out: Path, adaptation: dict | None = None, sections: Sequence[str] = ()) -> Path:
-    """Write ``out/comparison.md``; the studies found in ``out`` (:func:`study_section`) are included."""
+def write_comparison(metrics: dict[str, dict], out: Path, adaptation: dict | None = None, sections: Sequence[str] = (),
+                     studies_dir: Path | None = None) -> Path:
+    """Write ``out/comparison.md``; the studies found in ``studies_dir`` (default ``out``; :func:`study_section`) are included,
+    and the front study's verdict leads when ``studies_dir/front.parquet`` is there."""
     path = out / "comparison.md"
-    robustness = study_section(out, ROBUSTNESS_MD)
+    studies_dir = out if studies_dir is None else studies_dir
+    robustness = study_section(studies_dir, ROBUSTNESS_MD)
     if robustness:  # a document of its own: its headings one level down inside comparison.md
         robustness = "\n".join("#" + line if line.startswith("#") else line for line in robustness.splitlines())
-    studies = [text for text in (study_section(out, STUDY_MD), robustness) if text]
-    path.write_text(comparison_markdown(metrics, adaptation, list(sections) + studies))
+    studies = [text for text in (study_section(studies_dir, STUDY_MD), robustness) if text]
+    from heli_afsmc.front import verdict_section
+
+    path.write_text(comparison_markdown(metrics, adaptation, list(sections) + studies, verdict_section(studies_dir)))
     return path

@@ -65,7 +65,7 @@ class AFSMC(SlidingController):
 
     name = "afsmc"
     LOOPS = ("control", "approximation", "adaptation")
-    SPECS = switching_specs("afsmc", "AFSMC", [10.7, 9.7, 8.0], [13.2, 15.1, 6.1]) + (
+    SPECS = switching_specs("afsmc", "AFSMC", [10.1, 14.6, 5.7], [16.0, 12.0, 2.4]) + (
         ParamSpec("afsmc.gain_position", "float", 60.0, "Adaptation gain 1/rho, position channels", 0.0, _BIG),
         ParamSpec("afsmc.gain_attitude", "float", 300.0, "Adaptation gain 1/rho, attitude channels", 0.0, _BIG),
         ParamSpec("afsmc.theta_max_position", "float", 8.0, "Projection bound on each position weight, m/s^2", 0.0, _BIG),

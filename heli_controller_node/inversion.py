@@ -15,6 +15,10 @@ import math
 
 from numba import njit
 
+from heli_controller_node.law import OUT_FORCE
+
+_FORCE = OUT_FORCE.start
+
 
 @njit(cache=True)
 def wrap_angle(a):
@@ -35,8 +39,10 @@ def euler_rates(meas):
 
 
 @njit(cache=True)
-def thrust_and_attitude(meas, yaw_d, ax, ay, az, m, g, tan_tilt):
-    """``(Tm, phi_c, theta_c, tilt_limited, floored)`` for the desired world acceleration ``(ax, ay, az)``.
+def thrust_and_attitude(meas, yaw_d, ax, ay, az, m, g, tan_tilt, outputs):
+    """``(Tm, phi_c, theta_c, tilt_limited, floored)`` for the desired world acceleration ``(ax, ay, az)``;
+    the demanded force before the tilt limiter (z after the floor) goes into ``outputs``
+    at :data:`heli_controller_node.law.OUT_FORCE` (the head every law shares).
 
     ``tilt_limited``: the horizontal force was cut to the tilt limit; ``floored``: the vertical
     force was raised to 0.1 m g (an integrator must not wind up against either)."""
@@ -45,6 +51,7 @@ def thrust_and_attitude(meas, yaw_d, ax, ay, az, m, g, tan_tilt):
     fz = m * az + m * g
     floored = fz < 0.1 * m * g
     fz = max(fz, 0.1 * m * g)
+    outputs[_FORCE], outputs[_FORCE + 1], outputs[_FORCE + 2] = fx, fy, fz
     h = math.hypot(fx, fy)
     hmax = fz * tan_tilt
     limited = h > hmax

@@ -22,8 +22,8 @@ Layouts of :func:`step`'s law arrays (the protocol of :mod:`.law`; only :mod:`.s
     ``filter (3x3: rows value, rate, acceleration; columns phi, theta, psi), integral of e (6),
     f_hat (6), theta (6 x n^2), xi (6 x n^2)``.
 ``outputs`` (OUTPUTS_SIZE,)
-    The head of :mod:`.law` (``U (4), S (6), f_hat (6)``), then ``e (6), e_dot (6), gamma_dot (3),
-    attitude command (3), integral of e (6)``.
+    The head of :mod:`.law` (``U (4), S (6), f_hat (6), demanded force (3)``), then ``e (6),
+    e_dot (6), gamma_dot (3), attitude command (3), integral of e (6)``.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit
 
 from heli_controller_node.inversion import body_acceleration, body_torques, euler_rates, thrust_and_attitude, wrap_angle
-from heli_controller_node.law import ADAPT, APPROX, CONTROL, HEAD_SIZE, OUT_F_HAT, OUT_S, OUT_U, RESTART
+from heli_controller_node.law import ADAPT, APPROX, CONTROL, HEAD_SIZE, OUT_F_HAT, OUT_FORCE, OUT_S, OUT_U, RESTART
 
 # Offsets into ``params``.
 C, K, ETA, BL, TAN_TILT, MASS, GRAV, IXX, IYY, IZZ, IXZ, GAIN, THETA_MAX, DT_ADAPT, FUZZY, SIGMA_MOD, DEAD_ZONE, S_FREEZE = (
@@ -43,7 +43,7 @@ C_I, INTEGRAL, DT_CONTROL, NSETS, TRANSITION, INPUT_GAIN, SETS = 53, 59, 60, 61,
 # Offsets into ``state`` (theta and xi follow, their size set by n).
 FILTER, Z, FHAT, THETA = 0, 9, 15, 21
 # Offsets into ``outputs``, and the slices a caller reads.
-U, S, F_HAT = OUT_U.start, OUT_S.start, OUT_F_HAT.start
+U, S, F_HAT, FORCE = OUT_U.start, OUT_S.start, OUT_F_HAT.start, OUT_FORCE.start
 E, ED, GDOT, CMD, ZOUT = HEAD_SIZE, HEAD_SIZE + 6, HEAD_SIZE + 12, HEAD_SIZE + 15, HEAD_SIZE + 18
 OUTPUTS_SIZE = HEAD_SIZE + 24
 OUT_E, OUT_E_DOT = slice(E, E + 6), slice(ED, ED + 6)
@@ -156,7 +156,7 @@ def control(meas, ref, params, filter_state, transition, input_gain, f_hat, outp
         else:
             v[i] = params[C + i] * outputs[ED + i] + params[K + i] * s + params[ETA + i] * sw - f_hat[i]
     tm, phi_c, theta_c, limited, floored = thrust_and_attitude(meas, ref[9], ref[6] + v[0], ref[7] + v[1], ref[8] + v[2],
-                                                               params[MASS], params[GRAV], params[TAN_TILT])
+                                                               params[MASS], params[GRAV], params[TAN_TILT], outputs)
     a1, a2, a3 = body_acceleration(meas, outputs[GDOT], outputs[GDOT + 1],
                                    filter_state[2, 0] + v[3], filter_state[2, 1] + v[4], filter_state[2, 2] + v[5])
     q1, q2, q3 = body_torques(meas, a1, a2, a3, params[IXX], params[IYY], params[IZZ], params[IXZ])

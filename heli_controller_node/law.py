@@ -17,7 +17,7 @@ laws, and third-party ones under the entry point group ``heli_afsmc.controllers`
   the law's own flat float arrays (gains, and what it carries from tick to tick), laid out by the
   law's module alone; ``outputs`` (>= :data:`HEAD_SIZE`,) receives ``U`` and the diagnostics
   every engine records (:data:`OUT_U`, :data:`OUT_S`, :data:`OUT_F_HAT`: a law without a
-  sliding surface or an approximation leaves them 0), then the law's own
+  sliding surface or an approximation leaves them 0; :data:`OUT_FORCE`, written by the shared inversion), then the law's own
   (:attr:`ControlLaw.DIAGNOSTICS`, e.g. integrator states);
 * its state and reset (:meth:`ControlLaw.reset`), run-time retuning (:meth:`ControlLaw.retune`);
 * which loops it runs (:attr:`ControlLaw.LOOPS`), at the rates of :class:`heli_common.rates.Rates`.
@@ -53,7 +53,11 @@ OUT_S = slice(4, 10)
 """Sliding variables of the channels ``[x, y, z, phi, theta, psi]`` (0 for a law without them)."""
 OUT_F_HAT = slice(10, 16)
 """The learned approximation ``f_hat`` per channel (0 for a law without one)."""
-HEAD_SIZE = 16
+OUT_FORCE = slice(16, 19)
+"""The demanded world-frame force ``m (a + g e3)`` of the position loop, N, before the tilt limiter
+(its z after the floor at 0.1 m g): what the saturation metrics read. The shared inversion
+(:func:`heli_controller_node.inversion.thrust_and_attitude`) writes it for every law that ends in it."""
+HEAD_SIZE = 19
 
 _ARRAY = types.float64[::1]
 STEP_SIGNATURE = types.void(_ARRAY, _ARRAY, types.int64, _ARRAY, _ARRAY, _ARRAY)
@@ -83,11 +87,13 @@ def loop_bits(loops: Loops) -> int:
 
 @dataclass
 class ControlOutput:
-    """Virtual control ``U`` (4,) and what the law records with it: ``s``, ``f_hat`` (6,) and its own diagnostics by name."""
+    """Virtual control ``U`` (4,) and what the law records with it: ``s``, ``f_hat`` (6,), the demanded
+    force (3,, world frame, N, before the tilt limiter) and its own diagnostics by name."""
 
     u: np.ndarray
     s: np.ndarray
     f_hat: np.ndarray
+    demanded_force: np.ndarray = field(default_factory=lambda: np.zeros(3))
     diagnostics: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
@@ -206,7 +212,7 @@ class ControlLaw:
         -------
         ndarray
             The law's own output buffer (overwritten by the next call): :data:`OUT_U`, :data:`OUT_S`,
-            :data:`OUT_F_HAT`, then :attr:`DIAGNOSTICS`.
+            :data:`OUT_F_HAT`, :data:`OUT_FORCE`, then :attr:`DIAGNOSTICS`.
         """
         if self._restart:
             loops |= RESTART
@@ -219,7 +225,7 @@ class ControlLaw:
         out = self.step_vector(x.pack(self._meas), ref.pack(self._ref), loop_bits(loops))
         if not loops.control:
             return None
-        return ControlOutput(out[OUT_U].copy(), out[OUT_S].copy(), out[OUT_F_HAT].copy(),
+        return ControlOutput(out[OUT_U].copy(), out[OUT_S].copy(), out[OUT_F_HAT].copy(), out[OUT_FORCE].copy(),
                              {n: out[s].copy() for n, s in self.DIAGNOSTICS.items()})
 
     def checked_step(self, x: VehicleState, ref: Reference, loops: Loops, tick: int) -> ControlOutput:

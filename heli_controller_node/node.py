@@ -4,7 +4,9 @@ The control, approximation and adaptation loops each have a timer at their own r
 time (the paper's Fig. 5). Timers and messages arrive in either order: :mod:`.ticks` matches
 them on stamps and says when tick k is due; the node then runs the due loops in the fixed order
 adaptation, approximation, control (the offline engine's order) and publishes ``U`` stamped t_k
-on ``/heli/virtual_control``. A repeated state for a finished tick re-publishes the same U.
+on ``/heli/virtual_control``, and the position loop's force before the tilt limiter on
+``/heli/demanded_force`` (what a bag's saturation figures need; every law writes it, the shared
+head of :mod:`.law`). A repeated state for a finished tick re-publishes the same U.
 A law that raises or gives a non-finite U is refused (one error line naming it and the tick) and
 publishes nothing more until it is reconfigured: the plant's failsafe takes over.
 """
@@ -13,13 +15,14 @@ from __future__ import annotations
 
 import sys
 
-from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
 from rclpy.node import Node
 
 from heli_common.ros import qos, topics
 from heli_common.ros.diagnostics import InputGuard
+from heli_common.ros.domain_guard import DomainGuard
 from heli_common.ros.matching import MatchReporter
-from heli_common.ros.messages import VALIDATORS, load_compiled, reference, vehicle_state, wrench
+from heli_common.ros.messages import VALIDATORS, load_compiled, reference, vector, vehicle_state, wrench
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
 from heli_common.validation import BadMessageError
@@ -45,6 +48,7 @@ class HeliControllerNode(Node):
         self.last_command: bytes | None = None
         self.refused: str | None = None  # the law's refusal: nothing is published until it is reconfigured
         self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
+        self.pub_force = self.create_publisher(Vector3Stamped, topics.DEMANDED_FORCE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.guard = InputGuard(self)
         for topic, typ, name, kind in SUBSCRIPTIONS:
             self.create_subscription(typ, topic, lambda m, n=name, t=topic, v=VALIDATORS[kind]: self._on_input(n, t, v, m),
@@ -53,6 +57,7 @@ class HeliControllerNode(Node):
         self.loop_timers = {loop: self.create_timer(1.0 / hz[loop], lambda n=loop: self._on_timer(n)) for loop in LOOPS}
         load_compiled()
         self.matches = MatchReporter(self)
+        self.domain_guard = DomainGuard(self)
 
     def _reconfigure(self, values: dict) -> None:
         """Accepted run-time changes take effect at the next tick (:func:`.sliding.reconfigured`)."""
@@ -96,6 +101,7 @@ class HeliControllerNode(Node):
             self.refused = str(exc)
             self.get_logger().error(self.refused)
             return
+        self.pub_force.publish(vector(due.k * self.period_ns, out.demanded_force))
         self.last_command = wrench(due.k * self.period_ns, out.u)
         self.pub.publish(self.last_command)
         self.ticks.done(due.k)

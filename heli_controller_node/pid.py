@@ -71,7 +71,7 @@ def step(meas, ref, loops, params, state, outputs):
         v_target = ref[3 + i] + params[KP_POS + i] * (ref[i] - meas[i])
         ev[i] = v_target - meas[3 + i]
         a[i] = ref[6 + i] + params[KP_VEL + i] * ev[i] + state[I_VEL + i]
-    tm, phi_c, theta_c, limited, floored = thrust_and_attitude(meas, ref[9], a[0], a[1], a[2], params[MASS], params[GRAV], params[TAN_TILT])
+    tm, phi_c, theta_c, limited, floored = thrust_and_attitude(meas, ref[9], a[0], a[1], a[2], params[MASS], params[GRAV], params[TAN_TILT], outputs)
     for i in range(3):
         hold = limited if i < 2 else floored  # anti-windup: no integration into a saturated force
         if not hold:

@@ -14,7 +14,7 @@ class SMC(SlidingController):
     """Traditional sliding-mode control (3.34) on the nominal model, hierarchical (:mod:`.sliding`)."""
 
     name = "smc"
-    SPECS = switching_specs("smc", "SMC", [10.4, 6.3, 12.2], [20.5, 14.1, 7.8])
+    SPECS = switching_specs("smc", "SMC", [11.0, 13.6, 11.6], [18.0, 12.9, 9.0])
 
     @classmethod
     def parse(cls, values):

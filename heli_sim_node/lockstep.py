@@ -15,6 +15,8 @@ from enum import Enum
 
 import numpy as np
 
+from heli_common.flightwatch import Stall
+
 
 class StartDecision(Enum):
     WAIT = "wait"
@@ -185,32 +187,59 @@ class LatencyLog:
                 f"over {len(lat)} ticks")
 
 
-def timekeeping(pace: float, ticks: int, control_hz: int, wall_s: float, latency: LatencyLog, failsafe: FailsafeCounts) -> dict:
+def timekeeping(pace: float, ticks: int, control_hz: int, wall_s: float, latency: LatencyLog, failsafe: FailsafeCounts,
+                stalled: dict | None = None) -> dict:
     """How a flight kept time: the figures the plant reports on ``/diagnostics`` and a flight's
     ``metrics.json`` carries as ``realtime`` (names and units in the README).
 
-    ``wall_s`` is the wall time from the first step to the last; ``ticks`` the control ticks stepped."""
+    ``wall_s`` is the wall time from the first step to the last (for a stalled flight, to when the
+    stall was found); ``ticks`` the control ticks stepped; ``stalled`` None, or where and for how
+    long the flight stopped stepping (:meth:`heli_common.flightwatch.Stall.to_dict`)."""
     sim_s = ticks / control_hz
     figures = {"pace": float(pace), "ticks": int(ticks), "sim_time_s": sim_s, "wall_time_s": float(wall_s),
-               "realtime_factor": sim_s / wall_s if wall_s > 0 else None}
+               "realtime_factor": sim_s / wall_s if wall_s > 0 else None, "stalled": stalled}
     figures |= latency.figures(1_000_000_000 // control_hz)
     figures |= {"failsafe_hold_events": failsafe.hold_events, "failsafe_hold_s": failsafe.hold_s,
                 "failsafe_trim_events": failsafe.trim_events, "failsafe_trim_s": failsafe.trim_s}
     return figures
 
 
-def behind(figures: dict, tolerance: float = 0.99) -> str | None:
-    """One line if a paced flight fell behind its pace (achieved real-time factor below
-    ``tolerance`` x pace) or some ticks got no command; None otherwise, and for lockstep."""
+REALTIME_TARGET = 0.99
+"""A paced flight keeps time when its real-time factor is at least this times its pace, ..."""
+COMMANDED_TARGET = 0.999
+"""... at least this share of its ticks got their command, and no failsafe (hold or trim) began."""
+
+
+def missed_targets(figures: dict) -> list[str]:
+    """The timekeeping targets a paced flight missed (:data:`REALTIME_TARGET`,
+    :data:`COMMANDED_TARGET`, no failsafe), each as a phrase with the measured figure; empty for
+    a flight that met them all, and for lockstep."""
     if not figures.get("pace") or figures.get("realtime_factor") is None:
+        return []
+    pace, rtf, ticks = figures["pace"], figures["realtime_factor"], figures["ticks"]
+    missed = []
+    if rtf < REALTIME_TARGET * pace:
+        missed.append(f"{rtf:.3f}x real time at pace {pace:g} (target {REALTIME_TARGET * pace:g}x)")
+    commanded = figures["ticks_commanded"] / ticks if ticks else 1.0
+    if commanded < COMMANDED_TARGET:
+        missed.append(f"{100 * commanded:.2f} % of {ticks} ticks commanded (target {100 * COMMANDED_TARGET:g} %)")
+    if figures.get("failsafe_hold_events") or figures.get("failsafe_trim_events"):
+        missed.append(f"failsafe hold {figures.get('failsafe_hold_events', 0)} / trim {figures.get('failsafe_trim_events', 0)} time(s) "
+                      "(target: none)")
+    return missed
+
+
+def behind(figures: dict) -> str | None:
+    """One line if a paced flight missed a timekeeping target (:func:`missed_targets`), saying
+    which and by how much; None when it met them all, and for lockstep."""
+    if figures.get("stalled"):
+        return Stall(**figures["stalled"]).message() + f"; {figures['realtime_factor']:.2f}x real time over the whole flight"
+    missed = missed_targets(figures)
+    if not missed:
         return None
-    missing = figures["ticks"] - figures["ticks_commanded"]
-    if figures["realtime_factor"] >= tolerance * figures["pace"] and missing <= 0 and not figures["failsafe_hold_events"]:
-        return None
-    p99 = figures["latency_p99_ms"]
-    return (f"the flight did not keep time: {figures['realtime_factor']:.2f}x real time at pace {figures['pace']:g}, "
-            f"{missing} of {figures['ticks']} ticks without a command, failsafe hold {figures['failsafe_hold_events']} / "
-            f"trim {figures['failsafe_trim_events']} time(s), latency p99 " + ("n/a" if p99 is None else f"{p99:.1f} ms"))
+    p99 = figures.get("latency_p99_ms")
+    return ("the flight fell behind its timekeeping targets: " + "; ".join(missed) + ", latency p99 "
+            + ("n/a" if p99 is None else f"{p99:.1f} ms"))
 
 
 class CommandOutcome(Enum):
@@ -232,6 +261,7 @@ class FlightTiming:
     start_timeout_s: float
     retry_s: float
     lockstep_timeout_s: float
+    stall_timeout_s: float
     stale_hold_s: float
     stale_trim_s: float
     max_command_age_s: float
@@ -264,6 +294,8 @@ class PlantFlight:
         self.failsafe = PacedFailsafe(rates.control_hz, timing.stale_hold_s, timing.stale_trim_s, timing.max_command_age_s)
         self.latency = LatencyLog(self.n_ticks)
         self._wall_span: list[float] = []  # wall time of the first step, and of the last once the flight ends
+        self._last_step_wall = now_wall
+        self.stalled: dict | None = None  # paced: where and for how long the flight stopped stepping (check_stall)
 
     def stamp_ns(self) -> int:
         """Sim time of the current tick, ns."""
@@ -281,6 +313,7 @@ class PlantFlight:
         if decision is StartDecision.START:
             self.started = True
             self._wall_span = [now_wall]
+            self._last_step_wall = now_wall
             self.watchdog.progressed(now_wall)
             self.failsafe.restart(self.tick)
         elif decision is StartDecision.TIMEOUT:
@@ -294,6 +327,20 @@ class PlantFlight:
             self.fail(f"lockstep: no actuator command for t = {self.stamp_ns() / 1e9:.3f} s within "
                       f"{self.timing.lockstep_timeout_s} s; a node of the graph is missing or dead")
         return decision
+
+    def check_stall(self, now_wall: float) -> bool:
+        """Paced, before a timer step at ``now_wall``: True (the flight ended, :attr:`error` and
+        :attr:`stalled` say where) if no step was taken for ``stall_timeout_s`` of wall time; the
+        plant then holds its failsafe, the hover trim."""
+        quiet = now_wall - self._last_step_wall
+        self._last_step_wall = now_wall
+        if quiet < self.timing.stall_timeout_s:
+            return False
+        stall = Stall(self.tick / self.control_hz, quiet, self.timing.stall_timeout_s)
+        self.stalled = stall.to_dict()
+        self.sim.set_command(self.sim.trim)
+        self.fail(stall.message().split(";")[0])
+        return True
 
     def command(self, ns: int, ua, wall_ns: int) -> CommandOutcome:
         """An actuator command ``ua`` (4,) stamped ``ns`` arrived at ``wall_ns``."""
@@ -310,6 +357,7 @@ class PlantFlight:
             return CommandOutcome.IGNORED
         self.sim.set_command(ua)
         self.watchdog.progressed(wall_ns / 1e9)
+        self._last_step_wall = wall_ns / 1e9
         return CommandOutcome.STEP
 
     def paced_failsafe(self) -> FailsafeMode | None:
@@ -333,6 +381,11 @@ class PlantFlight:
         self.error = reason
         self.finished = True
 
+    def wall_span_ns(self) -> tuple[int, int]:
+        """Wall times (ns) of the first step and of the last one so far."""
+        span = self._wall_span
+        return int(span[0] * 1e9), int((span[1] if len(span) > 1 else self._last_step_wall) * 1e9)
+
     def close_wall_span(self, now_wall: float) -> None:
         """The flight has ended and its last messages are out: the wall time it took ends now."""
         if self.finished and len(self._wall_span) == 1:
@@ -342,10 +395,12 @@ class PlantFlight:
         """How the flight keeps (kept) time so far: :func:`timekeeping`."""
         span = self._wall_span
         wall_s = 0.0 if not span else (span[1] if len(span) > 1 else now_wall) - span[0]
-        return timekeeping(self.pace, self.tick, self.control_hz, wall_s, self.latency, self.failsafe.counts)
+        return timekeeping(self.pace, self.tick, self.control_hz, wall_s, self.latency, self.failsafe.counts, self.stalled)
 
     def summary(self, now_wall: float) -> str:
         """The flight's end, one log line: how it kept time."""
         figures = self.timekeeping(now_wall)
         rate = f"{figures['realtime_factor'] or 0:.2f}x real time"
-        return behind(figures) or (f"kept time: {rate} at pace {self.pace:g}" if self.pace else f"lockstep: {rate}")
+        missing = figures["ticks"] - figures["ticks_commanded"]
+        kept = f"kept time: {rate} at pace {self.pace:g}" + (f", {missing} of {figures['ticks']} ticks without a command" if missing > 0 else "")
+        return behind(figures) or (kept if self.pace else f"lockstep: {rate}")

@@ -24,11 +24,14 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
+from heli_common.flightwatch import STALLED_EXIT, ProgressBoard
 from heli_common.ros import messages, qos, topics
 from heli_common.ros.diagnostics import InputGuard
+from heli_common.ros.domain_guard import DomainGuard, raise_if_foreign
 from heli_common.ros.matching import MatchTable, parse_required
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
+from heli_common.ros.topics import FLIGHT_END
 from heli_common.scenario import scenario_from_parameters
 from heli_common.signals import ATTITUDE, BODY_RATES, POSITION, VELOCITY
 from heli_common.validation import BadMessageError
@@ -51,6 +54,7 @@ class HeliSimNode(Node):
                                   self._wall())
         self._waiting: list[tuple[int, Future]] = []
         self._reported = False  # the end of the flight logged and published
+        self.board = ProgressBoard(self.params["progress_file"], writer=True) if self.params["progress_file"] else None
 
         def publisher(msg_type, topic, profile=qos.FLIGHT_DATA):
             return self.create_publisher(msg_type, topic, profile, event_callbacks=qos.publisher_events())
@@ -70,11 +74,18 @@ class HeliSimNode(Node):
         self.sub_actuators = self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, raw=True,
                                                       event_callbacks=qos.subscription_events())
         messages.load_compiled()
-        self.guard = InputGuard(self, stamp_ns=self.flight.stamp_ns, extra=lambda: self.flight.timekeeping(self._wall()))
+        self.guard = InputGuard(self, stamp_ns=self.flight.stamp_ns, extra=self._report)
+        self.domain_guard = DomainGuard(self)
         if self.flight.pace > 0.0:
             self.create_timer(1.0 / (self.scenario.rates.control_hz * self.flight.pace), self._paced_step, clock=self.steady)
         else:
             self.create_timer(min(0.05, self.params["retry_s"]), self._lockstep_watch, clock=self.steady)
+
+    def _report(self) -> dict:
+        """The timekeeping figures and how the flight ended (``flight_end``: "" while it flies, then
+        "complete" or why it stopped), so that a bag tells an interrupted flight from one that ended."""
+        end = (self.flight.error or "complete") if self.flight.finished else ""
+        return self.flight.timekeeping(self._wall()) | {FLIGHT_END: end}
 
     def _wall(self) -> float:
         return self.steady.now().nanoseconds / 1e9
@@ -108,7 +119,15 @@ class HeliSimNode(Node):
         self.flight.advance()
         if not self.flight.error:
             self._publish_state()
+        self._post_progress()
         self._ended()
+
+    def _post_progress(self) -> None:
+        """The tick and step times on the progress board (the supervisor's stall watch reads them)."""
+        if self.board is not None and self.flight.started:
+            first, last = self.flight.wall_span_ns()
+            stalled = int(self.flight.stalled["for_s"] * 1e9) if self.flight.stalled else 0
+            self.board.write(self.flight.tick, first, last, self.flight.finished, stalled)
 
     def _ended(self) -> None:
         """Once the flight has ended: its timekeeping goes out on /diagnostics (the recorder keeps
@@ -116,6 +135,7 @@ class HeliSimNode(Node):
         if self.flight.finished and not self._reported:
             self._reported = True
             self.flight.close_wall_span(self._wall())
+            self._post_progress()
             if self.flight.error:
                 self.get_logger().error(self.flight.error)
             self.guard.publish()
@@ -144,6 +164,7 @@ class HeliSimNode(Node):
         if decision is StartDecision.START:
             self.get_logger().info(f"flight started: {self.flight.n_ticks} ticks, pace {self.flight.pace:g}")
             self._publish_state()
+            self._post_progress()
         self._ended()
 
     def _lockstep_watch(self) -> None:
@@ -177,6 +198,10 @@ class HeliSimNode(Node):
         if not self.flight.started:
             self._start()
             return
+        if self.flight.check_stall(self._wall()):
+            self._post_progress()
+            self._ended()
+            return
         began = self.flight.paced_failsafe()
         if began is not None:
             age = f"no actuator command for {self.flight.failsafe.age_s(self.flight.tick):.2f} s of sim time"
@@ -191,8 +216,11 @@ def _fly(node: HeliSimNode, executor) -> int:
     """Spin until the flight ends, make sure its last step went out, report the latency."""
     while rclpy.ok() and not node.flight.finished:
         executor.spin_once(timeout_sec=0.1)
+        raise_if_foreign(node)
     node.flush_outputs()
     node.get_logger().info(node.flight.latency.summary())
+    if node.flight.stalled:
+        return STALLED_EXIT
     return 1 if node.flight.error else 0
 
 

@@ -8,11 +8,12 @@ import pytest
 
 from heli_common.rotations import euler_from_quaternion, euler_rate_matrix, quaternion_from_euler
 from heli_common.signals import Reference, VehicleState, measure
-from heli_controller_node import kernel
+from heli_controller_node import BUILTIN_LAWS, kernel
 from heli_controller_node.afsmc import AFSMC
 from heli_controller_node.config import ControllerConfig
 from heli_controller_node.fuzzy import FuzzyBasis
-from heli_controller_node.law import Loops, loop_bits
+from heli_controller_node.law import OUT_FORCE, Loops, loop_bits
+from heli_controller_node.registry import make_controller
 from heli_controller_node.smc import SMC
 
 # exp differs by at most 1 ulp between libm (the kernel) and numpy's SIMD routine, and the
@@ -157,3 +158,46 @@ def test_run_time_gains_keep_what_was_learned_and_new_fuzzy_sets_start_afresh():
     fresh = reconfigured(ctrl, cfg.with_section("afsmc", replace(cfg.afsmc, fuzzy_e_sigma=np.asarray(cfg.afsmc.fuzzy_e_sigma) * 2.0)))
     assert fresh is not ctrl and not np.any(fresh.theta)
     assert isinstance(reconfigured(ctrl, replace(cfg, controller="smc")), SMC)
+
+
+@pytest.mark.parametrize("error_x", [0.5, 5.0, 50.0])
+def test_demanded_force_is_the_force_before_the_tilt_limiter(error_x):
+    # The position loop's force m (a + g e3) with a = P_dd_d + c e_dot + k S + eta sw(S) (f_hat 0
+    # for SMC); the attitude command points body z along it, clipped onto the tilt cone when its
+    # tilt exceeds tilt_max: cos(tilt) = cos(phi_c) cos(theta_c) for ZYX angles at zero yaw.
+    cfg = ControllerConfig.from_file()
+    ctrl = SMC(cfg)
+    zero = np.zeros(3)
+    x = VehicleState(zero, zero, zero, zero)
+    ref = Reference(np.array([error_x, 0.0, 0.0]), zero, zero, 0.0)
+    out = ctrl.step(x, ref)
+    s = ctrl.c[0] * error_x
+    bl = cfg.smc.boundary_layer
+    sw = min(max(s / bl, -1.0), 1.0) if bl > 0 else math.copysign(1.0, s)
+    m, g = ctrl.params.m, ctrl.params.g
+    expected = [m * (ctrl.k[0] * s + ctrl.eta[0] * sw), 0.0, m * g]
+    np.testing.assert_allclose(out.demanded_force, expected, rtol=1e-15, atol=1e-12)
+    demanded_tilt = math.atan2(expected[0], expected[2])
+    cmd = out.diagnostics["attitude_command"]
+    commanded_tilt = math.acos(math.cos(cmd[0]) * math.cos(cmd[1]))
+    limit = math.radians(cfg.tilt_max_deg)
+    # acos near 1 loses half the digits: 1e-7 rad covers it.
+    assert commanded_tilt == pytest.approx(min(demanded_tilt, limit), abs=1e-7)
+
+
+@pytest.mark.parametrize("name", BUILTIN_LAWS)
+@pytest.mark.parametrize("error_x", [0.5, 50.0])
+def test_every_law_writes_its_demanded_force_before_the_tilt_limiter(name, error_x):
+    # The force is in the head every law shares (law.OUT_FORCE), written by the shared inversion:
+    # for any law the commanded attitude puts body z along it, clipped onto the tilt cone, and its
+    # z is at least the floor 0.1 m g. Same tolerance as above (acos near 1).
+    cfg = ControllerConfig.from_file()
+    ctrl = make_controller(cfg, name)
+    zero = np.zeros(3)
+    out = ctrl.step(VehicleState(zero, zero, zero, zero), Reference(np.array([error_x, 0.0, 0.0]), zero, zero, 0.0))
+    f = out.demanded_force
+    np.testing.assert_array_equal(f, ctrl.outputs[OUT_FORCE])
+    assert np.all(np.isfinite(f)) and f[2] >= 0.1 * ctrl.params.m * ctrl.params.g * (1 - 1e-15)
+    cmd = out.diagnostics["attitude_command"]
+    commanded_tilt = math.acos(math.cos(cmd[0]) * math.cos(cmd[1]))
+    assert commanded_tilt == pytest.approx(min(math.atan2(math.hypot(f[0], f[1]), f[2]), math.radians(cfg.tilt_max_deg)), abs=1e-7)

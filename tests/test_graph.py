@@ -1,5 +1,6 @@
 """The node graph: same flight as the offline engine, reproducible bags in rosbag2's layout."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -119,10 +120,49 @@ def test_offline_bag_carries_the_graph_bags_payloads(graph_flights, tmp_path):
     bag = write_offline_bag(tmp_path / "offline.mcap", off.record, SHORT, "afsmc")
     graph, offline = _raw(graph_flights[0].bag_path), _raw(bag)
 
-    # No nodes ran offline: no diagnostics, no node configurations; every other topic byte for byte.
-    assert set(offline) == set(topics.FLIGHT_TOPICS) | set(topics.SCENE_TYPES) == set(graph) - {topics.DIAGNOSTICS, topics.NODE_CONFIG}
-    for topic in offline:
+    # No nodes ran offline: no diagnostics; every flight topic byte for byte.
+    assert set(offline) == set(topics.FLIGHT_TOPICS) | set(topics.SCENE_TYPES) | {topics.NODE_CONFIG} == set(graph) - {topics.DIAGNOSTICS}
+    for topic in set(offline) - {topics.NODE_CONFIG}:
         assert offline[topic] == graph[topic], topic
+    # The node configurations: the controller's and the inverter's parameters are the graph's; the
+    # plant's differ only where the graph waits for its recorder to start.
+    from heli_afsmc.bag import _ros_string
+
+    first = lambda raw: {d["node"]: d for d in map(json.loads, map(_ros_string, raw[topics.NODE_CONFIG])) if d["reason"] == "start"}  # noqa: E731
+    g_cfg, o_cfg = first(graph), first(offline)
+    assert set(o_cfg) == {"heli_sim_node", "heli_controller_node", "heli_inverter_node"}
+    for node in ("heli_controller_node", "heli_inverter_node"):
+        assert o_cfg[node]["parameters"] == g_cfg[node]["parameters"], node
+        assert o_cfg[node]["parameters_sha256"] == g_cfg[node]["parameters_sha256"], node
+    start = {"min_state_subscribers", "require_subscribers", "wait_for_recorder"}
+    differ = {k for k in g_cfg["heli_sim_node"]["parameters"] if g_cfg["heli_sim_node"]["parameters"][k] != o_cfg["heli_sim_node"]["parameters"].get(k)}
+    assert differ <= start, differ
+    # The saturation figures read from either bag are the flight's.
+    from heli_afsmc.bag import metrics_from_bag
+
+    assert metrics_from_bag(graph_flights[0].bag_path)["saturation"] == metrics_from_bag(bag)["saturation"] == compute_metrics(off.record)["saturation"]
+
+
+def _messages(bag: Path) -> dict[str, list[tuple[int, int, int, bytes]]]:
+    out: dict[str, list[tuple[int, int, int, bytes]]] = {}
+    with open(bag, "rb") as f:
+        for _, channel, msg in make_reader(f).iter_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append((msg.log_time, msg.publish_time, msg.sequence, msg.data))
+    return out
+
+
+def test_graph_bag_holds_the_offline_bags_messages_with_their_stamps(graph_flights, tmp_path):
+    """Message by message in file order: the same stamps (log and publish time), sequence numbers and
+    bytes as the offline engine's bag, which is written in one loop with no recorder, no queue and no
+    writer thread: what the recorder's writer thread writes is what a synchronous writer writes."""
+    from heli_afsmc.offline_bag import write_offline_bag
+
+    off = fly_scenario(SHORT, ControllerConfig.from_file(), "afsmc")
+    offline = _messages(write_offline_bag(tmp_path / "offline.mcap", off.record, SHORT, "afsmc"))
+    for graph in graph_flights:
+        messages = _messages(graph.bag_path)
+        for topic in offline:
+            assert messages[topic] == offline[topic], topic
 
 
 def test_graph_bag_opens_as_a_3d_scene(graph_flights):
@@ -155,15 +195,37 @@ def test_executor_defaults_and_refusals():
         resolve_executor("multi")
 
 
-def test_graph_equals_offline_on_a_servo_flight(tmp_path, domain_id):
-    """Servo and flapping states are plant state: the graph integrates them exactly as offline,
-    and the bag holds the applied Ua beside the commanded one."""
-    from heli_common.scenario import SERVO_DEFAULTS
+@pytest.mark.parametrize("profile", ["servo", "digital_servo"])
+def test_graph_equals_offline_on_a_servo_flight(tmp_path, domain_id, profile):
+    """Servo and flapping states (the flapping lagging the body rate) are plant state: the graph
+    integrates them exactly as offline, and the bag holds the applied Ua beside the commanded one."""
+    from heli_common.scenario import PROFILE_DEFAULTS
 
-    servo = Scenario(duration_s=2.0, actuators=SERVO_DEFAULTS)
+    servo = Scenario(duration_s=2.0, actuators=PROFILE_DEFAULTS[profile])
     g = fly_graph(servo, "afsmc", tmp_path, domain_id=domain_id)
     off = fly_scenario(servo, ControllerConfig.from_file(), "afsmc")
     np.testing.assert_array_equal(g.record.position, off.record.position[::servo.rates.substeps])
     np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
     np.testing.assert_array_equal(g.record.actuators_applied, off.record.actuators_applied)
     assert not np.array_equal(off.record.actuators_applied, off.record.actuators)
+
+
+def test_graph_equals_offline_on_waypoints_and_a_scripted_setpoint(tmp_path, domain_id):
+    """The waypoint spline and a setpoint's transition are computed by the same code in
+    trajectory_node (one tick at a time) and offline (every tick at once): the same flight."""
+    route = tmp_path / "route.csv"
+    route.write_text("t_s,x_m,y_m,z_m,yaw_rad\n0,0,0,0,0\n1,0,0,2,0.2\n2,1,1,3,0.4\n")
+    from heli_common.scenario import scenario_from_dict
+
+    scen = scenario_from_dict({"duration_s": 2.5, "trajectory": {"waypoints": str(route)},
+                               "setpoints": [{"t_s": 1.5011, "position": [0.0, 0.5, 2.5], "yaw": -0.3}]})
+    g = fly_graph(scen, "afsmc", tmp_path / "g", domain_id=domain_id)
+    off = fly_scenario(scen, ControllerConfig.from_file(), "afsmc")
+    np.testing.assert_array_equal(g.record.reference, off.record.reference[::scen.rates.substeps])
+    np.testing.assert_array_equal(g.record.position, off.record.position[::scen.rates.substeps])
+    np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+    from heli_afsmc.bag import flight_info
+
+    recorded = flight_info(g.bag_path)["scenario"]
+    assert recorded["setpoints"] == [{"t_s": 1.5011, "position": [0.0, 0.5, 2.5], "yaw": -0.3}]
+    assert recorded["trajectory"] == {"waypoints": str(route.resolve())}

@@ -91,7 +91,8 @@ def test_plot_never_merges_bags_and_labels_each(compared, tmp_path, monkeypatch)
     seen.clear()
     assert main(["plot", bag, str(compared / "smc" / "flight.mcap"), "--label", "mine", "--label", "theirs", "--out", str(tmp_path / "l"),
                  "--format", "svg", "--tmax", "1.5", "--zoom", "0.5:1.0"]) == 0
-    assert list(seen) == ["mine", "theirs"] and seen_kw == {"zoom": (0.5, 1.0), "fmt": "svg", "tmax": 1.5}
+    assert list(seen) == ["mine", "theirs"] and seen_kw == {"zoom": (0.5, 1.0), "fmt": "svg", "tmax": 1.5,
+                                                            "laws": {"mine": "afsmc", "theirs": "smc"}}
     cut = figures._until(seen["mine"], 1.5)
     assert cut.t[-1] == pytest.approx(1.5) and cut.t_command[-1] <= 1.5 and len(cut.actuators) == len(cut.t_command)
     svgs = sorted(p.name for p in (tmp_path / "l").iterdir())
@@ -104,3 +105,42 @@ def test_plot_options_are_checked(compared, tmp_path, capsys, argv, why):
     assert main(["plot", str(compared / "smc" / "flight.mcap"), "--out", str(tmp_path), *argv]) == 2
     err = capsys.readouterr().err
     assert why in err and "Traceback" not in err
+
+
+def test_plot_says_when_the_bags_differ_in_duration():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from heli_afsmc.cli import duration_note
+
+    def rec(seconds):
+        return SimpleNamespace(t=np.arange(0, int(seconds * 500) + 1) / 500)
+
+    note = duration_note({"SMC (a)": rec(30.0), "AFSMC (b)": rec(120.0)})
+    assert note == "note: the bags differ in duration (SMC (a) 30.0 s, AFSMC (b) 120.0 s); each is drawn over its own length, --tmax cuts them all"
+    assert duration_note({"a": rec(30.0), "b": rec(30.002)}) is None  # one state tick apart: the same flight length
+    assert duration_note({"a": rec(30.0), "b": rec(120.0)}, tmax=20.0) is None
+    assert duration_note({"a": rec(30.0)}) is None
+
+
+def test_report_shows_saturation_beside_the_chattering_and_names_the_limiter_bias():
+    import numpy as np
+
+    from heli_afsmc.analysis.metrics import saturation
+    from heli_afsmc.report import comparison_markdown
+
+    # Two ticks after 15 s, the second leaning 60 deg against a 35 deg limit: half the ticks limited.
+    t = np.array([15.0, 15.002])
+    force = np.array([[0.0, 0.0, 100.0], [0.0, 100.0 * np.sin(np.radians(60)), 100.0 * np.cos(np.radians(60))]])
+    sat = saturation(t, np.zeros((2, 4)), force, 35.0, np.array([[-1.0, 2.0]] * 4), None, mass_kg=10.0)
+    chat = {k: dict.fromkeys(("theta_m", "theta_t", "a_s", "b_s"), 0.0) for k in ("tv_per_s", "hf_rms")}
+    m = {"mae_after_15s_m": 0.01, "max_error_after_15s_m": 0.02, "diverged": False, "chattering": chat, "saturation": sat,
+         "mse_m2": 0.1, "mae_m": 0.1, "iae_paper": 1.0, "iae_m_s": 1.0, "rise_time_s": 1.0, "overshoot_pct": 0.0}
+    adaptation = {"mean_after_15s": {"x": 0.1, "y": 4.0, "z": 0.0}, "std_after_15s": {"x": 0.1, "y": 0.1, "z": 0.1}}
+    md = comparison_markdown({"smc": m, "afsmc": m}, adaptation)
+    assert md.index("## Chattering") < md.index("### Saturation (t >= 15 s)")
+    row = next(line for line in md.splitlines() if line.startswith("| AFSMC | 0.500 |"))
+    bias_y = sat["limiter_bias_m_s2"]["y"]
+    assert f"+0.00, {bias_y:+.2f}" in row and "0.000 / n/a" in row
+    assert f"its clip adds +0.00 (x) and {bias_y:+.2f} (y) m/s^2" in md

@@ -22,6 +22,18 @@ Definitions (also in the README):
   frequency below which half of the high-passed power lies (Welch estimate), Hz.
 * ``range_after_15s``: per actuator the [min, max] of the command over t >= 15 s, rad.
 * ``diverged``: any non-finite state, an error above 50 m, or a flight that stopped early.
+* ``saturation`` (:func:`saturation`), over the control ticks at t >= 15 s:
+  ``tilt_limited_fraction``, the fraction of ticks whose demanded force ``m (a + g e3)`` lies
+  beyond the tilt limit (the controller clipped it onto the ``tilt_max_deg`` cone; the kernel's
+  own test ``hypot(fx, fy) > fz tan(tilt_max)``); ``demanded_tilt_mean_deg``, the mean tilt of the
+  demanded force from vertical (before the clip); ``limiter_bias_m_s2`` (x, y), the mean of
+  ``(f_limited - f_demanded) / m`` with the controller's (nominal) mass: the acceleration the
+  limiter adds to the command on average, which the loop sees as model mismatch (AFSMC's f_hat
+  absorbs it); and per actuator ``at_limit_fraction``:
+  ``inverter``, the fraction of commands the inverter clamped (the command equals one of its
+  limits: a clamp writes the limit itself), and ``servo``, where the actuator profile has a
+  finite range, the fraction of commands at or beyond it (the servo clamps them; None for the
+  ideal profile). A figure whose inputs the record lacks is None.
 """
 
 from __future__ import annotations
@@ -33,6 +45,7 @@ from enum import Enum
 import numpy as np
 from scipy.signal import butter, sosfiltfilt, welch
 
+from heli_common.params import NOMINAL
 from heli_common.signals import ACTUATOR_NAMES as ACTUATORS
 
 U_CHANNELS = ("Tm_N", "L_Nm", "M_Nm", "N_Nm")
@@ -40,6 +53,8 @@ ACTUATOR_CHANNEL = {"theta_m": 0, "theta_t": 3, "a_s": 2, "b_s": 1}
 """The channel of U each actuator mainly moves (eq 2.13): collective -> thrust, tail -> yaw,
 longitudinal flapping -> pitch, lateral flapping -> roll."""
 AFTER_S = 15.0
+CONTROLLER_MASS_KG = NOMINAL.m
+"""The mass the controllers compute their force with (they always use the nominal model), kg."""
 HIGHPASS_HZ = 5.0
 CLIMB_HEIGHT_M = 10.0
 DIVERGENCE_M = 50.0
@@ -79,6 +94,10 @@ class FlightRecord:
     sliding: np.ndarray | None = None  # (m, 6) the sliding variables S at the control ticks (offline engine)
     measured: np.ndarray | None = None  # (m, 12) the state the controller read at each tick (offline engine)
     turbulence: np.ndarray | None = None  # (m, 3) the turbulence's disturbance at each tick, m/s^2 (offline engine, when flown)
+    demanded_force: np.ndarray | None = None  # (m, 3) world-frame force the position loop demanded, N, before the tilt limiter
+    tilt_max_deg: float | None = None  # the controller's tilt limit, deg
+    actuator_limits: np.ndarray | None = None  # (4, 2) the inverter's [min, max] per actuator, rad
+    servo_range: np.ndarray | None = None  # (4, 2) the servo profile's range per actuator, rad (None: ideal actuators)
 
 
 def error_norm(rec: FlightRecord) -> np.ndarray:
@@ -93,7 +112,6 @@ def _f(x) -> float | None:
 def _trim_scales() -> dict[str, float]:
     """Per actuator, rad per unit (N or N m) of its own channel of U at the nominal hover trim:
     1 / |dU_j / dUa_i| by central differences of the nominal rotor map (2.13)."""
-    from heli_common.params import NOMINAL
     from heli_inverter_node.inverter import forward, hover_trim
 
     trim = np.array(hover_trim(NOMINAL))
@@ -165,6 +183,71 @@ def chattering(t: np.ndarray, u: np.ndarray, after_s: float = AFTER_S, virtual_c
     return {"tv_per_s": tv, "hf_rms": hf, "hf_rms_norm": norm, "range_after_15s": rng, "hf_rms_u": hf_u, "hf_median_hz_u": med_u}
 
 
+def servo_range(actuators) -> np.ndarray | None:
+    """The (4, 2) ``[min, max]`` range of a :class:`heli_common.scenario.Actuators` profile, or None
+    when it has none (the ideal profile, or every bound infinite)."""
+    rng = np.array(actuators.range, dtype=float)
+    if actuators.profile == "ideal" or not np.isfinite(rng).any():
+        return None
+    return rng
+
+
+def tilt_clip(demanded_force: np.ndarray, tilt_max_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """The controller's tilt limiter on demanded forces (m, 3), world frame, N: which are clipped
+    (m,) (the kernel's test ``hypot(fx, fy) > fz tan(tilt_max)``) and the horizontal force the clip
+    adds (m, 2), ``f_limited - f_demanded`` (the clip scales x and y onto the cone, z unchanged)."""
+    h = np.hypot(demanded_force[:, 0], demanded_force[:, 1])
+    hmax = demanded_force[:, 2] * math.tan(math.radians(tilt_max_deg))
+    limited = h > hmax
+    scale = np.where(limited, hmax / np.where(limited, h, 1.0), 1.0)
+    return limited, (scale - 1.0)[:, None] * demanded_force[:, :2]
+
+
+def saturation(t: np.ndarray, actuators: np.ndarray, demanded_force: np.ndarray | None = None, tilt_max_deg: float | None = None,
+               actuator_limits: np.ndarray | None = None, servo_limits: np.ndarray | None = None, mass_kg: float | None = None,
+               after_s: float = AFTER_S) -> dict:
+    """How often the loop runs into its limits over ``t >= after_s`` (see module doc).
+
+    Parameters
+    ----------
+    t : (m,) array
+        Control-tick times, s.
+    actuators : (m, 4) array
+        The commands Ua after the inverter's clamp, rad.
+    demanded_force : (m, 3) array or None
+        The force the position loop demanded before the tilt limiter, world frame, N.
+    tilt_max_deg : float or None
+        The controller's tilt limit, deg.
+    actuator_limits, servo_limits : (4, 2) arrays or None
+        The inverter's clamp and the servo profile's range per actuator, ``[min, max]`` rad.
+    mass_kg : float or None
+        The mass the controller's force is computed with (for ``limiter_bias_m_s2``).
+    """
+    mask = t >= after_s - 1e-9
+    n = int(mask.sum())
+    out: dict = {"tilt_limited_fraction": None, "demanded_tilt_mean_deg": None, "limiter_bias_m_s2": None,
+                 "at_limit_fraction": {a: {"inverter": None, "servo": None} for a in ACTUATORS}}
+    if n == 0:
+        return out
+    if demanded_force is not None and tilt_max_deg is not None and len(demanded_force) == len(t):
+        f = demanded_force[mask]
+        limited, clip = tilt_clip(f, tilt_max_deg)
+        out["tilt_limited_fraction"] = _f(np.count_nonzero(limited) / n)
+        out["demanded_tilt_mean_deg"] = _f(np.degrees(np.arctan2(np.hypot(f[:, 0], f[:, 1]), f[:, 2])).mean())
+        if mass_kg:
+            bias = clip.mean(axis=0) / mass_kg
+            out["limiter_bias_m_s2"] = {"x": _f(bias[0]), "y": _f(bias[1])}
+    ua = actuators[mask]
+    for i, name in enumerate(ACTUATORS):
+        if actuator_limits is not None:
+            lo, hi = actuator_limits[i]
+            out["at_limit_fraction"][name]["inverter"] = _f(np.count_nonzero((ua[:, i] == lo) | (ua[:, i] == hi)) / n)
+        if servo_limits is not None:
+            lo, hi = servo_limits[i]
+            out["at_limit_fraction"][name]["servo"] = _f(np.count_nonzero((ua[:, i] <= lo) | (ua[:, i] >= hi)) / n)
+    return out
+
+
 def compute_metrics(rec: FlightRecord) -> dict:
     """All indices of the module doc as a JSON-ready dict (non-finite values become None)."""
     t = rec.t
@@ -196,10 +279,28 @@ def compute_metrics(rec: FlightRecord) -> dict:
         "diverged": diverged,
         "sim_time_s": _f(t[-1]),
         "chattering": chattering(rec.t_command, rec.actuators, virtual_control=rec.virtual_control),
+        "saturation": saturation(rec.t_command, rec.actuators, rec.demanded_force, rec.tilt_max_deg, rec.actuator_limits, rec.servo_range,
+                                 CONTROLLER_MASS_KG),
         # Only the offline engine counts clamps in its record (a bag does not carry them).
         "actuator_clamps": int(rec.actuator_clamps) if rec.states is not None else None,
     }
     return m
+
+
+def segment_metrics(rec: FlightRecord, starts_s: list[float]) -> list[dict]:
+    """Error figures of the stretches of a flight between run-time changes: one dict per segment,
+    ``from_s`` (the flight's start, then each of ``starts_s``, s) up to the next, with the mean and
+    the largest position error in it (m) and its samples; None where a segment holds none."""
+    e = error_norm(rec)
+    edges = [float(rec.t[0])] + sorted(t for t in starts_s if rec.t[0] < t <= rec.t[-1])
+    out = []
+    for i, t0 in enumerate(edges):
+        last = i + 1 == len(edges)
+        t1 = float(rec.t[-1]) if last else edges[i + 1]
+        mask = (rec.t >= t0) & ((rec.t <= t1) if last else (rec.t < t1))
+        out.append({"from_s": t0, "to_s": t1, "samples": int(mask.sum()),
+                    "mae_m": _f(np.mean(e[mask])) if mask.any() else None, "max_error_m": _f(np.max(e[mask])) if mask.any() else None})
+    return out
 
 
 POSITION_CHANNELS = ("x", "y", "z")

@@ -16,8 +16,9 @@ import math
 import numpy as np
 from numba import njit
 
+from heli_afsmc.engines.sensing import read_estimate, sense_and_fuse
 from heli_common.signals import measure
-from heli_controller_node.law import OUT_F_HAT, OUT_S, OUT_U
+from heli_controller_node.law import OUT_F_HAT, OUT_FORCE, OUT_S, OUT_U
 from heli_inverter_node.inverter import REFUSED, invert_clamp
 from heli_sim_node.actuators import applied_now
 from heli_sim_node.dynamics import rk4_steps
@@ -26,7 +27,7 @@ from heli_sim_node.sensors import reading_into
 RUNNING, STOP_REFUSED, STOP_BAD_COMMAND, STOP_DIVERGED, STOP_LAW_FAULT = 0, 1, 2, 3, 4
 """How :func:`fly_ticks` ended: all ticks flown, the inverter refused, a non-finite command, the
 vehicle diverged, the law raised (``fault[0]`` set) or gave a non-finite U."""
-U, S, F_HAT = OUT_U.start, OUT_S.start, OUT_F_HAT.start
+U, S, F_HAT, FORCE = OUT_U.start, OUT_S.start, OUT_F_HAT.start, OUT_FORCE.start
 
 
 @njit(cache=True)
@@ -34,7 +35,8 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
               law_step, law_params, law_state, outputs, fault,
               inv_params, limits, ua_log, u_log, fhat_log,
               plant_state, held_ua, step0, physics_hz, plant_params, wind_code, stop_distance, counters,
-              extra, act, act_state, delay_buf, applied_log, sliding_log, measured_log, sensing, normals, bias, sigma, hold_every, delay_ticks, line, held):
+              extra, act, act_state, delay_buf, applied_log, sliding_log, force_log, measured_log,
+              sensing, normals, bias, sigma, hold_every, delay_ticks, line, held, estimating, est):
     """Fly control ticks ``k0 .. k1 - 1``.
 
     Parameters
@@ -64,12 +66,17 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         The turbulence's disturbance of every physics step of these ticks (:func:`rk4_steps`'s ``extra``).
     act, act_state, delay_buf
         The actuators (:func:`rk4_steps`); ``applied_log`` (n_ctrl, 4) gets the applied Ua at each
-        tick, ``sliding_log`` (n_ctrl, 6) the sliding variables S, ``measured_log`` (n_ctrl, 12) what
+        tick, ``sliding_log`` (n_ctrl, 6) the sliding variables S, ``force_log`` (n_ctrl, 3) the force
+        the position loop demanded before the tilt limiter, ``measured_log`` (n_ctrl, 12) what
         the controller read (the true state without sensors).
     sensing : bool
         Whether the controller reads sensors: then tick k's reading is
         :func:`heli_sim_node.sensors.reading_into` with the next row of ``normals`` on a reading
         tick and the sensor model's ``bias, sigma, hold_every, delay_ticks, line, held``.
+    estimating : bool
+        Whether the controller reads the estimator (a sensor suite): then tick k's reading is
+        :func:`heli_afsmc.engines.sensing.read_estimate` of ``est``, and the sensors sample each
+        tick's physics steps into the filter (:func:`~heli_afsmc.engines.sensing.sense_and_fuse`).
 
     Returns
     -------
@@ -81,7 +88,9 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
     reading = 0
     no_extra = extra.shape[0] == 0
     for k in range(k0, k1):
-        if sensing:
+        if estimating:
+            read_estimate(est, sensed)
+        elif sensing:
             row = normals[reading] if reading < normals.shape[0] else held  # the normals are read on reading ticks only
             reading_into(k, states[k * substeps], row, bias, sigma, hold_every, delay_ticks, line, held, sensed)
             if k % hold_every == 0:
@@ -114,9 +123,13 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         for i in range(6):
             fhat_log[k, i] = outputs[F_HAT + i]
             sliding_log[k, i] = outputs[S + i]
+        for i in range(3):
+            force_log[k, i] = outputs[FORCE + i]
         rows = extra if no_extra else extra[(k - k0) * substeps:(k - k0 + 1) * substeps]
         rk4_steps(plant_state, held_ua, substeps, step_k, physics_hz, plant_params, wind_code,
                   states[k * substeps + 1:(k + 1) * substeps + 1], rows, act, act_state, delay_buf)
+        if estimating:
+            sense_and_fuse(states, k * substeps, (k + 1) * substeps, est)
         counters[0] += 1
         now = states[(k + 1) * substeps]
         total = 0.0

@@ -21,17 +21,20 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from heli_afsmc.analysis.metrics import DIVERGENCE_M, ExitStatus, FlightRecord
+from heli_afsmc.analysis.metrics import DIVERGENCE_M, ExitStatus, FlightRecord, servo_range
 from heli_afsmc.engines.loop import RUNNING, STOP_BAD_COMMAND, STOP_LAW_FAULT, STOP_REFUSED, fly_ticks
+from heli_afsmc.engines.sensing import no_sensing_arguments, sensing_arguments
 from heli_common.params import NOMINAL
 from heli_common.scenario import Scenario
 from heli_common.signals import ATTITUDE, POSITION, STATE_SIZE, pack_references
 from heli_controller_node.config import ControllerConfig
 from heli_controller_node.law import ADAPT, APPROX, CONTROL, OUT_U, RESTART, ControlLaw, LawError
 from heli_controller_node.registry import make_controller
+from heli_estimator_node.ekf import Estimator
 from heli_inverter_node.inverter import ActuatorLimits, Inverter
 from heli_sim_node.simulator import Simulator
-from trajectory_node.reference import Trajectory, make_trajectory
+from trajectory_node.commanded import commanded_reference
+from trajectory_node.reference import Trajectory
 
 NONE_12 = np.zeros(12)  # the sensor arrays' place when the controller reads the true state
 STOP_DISTANCE_M = 10 * DIVERGENCE_M
@@ -45,6 +48,7 @@ class OfflineResult:
     wall_time_s: float
     interrupt: KeyboardInterrupt | None = None  # Ctrl-C or SIGTERM stopped the flight here: the caller re-raises it
     refusal: str | None = None  # one line naming the law and the tick, when a non-finite U stopped the flight
+    estimator: dict[str, int] | None = None  # with a sensor suite: the filter's counts of readings fused and refused
 
 
 def fly_offline(sim: Simulator, controller: ControlLaw, inverter: Inverter, trajectory: Trajectory,
@@ -76,6 +80,7 @@ def fly_offline(sim: Simulator, controller: ControlLaw, inverter: Inverter, traj
     fhat_log = np.empty((n_ctrl, 6))
     applied_log = np.empty((n_ctrl, 4))
     sliding_log = np.empty((n_ctrl, 6))
+    force_log = np.empty((n_ctrl, 3))
     measured_log = np.empty((n_ctrl, STATE_SIZE))
     turbulence_log = np.zeros((n_ctrl, 3))  # the turbulence's disturbance held over each tick's first physics step
     period_ns = rates.control_period_ns
@@ -98,6 +103,10 @@ def fly_offline(sim: Simulator, controller: ControlLaw, inverter: Inverter, traj
     bias, sigma, hold_every, delay_ticks, line, held = (sensors.bias, sensors.sigma, sensors.hold_every, sensors.delay_ticks, sensors.line,
                                                          sensors.held) if sensing else (NONE_12, NONE_12, 1, 0, np.zeros((1, 12)), NONE_12)
     no_rows = np.empty((0, 3))
+    suite_sensors = sim.suite_sensors  # a sensor suite: the controller reads the estimator
+    estimating = suite_sensors is not None
+    estimator = Estimator(sim.scenario.suite, NOMINAL.g, sim.state) if estimating else None
+    no_est = no_sensing_arguments()
     start = time.perf_counter()
     interrupt = refusal = None
     hook = sys.unraisablehook
@@ -115,12 +124,14 @@ def fly_offline(sim: Simulator, controller: ControlLaw, inverter: Inverter, traj
             if len(extra):
                 turbulence_log[k0:k1] = extra[::substeps]
             normals = sensors.normals(k0, k1) if sensing else no_rows
+            est = sensing_arguments(suite_sensors, estimator, suite_sensors.normals((k1 - k0) * substeps), k0 * substeps + 1,
+                                    substeps) if estimating else no_est
             before = int(counters[0])
             stop = fly_ticks(k0, k1, first_loops if k0 == 0 else 0, states, substeps, ref_rows, loops_due, *law, fault,
                              inv_params, limits, ua_log, u_log, fhat_log, plant_state, held_ua, sim.step_index, rates.physics_hz,
                              plant_params, wind_code, STOP_DISTANCE_M, counters,
-                             extra, act, act_state, delay_buf, applied_log, sliding_log, measured_log,
-                             sensing, normals, bias, sigma, hold_every, delay_ticks, line, held)
+                             extra, act, act_state, delay_buf, applied_log, sliding_log, force_log, measured_log,
+                             sensing, normals, bias, sigma, hold_every, delay_ticks, line, held, estimating, est)
             sim.step_index += (int(counters[0]) - before) * substeps
             if sensing:
                 sensors.tick = int(counters[0]) - 1
@@ -152,9 +163,11 @@ def fly_offline(sim: Simulator, controller: ControlLaw, inverter: Inverter, traj
         actuators=ua_log[:ticks_done].copy(), virtual_control=u_log[:ticks_done].copy(), f_hat=fhat_log[:ticks_done].copy(),
         duration_s=duration_s, status=status, actuator_clamps=clamps, actuators_applied=applied_log[:ticks_done].copy(),
         sliding=sliding_log[:ticks_done].copy(), measured=measured_log[:ticks_done].copy(),
+        demanded_force=force_log[:ticks_done].copy(), tilt_max_deg=controller.config.tilt_max_deg,
+        actuator_limits=None if inverter.limits is None else inverter.limits.packed(), servo_range=servo_range(sim.scenario.actuators),
         turbulence=turbulence_log[:ticks_done].copy() if sim.turbulence is not None else None,
     )
-    return OfflineResult(rec, status, wall, interrupt, refusal)
+    return OfflineResult(rec, status, wall, interrupt, refusal, None if estimator is None else estimator.counters())
 
 
 def fly_scenario(scenario: Scenario, config: ControllerConfig, controller_name: str | None = None, progress=None,
@@ -167,7 +180,8 @@ def fly_scenario(scenario: Scenario, config: ControllerConfig, controller_name: 
         config = replace(config, rates=scenario.rates)
     ctrl = controller or make_controller(config, controller_name, NOMINAL)
     inverter = Inverter(NOMINAL, limits or ActuatorLimits())
-    return fly_offline(Simulator(scenario, NOMINAL), ctrl, inverter, make_trajectory(scenario.trajectory), scenario.duration_s, progress)
+    reference = commanded_reference(scenario.trajectory, scenario.waypoints, scenario.setpoints, scenario.rates.control_period_ns)
+    return fly_offline(Simulator(scenario, NOMINAL), ctrl, inverter, reference, scenario.duration_s, progress)
 
 
 

@@ -16,7 +16,7 @@ def pd_step(meas, ref, loops, params, state, outputs):
     kp, kd, kpa, kda, m, g, tan_tilt, ixx, iyy, izz, ixz = params[0], params[1], params[2], params[3], params[4], \
         params[5], params[6], params[7], params[8], params[9], params[10]
     a = [ref[6 + i] + kp * (ref[i] - meas[i]) + kd * (ref[3 + i] - meas[3 + i]) for i in range(3)]
-    tm, phi_c, theta_c, _, _ = thrust_and_attitude(meas, ref[9], a[0], a[1], a[2], m, g, tan_tilt)
+    tm, phi_c, theta_c, _, _ = thrust_and_attitude(meas, ref[9], a[0], a[1], a[2], m, g, tan_tilt, outputs)
     a1 = kpa * (phi_c - meas[6]) - kda * meas[9]
     a2 = kpa * (theta_c - meas[7]) - kda * meas[10]
     a3 = kpa * wrap_angle(ref[9] - meas[8]) - kda * meas[11]

@@ -278,11 +278,12 @@ def front_markdown(ens: Ensemble, meta: dict, v, table: list[dict]) -> str:
 def figure(ens: Ensemble, table: list[dict], path: Path) -> Path:
     """fig12_front.png from the point ``table``: median MAE against median activity per controller,
     the band of the MAE interval, activity intervals as bars, saturated points marked."""
-    from heli_afsmc.figures import COLORS, CYCLE, plt, save_figure
+    from heli_afsmc.figures import plt, save_figure
+    from heli_afsmc.palette import law_color
 
     fig, ax = plt.subplots(figsize=(9, 6))
-    for i, name in enumerate(ens.controllers):
-        color = COLORS.get(name, CYCLE[i % len(CYCLE)])
+    for name in ens.controllers:
+        color = law_color(name)
         pts = [p for p in table if p["controller"] == name]
         a = np.array([p["activity"][0] for p in pts])
         m = np.array([p["mae_after_15s_m"][0] for p in pts])

@@ -53,6 +53,9 @@ def test_an_entry_point_law_is_registered_and_flies_offline(pd_installed):
     res = fly_scenario(SHORT, config)
     assert res.status.value == "complete" and res.refusal is None
     assert np.all(np.isfinite(res.record.virtual_control))
+    # its demanded force (the shared head, written by the shared inversion) reaches the record and the saturation metrics
+    f = res.record.demanded_force
+    assert f.shape == (len(res.record.t_command), 3) and np.all(np.isfinite(f)) and np.all(f[:, 2] > 0)
 
 
 def test_an_entry_point_law_flies_the_graph_as_offline(pd_installed, tmp_path):
@@ -64,6 +67,7 @@ def test_an_entry_point_law_flies_the_graph_as_offline(pd_installed, tmp_path):
     off = fly_scenario(SHORT, ControllerConfig.from_file(), "pd")
     np.testing.assert_array_equal(g.record.position, off.record.position[::SHORT.rates.substeps])
     np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+    np.testing.assert_array_equal(g.record.demanded_force, off.record.demanded_force)  # /heli/demanded_force for a plugin law
 
 
 @njit
@@ -127,7 +131,7 @@ def test_a_non_finite_u_is_refused_naming_the_law_and_the_tick():
 
 
 def test_a_law_of_the_wrong_layout_is_refused_before_it_flies():
-    with pytest.raises(LawError, match=r"^controller short: outputs must be a contiguous float64 vector of >= 16 values, got \(3,\)"):
+    with pytest.raises(LawError, match=rf"^controller short: outputs must be a contiguous float64 vector of >= {HEAD_SIZE} values, got \(3,\)"):
         _fly(Short)
 
 

@@ -79,7 +79,7 @@ def test_front_writes_its_files_every_point_flies_the_same_plants(two_workers):
         assert (two_workers / name).stat().st_size > 0
     assert all(r["status"] == "ok" and r["saturation.tilt_limited_fraction"] is not None for r in rows)
     md = (two_workers / "front.md").read_text()
-    assert "## Verdict" in md and md.count("| sign |") == 4
+    assert "## Verdict" in md and md.count("| sign |") == 2 * len(laws)  # a row per (law, scale)
 
 
 def test_a_row_is_the_flight_of_its_plant_at_its_scale(two_workers):

@@ -79,7 +79,7 @@ def install(clock: StageClock) -> None:
     from heli_bag_recorder.writer import McapBagWriter
     from heli_common.ros import diagnostics, matching, messages
     from heli_common.ros.scene import SceneDeriver
-    from heli_controller_node.sliding import SlidingController
+    from heli_controller_node.law import ControlLaw
     from heli_controller_node.ticks import TickAssembly
     from heli_inverter_node.inverter import Inverter
     from heli_sim_node.lockstep import PlantFlight
@@ -122,7 +122,7 @@ def install(clock: StageClock) -> None:
         w(PlantFlight, name, "lockstep bookkeeping")
     original_trajectory = trajectory_node.make_trajectory
     trajectory_node.make_trajectory = lambda *a, **k: clock.timed(original_trajectory(*a, **k), "kernel")
-    w(SlidingController, "step", "kernel")
+    w(ControlLaw, "step", "kernel")
     w(controller_node, "vehicle_state", "tick assembly")
     w(controller_node, "reference", "tick assembly")
     for name in ("input", "timer", "done"):

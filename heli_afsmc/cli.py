@@ -24,7 +24,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, parse_domain
-from heli_controller_node import CONTROLLERS
+from heli_controller_node import law_names
 from heli_foxglove_bridge.live import DEFAULT_PORT as LIVE_PORT
 
 ENGINES = ("offline", "graph", "processes")
@@ -227,6 +227,8 @@ def fly(args) -> dict:
         with _as_cli_error(ValueError, ArithmeticError):  # a plant the scenario's checks let through that cannot be built
             res = fly_scenario(scenario, config, args.controller, progress=progress.update, limits=limits)
         record, wall = res.record, res.wall_time_s
+        if res.refusal:
+            print(f"heli-afsmc: {res.refusal}", file=sys.stderr)
         if res.interrupt is not None:
             record.duration_s = None  # what was flown, not a flight that stopped early by itself
         if args.bag:
@@ -340,7 +342,7 @@ def _whole_flight_realtime(out: Path, metrics: dict, control_hz: int, end_ns: in
 def _adaptation(record, config, scenario, rise_time_s) -> dict:
     from heli_afsmc.analysis.metrics import adaptation_metrics
 
-    return adaptation_metrics(record.t_command, record.f_hat, config.theta_max_position, rise_time_s, scenario.wind)
+    return adaptation_metrics(record.t_command, record.f_hat, config.afsmc.theta_max_position, rise_time_s, scenario.wind)
 
 
 def _offline_adaptation(scenario_dict: dict | None, params) -> dict:
@@ -359,7 +361,7 @@ def _offline_adaptation(scenario_dict: dict | None, params) -> dict:
 
 
 def compare(args) -> dict:
-    """Fly SMC and AFSMC in parallel (one process each, own ROS domain), then report from the bags."""
+    """Fly every registered law in parallel (one process each, own ROS domain), then report from the bags."""
     import os
     import subprocess
 
@@ -374,20 +376,21 @@ def compare(args) -> dict:
         load_limits(args.params)
     final = _prepare_out(Path(args.out))
     _check_resources(scenario, args.engine, final)
+    laws = law_names()
     if args.engine == "offline":
         if args.domain is not None:
             raise CliError("--domain applies to the graph engines (the offline engine uses no ROS domain)")
-        domains = [None, None]
+        domains = [None] * len(laws)
     else:
-        domains = _flight_domains(args, 2)
-        print(f"compare: smc in ROS_DOMAIN_ID {domains[0]}, afsmc in ROS_DOMAIN_ID {domains[1]}", file=sys.stderr, flush=True)
+        domains = _flight_domains(args, len(laws))
+        print("compare: " + ", ".join(f"{n} in ROS_DOMAIN_ID {d}" for n, d in zip(laws, domains)), file=sys.stderr, flush=True)
     # Flown and reported in a fresh directory beside OUT, moved into OUT once complete: an
     # interrupted or failed compare leaves OUT as it was.
     import tempfile
 
     out = Path(tempfile.mkdtemp(prefix=f".{final.resolve().name}.", suffix=".partial", dir=final.resolve().parent))
     procs, files = [], {}
-    for name, dom in zip(("smc", "afsmc"), domains):
+    for name, dom in zip(laws, domains):
         cmd = [sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", args.engine, "--controller", name, "--for-compare",
                "--out", str(out / name), "--progress-file", str(out / f".{name}.progress")]
         if args.engine == "offline":
@@ -414,10 +417,10 @@ def compare(args) -> dict:
             p.wait()
     for f in files.values():
         f.unlink(missing_ok=True)
-    failed = [n for n, p in zip(("smc", "afsmc"), procs) if p.returncode != 0]
+    failed = [n for n, p in zip(laws, procs) if p.returncode != 0]
     if failed:
         raise CliError(f"flight(s) failed: {', '.join(failed)}; {final} is unchanged, what was flown is in {out}")
-    metrics = report(out, args.engine, args.params, studies_dir=final)
+    metrics = report(out, args.engine, args.params, laws, studies_dir=final)
     moved = _move_into(out, final)
     print(f"moved {', '.join(moved)} into {final}")
     return metrics
@@ -448,13 +451,14 @@ def _move_into(work: Path, final: Path) -> list[str]:
     return names
 
 
-def report(out: Path, engine: str, params: Path | None = None, studies_dir: Path | None = None) -> dict:
-    """comparison.md (and the figures, from the bags) for out/smc and out/afsmc."""
+def report(out: Path, engine: str, params: Path | None = None, laws: tuple[str, ...] | None = None,
+           studies_dir: Path | None = None) -> dict:
+    """comparison.md (and the figures, from the bags) for out/<law> of every law flown (default: every registered law)."""
     from heli_afsmc.bag import load_flight, metrics_from_bag
     from heli_afsmc.report import write_comparison
 
     metrics, records = {}, {}
-    for name in ("smc", "afsmc"):
+    for name in laws or law_names():
         bag, m = out / name / "flight.mcap", json.loads((out / name / "metrics.json").read_text())
         if engine != "offline" or bag.exists():
             loaded = load_flight(bag)
@@ -462,7 +466,8 @@ def report(out: Path, engine: str, params: Path | None = None, studies_dir: Path
             if engine != "offline":  # recomputed from the bag, as `heli-afsmc metrics BAG` does
                 m = metrics_from_bag(bag, loaded) | {"wall_time_s": m.get("wall_time_s")}
         metrics[name] = m
-    adaptation = metrics["afsmc"].get("adaptation") or _offline_adaptation(metrics["afsmc"].get("scenario"), params)
+    afsmc = metrics.get("afsmc")
+    adaptation = afsmc and (afsmc.get("adaptation") or _offline_adaptation(afsmc.get("scenario"), params))
     write_comparison(metrics, out, adaptation, studies_dir=studies_dir)
     if records:
         from heli_afsmc.figures import plot_all
@@ -636,7 +641,11 @@ def bounds(args) -> dict:
     with _as_cli_error(ValueError):
         limits = load_limits(args.params)
     corners = design_corners(config.design_uncertainty)
-    names = [n for n in ("smc", "afsmc") if args.controller in (None, n)]
+    from heli_controller_node.config import SwitchingGains
+
+    names = [n for n in law_names() if isinstance(config.sections.get(n), SwitchingGains) and args.controller in (None, n)]
+    if not names:
+        raise CliError(f"bounds: {args.controller} has no switching gains (the procedure sets eta of the sliding-mode laws)")
     say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
     print(f"design class: nominal and {len(corners) - 1} corners at +-{config.design_uncertainty:g} "
           f"({', '.join(c for c in corners if c != 'nominal')}); t >= 15 s of each plant's own flight")
@@ -861,6 +870,7 @@ def _scale(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    laws = law_names()  # every registered law, entry points included
     parser = _Parser(prog="heli-afsmc", description=__doc__.split("\n\n")[0])
     parser.add_argument("--version", action=_Version, nargs=0, help="show the version (and the git commit of a checkout) and exit")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -881,7 +891,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fly", help="fly one flight and write OUT/metrics.json")
     p.add_argument("--engine", choices=ENGINES, default="offline")
-    p.add_argument("--controller", choices=CONTROLLERS, default=None,
+    p.add_argument("--controller", choices=laws, default=None,
                    help="the control law (default: the --params file's, else afsmc; one naming another than the file is refused)")
     p.add_argument("--out", type=_path, required=True)
     graph_engine(p)
@@ -938,7 +948,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("up", help="start the whole graph as processes (the launch file), logs prefixed by node name, until Ctrl-C")
     p.add_argument("--pace", type=float, default=0.0, help="wall-clock pacing factor (1 = real time; 0 = lockstep)")
     p.add_argument("--record", type=_path, default=None, help="also start heli_bag_recorder, writing this bag")
-    p.add_argument("--controller", choices=CONTROLLERS, default=None,
+    p.add_argument("--controller", choices=laws, default=None,
                    help="the control law (default: the --params file's, else afsmc; one naming another than the file is refused)")
     p.add_argument("--domain", default=None, metavar="ID|free",
                    help="the ROS domain to start the graph in, checked empty first (default ROS_DOMAIN_ID); free: the first free one")
@@ -996,7 +1006,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bounds", help="check each switching gain against its mismatch bound over the design class")
     p.add_argument("--json", type=_path, default=None, help="write bound, D, eta, margin and pass per controller and channel here")
-    p.add_argument("--controller", choices=CONTROLLERS, default=None, help="only this controller (default: both)")
+    p.add_argument("--controller", choices=laws, default=None, help="only this law (default: every law with switching gains)")
     p.add_argument("--design", action="store_true", help="run the fixed-point design of eta instead of checking the configured one")
     p.add_argument("--verbose", action="store_true", help="print each flight's bound to stderr")
     common(p)

@@ -1,10 +1,16 @@
 """``heli-afsmc study front``: every controller at several aggressiveness scales over one ensemble of plants.
 
 The switching gain decides how hard a sliding-mode law pushes, and so both its tracking and its
-chattering; one gain point cannot say which law is better. A front flies each controller of
-:data:`heli_controller_node.CONTROLLERS` at every scale s of a log grid (default
+chattering; one gain point cannot say which law is better. A front flies each law of the
+registry that has switching gains (:func:`front_laws`: smc, afsmc, ismc and any plugin whose section
+is a :class:`~heli_controller_node.config.SwitchingGains`) at every scale s of a log grid (default
 :data:`DEFAULT_SCALES`, 1/32 to 8) over the same N plants and starts, and compares the laws at
 matched activity (:mod:`heli_afsmc.analysis.fronts`).
+
+The cascaded PID (``pid``) and any other law without an eta is left out: it has no switching gain
+to scale, and scaling its loop bandwidths would break the rule its gains come from (each inner loop
+>= 3x the outer one, ki = w^2/10, the outer loops on the shared slopes), so no one factor is a
+stated aggressiveness for it. It is compared with the others at its own gains (``compare``, ``sweep``).
 
 What a scale does (:func:`scaled_overrides`), for controller ``c`` of the parameter file:
 
@@ -90,14 +96,22 @@ def check_scales(scales: Sequence[float]) -> tuple[float, ...]:
     return tuple(out)
 
 
+def front_laws(config) -> tuple[str, ...]:
+    """The registered laws the front flies: those whose section in ``config`` has switching gains (module doc)."""
+    from heli_controller_node import law_names
+    from heli_controller_node.config import SwitchingGains
+
+    return tuple(n for n in law_names() if isinstance(config.sections.get(n), SwitchingGains))
+
+
 def law_of(config, name: str) -> str:
     """``smooth`` when controller ``name`` has a boundary layer in ``config``, else ``sign``."""
-    return "smooth" if getattr(config, name).boundary_layer > 0 else "sign"
+    return "smooth" if config.sections[name].boundary_layer > 0 else "sign"
 
 
 def scaled_overrides(config, name: str, scale: float) -> dict[str, Any]:
     """Controller ``name``'s parameters at aggressiveness ``scale`` (module doc), as overrides of its parameter file."""
-    gains = getattr(config, name)
+    gains = config.sections[name]
     out: dict[str, Any] = {f"{name}.eta_position": (gains.eta_position * scale).tolist(),
                            f"{name}.eta_attitude": (gains.eta_attitude * scale).tolist()}
     if gains.boundary_layer > 0:
@@ -114,7 +128,6 @@ def front_spec(plants: int, scales: Sequence[float], params: Path | None = None,
     """The sweep SPEC of a front: the ensemble of :data:`ENSEMBLE_SPEC` with ``plants`` samples,
     one controller entry per (controller, scale); returns (spec, {label: (controller, scale, law)})."""
     from heli_afsmc.sweep import SpecError, spec_from_dict
-    from heli_controller_node import CONTROLLERS
     from heli_controller_node.config import ControllerConfig
 
     ensemble = read_yaml(ENSEMBLE_SPEC, "SPEC", FrontError)
@@ -130,7 +143,7 @@ def front_spec(plants: int, scales: Sequence[float], params: Path | None = None,
     except ValueError as exc:
         raise FrontError(str(exc)) from None
     entries, points = [], {}
-    for name in CONTROLLERS:
+    for name in front_laws(config):
         for s in scales:
             entries.append({"name": name, "label": label(name, s), "overrides": scaled_overrides(config, name, s)}
                            | ({"params": str(Path(params).resolve())} if params else {}))

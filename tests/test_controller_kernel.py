@@ -8,10 +8,13 @@ import pytest
 
 from heli_common.rotations import euler_from_quaternion, euler_rate_matrix, quaternion_from_euler
 from heli_common.signals import Reference, VehicleState, measure
-from heli_controller_node import kernel
+from heli_controller_node import BUILTIN_LAWS, kernel
+from heli_controller_node.afsmc import AFSMC
 from heli_controller_node.config import ControllerConfig
 from heli_controller_node.fuzzy import FuzzyBasis
-from heli_controller_node.sliding import AFSMC, SMC, Loops, loop_bits
+from heli_controller_node.law import OUT_FORCE, Loops, loop_bits
+from heli_controller_node.registry import make_controller
+from heli_controller_node.smc import SMC
 
 # exp differs by at most 1 ulp between libm (the kernel) and numpy's SIMD routine, and the
 # kernel sums 25 terms left to right where numpy sums pairwise: a few ulps relative per xi.
@@ -43,8 +46,8 @@ def test_fuzzy_kernel_equals_the_numpy_formula(seed):
     rng = np.random.default_rng(seed)
     e, ed = rng.normal(size=6) * 0.3, rng.normal(size=6) * 2.0
     ctrl = AFSMC(cfg)
-    expect = numpy_basis(e, ed, cfg.fuzzy_e_centers, np.asarray(cfg.fuzzy_e_sigma), cfg.fuzzy_edot_centers,
-                         np.asarray(cfg.fuzzy_edot_sigma))
+    expect = numpy_basis(e, ed, cfg.afsmc.fuzzy_e_centers, np.asarray(cfg.afsmc.fuzzy_e_sigma), cfg.afsmc.fuzzy_edot_centers,
+                         np.asarray(cfg.afsmc.fuzzy_edot_sigma))
     np.testing.assert_allclose(firing_strengths(ctrl.basis, e, ed), expect, rtol=ULPS, atol=1e-300)
 
 
@@ -71,11 +74,11 @@ def test_one_afsmc_tick_equals_the_numpy_formulation(seed):
     e[5] = (e[5] + math.pi) % (2 * math.pi) - math.pi
     ed = np.concatenate([ref.velocity - x.velocity, filt[1] - gdot])
     s = ed + ctrl.c * e
-    np.testing.assert_allclose(out.errors.gamma_dot, gdot, rtol=ULPS, atol=1e-15)
-    np.testing.assert_allclose(out.errors.e, e, rtol=ULPS, atol=1e-15)
-    np.testing.assert_allclose(out.errors.s, s, rtol=ULPS, atol=1e-14)
-    xi = numpy_basis(e, ed, cfg.fuzzy_e_centers, np.asarray(cfg.fuzzy_e_sigma), cfg.fuzzy_edot_centers,
-                     np.asarray(cfg.fuzzy_edot_sigma))
+    np.testing.assert_allclose(out.diagnostics["gamma_dot"], gdot, rtol=ULPS, atol=1e-15)
+    np.testing.assert_allclose(out.diagnostics["e"], e, rtol=ULPS, atol=1e-15)
+    np.testing.assert_allclose(out.s, s, rtol=ULPS, atol=1e-14)
+    xi = numpy_basis(e, ed, cfg.afsmc.fuzzy_e_centers, np.asarray(cfg.afsmc.fuzzy_e_sigma), cfg.afsmc.fuzzy_edot_centers,
+                     np.asarray(cfg.afsmc.fuzzy_edot_sigma))
     bound = ctrl.theta_max.reshape(6, 1)
     theta = np.clip(theta0 - (s / cfg.rates.adaptation_hz).reshape(6, 1) * ctrl.gain.reshape(6, 1) * xi, -bound, bound)
     np.testing.assert_allclose(ctrl.theta, theta, rtol=1e-12, atol=1e-14)
@@ -123,7 +126,7 @@ def test_robust_adaptation_sigma_modification_and_dead_zone(sigma, dead):
     ctrl.theta[:] = rng.normal(size=ctrl.theta.shape)
     theta0 = ctrl.theta.copy()
     out = ctrl.step(*random_inputs(rng), Loops(control=True, approximation=False, adaptation=True))
-    s = out.errors.s.reshape(6, 1)
+    s = out.s.reshape(6, 1)
     learn = ~((dead > 0) & (np.abs(s) <= dead))
     if dead > 0:
         assert learn.any() and not learn.all()  # these inputs put some channels inside the zone, some outside
@@ -139,7 +142,7 @@ def test_robust_adaptation_sigma_modification_and_dead_zone(sigma, dead):
 def test_run_time_gains_keep_what_was_learned_and_new_fuzzy_sets_start_afresh():
     from dataclasses import replace
 
-    from heli_controller_node.sliding import reconfigured
+    from heli_controller_node.registry import reconfigured
 
     cfg = ControllerConfig.from_file()
     ctrl = AFSMC(cfg)
@@ -149,10 +152,10 @@ def test_run_time_gains_keep_what_was_learned_and_new_fuzzy_sets_start_afresh():
     learned = ctrl.theta.copy()
     assert np.any(learned != 0.0)
     eta = replace(cfg.afsmc, eta_attitude=np.array([0.2, 0.2, 0.2]))
-    same = reconfigured(ctrl, replace(cfg, afsmc=eta))
+    same = reconfigured(ctrl, cfg.with_section("afsmc", eta))
     assert same is ctrl and list(same.eta[3:]) == [0.2, 0.2, 0.2]
     np.testing.assert_array_equal(same.theta, learned)  # the projection bound is unchanged: nothing is clipped
-    fresh = reconfigured(ctrl, replace(cfg, fuzzy_e_sigma=np.asarray(cfg.fuzzy_e_sigma) * 2.0))
+    fresh = reconfigured(ctrl, cfg.with_section("afsmc", replace(cfg.afsmc, fuzzy_e_sigma=np.asarray(cfg.afsmc.fuzzy_e_sigma) * 2.0)))
     assert fresh is not ctrl and not np.any(fresh.theta)
     assert isinstance(reconfigured(ctrl, replace(cfg, controller="smc")), SMC)
 
@@ -169,12 +172,32 @@ def test_demanded_force_is_the_force_before_the_tilt_limiter(error_x):
     ref = Reference(np.array([error_x, 0.0, 0.0]), zero, zero, 0.0)
     out = ctrl.step(x, ref)
     s = ctrl.c[0] * error_x
-    sw = min(max(s / ctrl.gains.boundary_layer, -1.0), 1.0) if ctrl.gains.boundary_layer > 0 else math.copysign(1.0, s)
+    bl = cfg.smc.boundary_layer
+    sw = min(max(s / bl, -1.0), 1.0) if bl > 0 else math.copysign(1.0, s)
     m, g = ctrl.params.m, ctrl.params.g
     expected = [m * (ctrl.k[0] * s + ctrl.eta[0] * sw), 0.0, m * g]
     np.testing.assert_allclose(out.demanded_force, expected, rtol=1e-15, atol=1e-12)
     demanded_tilt = math.atan2(expected[0], expected[2])
-    commanded_tilt = math.acos(math.cos(out.attitude_command[0]) * math.cos(out.attitude_command[1]))
+    cmd = out.diagnostics["attitude_command"]
+    commanded_tilt = math.acos(math.cos(cmd[0]) * math.cos(cmd[1]))
     limit = math.radians(cfg.tilt_max_deg)
     # acos near 1 loses half the digits: 1e-7 rad covers it.
     assert commanded_tilt == pytest.approx(min(demanded_tilt, limit), abs=1e-7)
+
+
+@pytest.mark.parametrize("name", BUILTIN_LAWS)
+@pytest.mark.parametrize("error_x", [0.5, 50.0])
+def test_every_law_writes_its_demanded_force_before_the_tilt_limiter(name, error_x):
+    # The force is in the head every law shares (law.OUT_FORCE), written by the shared inversion:
+    # for any law the commanded attitude puts body z along it, clipped onto the tilt cone, and its
+    # z is at least the floor 0.1 m g. Same tolerance as above (acos near 1).
+    cfg = ControllerConfig.from_file()
+    ctrl = make_controller(cfg, name)
+    zero = np.zeros(3)
+    out = ctrl.step(VehicleState(zero, zero, zero, zero), Reference(np.array([error_x, 0.0, 0.0]), zero, zero, 0.0))
+    f = out.demanded_force
+    np.testing.assert_array_equal(f, ctrl.outputs[OUT_FORCE])
+    assert np.all(np.isfinite(f)) and f[2] >= 0.1 * ctrl.params.m * ctrl.params.g * (1 - 1e-15)
+    cmd = out.diagnostics["attitude_command"]
+    commanded_tilt = math.acos(math.cos(cmd[0]) * math.cos(cmd[1]))
+    assert commanded_tilt == pytest.approx(min(math.atan2(math.hypot(f[0], f[1]), f[2]), math.radians(cfg.tilt_max_deg)), abs=1e-7)

@@ -21,7 +21,6 @@ from heli_afsmc.study import SERVO_PARAMS_FILE
 from heli_common.files import read_yaml
 from heli_common.params import SCALABLE
 from heli_common.scenario import scenario_from_dict
-from heli_controller_node import CONTROLLERS
 from heli_controller_node.config import ControllerConfig
 
 ARGS = ["study", "front", "--plants", "2", "--scales", "0.5", "2", "--duration", "16"]
@@ -64,9 +63,15 @@ def test_a_scale_multiplies_every_eta_and_a_smooth_laws_boundary_layer():
     assert (fr.law_of(sign, "smc"), fr.law_of(smooth, "smc")) == ("sign", "smooth")
 
 
+def test_the_front_flies_every_registered_law_with_switching_gains_and_leaves_pid_out():
+    laws = fr.front_laws(ControllerConfig.from_file())
+    assert laws[:3] == ("afsmc", "smc", "ismc") and "pid" not in laws  # pid has no eta to scale (front.py's doc)
+
+
 def test_front_writes_its_files_every_point_flies_the_same_plants(two_workers):
     rows = table(two_workers)
-    assert [(r["controller_name"], r["scale"], r["sample"]) for r in rows] == [(c, s, p) for c in CONTROLLERS for s in (0.5, 2.0) for p in (0, 1)]
+    laws = fr.front_laws(ControllerConfig.from_file())
+    assert [(r["controller_name"], r["scale"], r["sample"]) for r in rows] == [(c, s, p) for c in laws for s in (0.5, 2.0) for p in (0, 1)]
     for p in (0, 1):  # paired: every point flew plant p from the same start
         scen = {r["scenario"] for r in rows if r["sample"] == p}
         assert len(scen) == 1
@@ -74,7 +79,7 @@ def test_front_writes_its_files_every_point_flies_the_same_plants(two_workers):
         assert (two_workers / name).stat().st_size > 0
     assert all(r["status"] == "ok" and r["saturation.tilt_limited_fraction"] is not None for r in rows)
     md = (two_workers / "front.md").read_text()
-    assert "## Verdict" in md and md.count("| sign |") == 4
+    assert "## Verdict" in md and md.count("| sign |") == 2 * len(laws)  # a row per (law, scale)
 
 
 def test_a_row_is_the_flight_of_its_plant_at_its_scale(two_workers):

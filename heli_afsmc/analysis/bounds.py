@@ -188,7 +188,7 @@ def with_gains(config: ControllerConfig, controller: str, eta: np.ndarray) -> Co
     """``config`` with ``controller``'s eta replaced by ``eta`` (6,)."""
     g: SwitchingGains = getattr(config, controller)
     eta = np.asarray(eta, dtype=float)
-    return replace(config, **{controller: replace(g, eta_position=eta[:3].copy(), eta_attitude=eta[3:].copy())})
+    return config.with_section(controller, replace(g, eta_position=eta[:3].copy(), eta_attitude=eta[3:].copy()))
 
 
 def design_eta(bound: np.ndarray, d: np.ndarray, margin: float = DESIGN_MARGIN, step: float = DESIGN_STEP) -> np.ndarray:
@@ -269,11 +269,11 @@ class ControllerBounds:
             }
         tilt, tilt_at = self.tilt_limited
         return {
-            "rho": RESIDUAL[self.controller],
+            "rho": RESIDUAL.get(self.controller, RESIDUAL["smc"]),
             "bound": f"max over t >= 15 s and the class of LP(-sign(S) (rho - clip)), LP a {HIGHPASS_HZ:g} Hz zero-phase low-pass over the "
                      "whole record, clip = the tilt limiter's (f_limited - f_demanded) / m on x, y",
             "bound_with_clip": "the same with the clip: max LP(-sign(S) rho)",
-            "plain_lp_r": f"max over t >= 15 s and the class of |LP r|, r = {MISMATCH[self.controller]} (the model mismatch alone)",
+            "plain_lp_r": f"max over t >= 15 s and the class of |LP r|, r = {MISMATCH.get(self.controller, MISMATCH['smc'])} (the model mismatch alone)",
             "channels": channels,
             "corners": {c.name: {"plant_scale": c.plant_scale, "status": c.status, "mae_after_15s_m": c.mae_after_15s_m,
                                  "tilt_limited_fraction": c.tilt_limited_fraction}
@@ -288,9 +288,11 @@ RESIDUAL = {
     "smc": "rho = -S_dot - k S - eta sw(S) - d: the model mismatch f - f_nominal with the cascade and saturation residuals",
     "afsmc": "rho = -S_dot - k S - eta sw(S) - d = theta-tilde^T xi + eps: the mismatch left by the current f_hat "
              "(not the paper's eps at theta*), with the cascade and saturation residuals",
+    "ismc": "rho = -S_dot - k S - eta sw(S) - d on S = e_dot + c e + c_i int(e): the model mismatch f - f_nominal "
+            "with the cascade and saturation residuals",
 }
-"""What rho is for each controller (module doc)."""
-MISMATCH = {"smc": "f - f_nominal", "afsmc": "f - f_nominal - f_hat"}
+"""What rho is for each controller (module doc); a law not listed has no approximation (as SMC)."""
+MISMATCH = {"smc": "f - f_nominal", "afsmc": "f - f_nominal - f_hat", "ismc": "f - f_nominal"}
 
 
 def _r(v: float) -> float | None:
@@ -362,7 +364,7 @@ def flight_bound(record, plant: HeliParams, substeps: int, controller: str, conf
 
     t = record.t_command
     dt = float(t[1] - t[0])
-    g = getattr(config, controller)
+    g = config.sections[controller]
     k = np.concatenate([config.k_position, config.k_attitude])
     eta = np.concatenate([g.eta_position, g.eta_attitude])
     d = np.zeros((len(t) - 1, 6))

@@ -61,6 +61,27 @@ def actuator_findings(results: Path) -> str:
     return "".join(f"- {line}\n" for line in findings(json.loads((results / "actuators.json").read_text())))
 
 
+def comparison_part(heading: str) -> Callable[[Path], str]:
+    """The part of ``comparison.md`` under its ``## HEADING...`` line, up to the next ``## ``
+    heading; its figure links point into ``docs/`` (where ``--update --from`` copies the figures)."""
+
+    def render(results: Path) -> str:
+        lines = (results / "comparison.md").read_text().splitlines()
+        start = next((i for i, line in enumerate(lines) if line.startswith("## " + heading)), None)
+        if start is None:
+            raise ValueError(f"{results / 'comparison.md'} has no section '## {heading}'")
+        end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+        body = "\n".join(lines[start + 1:end]).strip("\n").replace("](fig", "](docs/fig")
+        return body + "\n"
+
+    return render
+
+
+DEMO = "make demo (out/paper/comparison.md)"
+DEMO_FIGURES = ("fig8_error.png", "fig9_control.png", "fig12_front.png")
+"""Figures of ``make demo`` the README shows, copied into docs/ by ``--update --from``."""
+
+
 @dataclass(frozen=True)
 class Section:
     """``render(results_dir)`` -> the section's text; ``outputs``: the files it cites, copied by ``--update --from``;
@@ -75,6 +96,10 @@ SECTIONS: dict[str, Section] = {
     "topics": Section(lambda _results: topic_table()),
     "actuators": Section(actuator_table, ("actuators.json",), "heli-afsmc study actuators --out out/paper (make demo)"),
     "actuator-findings": Section(actuator_findings, ("actuators.json",), "heli-afsmc study actuators --out out/paper (make demo)"),
+    "verdict": Section(comparison_part("Verdict"), ("comparison.md",), DEMO),
+    "table3": Section(comparison_part("Table 3"), ("comparison.md",), DEMO),
+    "after-transient": Section(comparison_part("After the transient"), ("comparison.md",), DEMO),
+    "reproduced": Section(comparison_part("What is reproduced"), ("comparison.md",), DEMO),
 }
 
 
@@ -149,6 +174,10 @@ def main(argv=None) -> int:
             print(f"readme_tables: {args.source} has no {', '.join(missing)}; run make demo first", file=sys.stderr)
             return 2
     changed = update(source=args.source)
+    if args.source is not None:
+        for f in DEMO_FIGURES:
+            if (args.source / f).is_file():
+                shutil.copyfile(args.source / f, ROOT / "docs" / f)
     print(f"README.md: rewrote {', '.join(changed) if changed else 'nothing (every section matched)'}")
     return 0
 

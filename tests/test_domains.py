@@ -2,6 +2,7 @@
 check their domain first (--domain N|free); compare flies in the domain it was given and the next free ones."""
 
 import os
+import re
 import subprocess
 import sys
 import time
@@ -35,6 +36,9 @@ def test_domain_ids_are_parsed_and_searched_in_the_safe_ranges():
     assert after_100[:3] == [100, 101, 215] and after_100[-1] == 232
 
 
+GRAPH_NODE = "/(heli_[a-z_]+|trajectory_node)"  # any node of the graph: whichever one hears the other graph first
+
+
 def test_compare_flies_in_the_domain_it_was_given_and_the_next_free_ones(monkeypatch, tmp_path, capsys):
     from heli_afsmc import cli, rosjobs
 
@@ -59,9 +63,14 @@ def test_compare_flies_in_the_domain_it_was_given_and_the_next_free_ones(monkeyp
     monkeypatch.setattr("heli_afsmc.progress.watch", lambda files, procs: None)
     assert cli.main(["compare", "--domain", "226", "--duration", "16", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "compare: smc in ROS_DOMAIN_ID 226, afsmc in ROS_DOMAIN_ID 228" in err
-    assert asked == [226, 227, 228]
-    assert [c[c.index("--domain") + 1] for c in started] == ["226", "228"]
+    # One flight per registered law, in the registry's order: the given domain, then the free ones after it.
+    from heli_controller_node import law_names
+
+    laws = law_names()
+    domains = [226] + [228 + i for i in range(len(laws) - 1)]
+    assert "compare: " + ", ".join(f"{n} in ROS_DOMAIN_ID {d}" for n, d in zip(laws, domains)) in err
+    assert asked == [226, 227] + domains[1:]
+    assert [c[c.index("--domain") + 1] for c in started] == [str(d) for d in domains]
     busy[226] = ["/heli_controller_node"]
     assert cli.main(["compare", "--domain", "226", "--duration", "16", "--out", str(tmp_path)]) == 2
     assert "ROS_DOMAIN_ID 226 is in use (/heli_controller_node)" in capsys.readouterr().err
@@ -86,7 +95,7 @@ def test_two_graph_flights_in_one_domain(tmp_path, domain_id, capfd):
         assert main(["fly", "--engine", "graph", "--duration", "5", "--domain", str(domain_id), "--out", str(tmp_path / "b")]) == 2
         err = capfd.readouterr().err.strip().splitlines()
         assert len(err) == 1 and f"ROS_DOMAIN_ID {domain_id} is in use (" in err[0] and "/heli_sim_node" in err[0]
-        with pytest.raises(RuntimeError, match=f"ROS_DOMAIN_ID {domain_id} holds a second graph: another node /heli_.*[(]pid "):
+        with pytest.raises(RuntimeError, match=f"ROS_DOMAIN_ID {domain_id} holds a second graph: another node {GRAPH_NODE}.*[(]pid "):
             fly_graph(Scenario(duration_s=5.0), "smc", tmp_path / "c", domain_id=domain_id)
         _out, first_err = first.communicate(timeout=300)
     finally:
@@ -102,7 +111,7 @@ def test_two_graph_flights_in_one_domain(tmp_path, domain_id, capfd):
     else:
         assert first.returncode == 2, first_err
         last = first_err.strip().splitlines()[-1]
-        assert last.startswith(f"heli-afsmc: error: ROS_DOMAIN_ID {domain_id} holds a second graph: another node /heli_"), first_err
+        assert re.match(f"heli-afsmc: error: ROS_DOMAIN_ID {domain_id} holds a second graph: another node {GRAPH_NODE} ", last), first_err
         assert "(pid " in last  # the foreign node, named
 
 

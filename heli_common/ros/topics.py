@@ -68,6 +68,7 @@ OTHER_TYPES = {
     RECORDER_READY: "std_msgs/msg/Bool",
     PUBLISHER_MATCHES: "diagnostic_msgs/msg/DiagnosticStatus",
     SETPOINT: "geometry_msgs/msg/PoseStamped",
+    INSTANCES: "diagnostic_msgs/msg/DiagnosticStatus",
 }
 """The graph's topics that are neither recorded nor derived for the scene."""
 
@@ -85,8 +86,11 @@ CONTENT = {
     ACTUATORS: "Ua: names theta_m, theta_t, a_s, b_s, positions in rad",
     ACTUATORS_APPLIED: "the plant's actuator positions, same names and units (with the servo profile: delayed, lagged, "
                        "rate limited; ideal actuators: the command)",
+    DEMANDED_FORCE: "the controller's position-loop force m (a + g e3) before the tilt limiter, world frame, N "
+                    "(what the saturation figures read)",
     DIAGNOSTICS: "each node's dropped-input counts and events, 1 Hz (wall), stamped in sim time; the plant adds its "
-                 "timekeeping, and once more at the end of the flight",
+                 "timekeeping and `flight_end` (\"\" while flying, then `complete` or why it stopped), and once more at the "
+                 "end of the flight",
     NODE_CONFIG: "latched: each node's parameters as JSON, at start and after every accepted change",
     TF: "world -> base_link, one per /heli/pose (bag and live view only: derived from the pose)",
     MARKERS: "the helicopter in base_link (fuselage, tail boom, rotor discs), every 0.2 s of sim time (bag and live view only)",
@@ -95,6 +99,8 @@ CONTENT = {
     PUBLISHER_MATCHES: "latched, one per node: its writers' matched readers and its readers' matched writers (not recorded)",
     SETPOINT: "in: a point and yaw for trajectory_node to move the reference to, from the next control tick, "
               "smoothly (not recorded; the reference it makes is)",
+    INSTANCES: "every flight node's name, a random instance id and its pid, twice a second (steady clock): one graph per "
+               "domain (not recorded)",
 }
 """What each topic carries: the README's topic table is generated from this and the types
 (``python -m heli_afsmc.readme_tables --update``)."""

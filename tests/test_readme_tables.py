@@ -47,6 +47,7 @@ def test_a_changed_output_makes_its_section_stale_and_update_from_a_run_refreshe
     flight = next(f for f in summary["flights"] if not f["diverged"])
     flight["mae_after_15s_m"] *= 2  # a new run with other numbers
     (run / "actuators.json").write_text(json.dumps(summary))
+    shutil.copyfile(results / "comparison.md", run / "comparison.md")  # the run's comparison, unchanged
     assert stale(readme, results) == []
     shutil.copyfile(run / "actuators.json", results / "actuators.json")
     problems = stale(readme, results)

@@ -505,14 +505,23 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return n
+def _int_at_least(minimum: int, what: str):
+    """An argparse type: an integer >= ``minimum``, else one line naming ``what`` it expects."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            n = minimum - 1
+        if n < minimum:
+            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}")
+        return n
+
+    return parse
+
+
+_positive_int = _int_at_least(1, "positive")
+_non_negative_int = _int_at_least(0, "non-negative")
 
 
 def metrics_cmd(args) -> dict:
@@ -847,16 +856,6 @@ def _front_cmd(args) -> dict:
     print(f"wrote {out / FRONT_MD}, {FRONT_PARQUET} and {FIGURE} ({len(run.rows)} flights, {run.flown} flown now, "
           f"{run.wall_s:.1f} s on {run.workers} worker(s))")
     return {"front": str(out / FRONT_MD), "flights": len(run.rows), "wall_s": run.wall_s}
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = -1
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return n
 
 
 def _scale(text: str) -> float:

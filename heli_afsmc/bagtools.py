@@ -135,6 +135,10 @@ def _schedule(path: Path, topics: list[str]) -> Iterator[tuple[str, int, bytes]]
         yield from iter_raw(path, topics)
 
 
+LIVE_LINGER_S = 10.0
+"""How long ``bag play --live`` keeps its server up after the last message while a client is subscribed."""
+
+
 def play(path: Path, rate: float = 1.0, topics: list[str] | None = None, live_port: int | None = None, say=print) -> int:
     """Publish the bag's messages paced by their log times at ``rate`` x real time (0: as fast as
     possible), to the ROS graph, or with ``live_port`` to a Foxglove live view on that port.
@@ -155,7 +159,13 @@ def play(path: Path, rate: float = 1.0, topics: list[str] | None = None, live_po
         try:
             while not any(ch.has_sinks() for ch in view.channels.values()):
                 time.sleep(0.1)  # waiting for a person to connect a viewer, not in any control path
-            return _paced(path, chosen, rate, view.log)
+            n = _paced(path, chosen, rate, view.log)
+            # Stopping the server drops what its send queues still hold: the last messages reach a
+            # client only if the server stays up until the client has them and leaves (or LIVE_LINGER_S).
+            deadline = time.monotonic() + LIVE_LINGER_S
+            while any(ch.has_sinks() for ch in view.channels.values()) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            return n
         finally:
             view.stop()
     return _play_ros(path, chosen, known, rate, say)

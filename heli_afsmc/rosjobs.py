@@ -164,10 +164,12 @@ def _shape(node) -> tuple:
     return nodes, endpoints
 
 
-# How long a domain is listened to before it is called empty: the nodes of a graph in flight were
-# listed after 0.15-3.4 s here (six tries; a busy process answers a newcomer by its next discovery
-# announcement, every 3 s), those of an idle node after 0.05 s.
-DOMAIN_PROBE_S = 4.0
+# How long a domain is listened to before it is called empty. A busy process answers a newcomer by
+# its next discovery announcement, every 0.5 s in the project's Fast DDS profile
+# (heli_common/config/fastdds.xml; Fast DDS's default is 3 s): 40 probes of a lockstep graph beside
+# two CPU hogs (load average 4-9) listed its first node after 0.39 s median, 0.92 s at most
+# (with 3 s announcements: 1.95 s at most, 3.4 s seen under heavier load).
+DOMAIN_PROBE_S = 1.5
 
 
 def domain_nodes(domain: int, wait_s: float = DOMAIN_PROBE_S) -> list[str]:

@@ -84,8 +84,12 @@ def test_a_paced_flight_beside_two_lockstep_flights_ends_in_time_and_says_how_it
         assert realtime["realtime_factor"] == pytest.approx(realtime["sim_time_s"] / realtime["wall_time_s"])
         if run.returncode == 0:
             assert realtime["sim_time_s"] == DURATION_S and realtime["stalled"] is None
-            kept = f"{realtime['realtime_factor']:.2f}x real time"
-            assert kept in run.stdout and (realtime["realtime_factor"] >= 0.99 * PACE or kept in run.stderr), (run.stdout, run.stderr)
+            rtf = realtime["realtime_factor"]
+            assert f"{rtf:.2f}x real time" in run.stdout, run.stdout
+            # Below the target (0.99 of the pace) the flight says so in one warning line, with its figure.
+            if rtf < 0.99 * PACE:
+                warned = [ln for ln in lines if ln.startswith("heli-afsmc: warning: the flight fell behind its timekeeping targets: ")]
+                assert len(warned) == 1 and f"{rtf:.3f}x real time at pace {PACE:g}" in warned[0], run.stderr
         # No process of the paced flight is left: every node was stopped, the guard ended.
         deadline = time.monotonic() + 10
         while _processes_of(str(paced_out)) and time.monotonic() < deadline:

@@ -84,6 +84,7 @@ def install(clock: StageClock) -> None:
     from heli_inverter_node.inverter import Inverter
     from heli_sim_node.lockstep import PlantFlight
     from heli_sim_node.simulator import Simulator
+    from trajectory_node.commanded import Commanded
 
     w = clock.wrap
     # Callbacks: the node a stage is booked to.
@@ -120,8 +121,7 @@ def install(clock: StageClock) -> None:
     w(Simulator, "applied", "kernel")
     for name in ("command", "advance", "published"):
         w(PlantFlight, name, "lockstep bookkeeping")
-    original_trajectory = trajectory_node.make_trajectory
-    trajectory_node.make_trajectory = lambda *a, **k: clock.timed(original_trajectory(*a, **k), "kernel")
+    w(Commanded, "__call__", "kernel")  # the trajectory node's reference at a tick
     w(ControlLaw, "step", "kernel")
     w(controller_node, "vehicle_state", "tick assembly")
     w(controller_node, "reference", "tick assembly")

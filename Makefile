@@ -11,7 +11,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export MPLBACKEND ?= Agg
 
-.PHONY: venv demo test lint bench bench-graph soak sweep study clean readme
+.PHONY: venv demo test lint bench bench-graph bench-realtime soak sweep study clean readme
 
 venv: $(STAMP)
 
@@ -61,6 +61,10 @@ bench: venv
 
 bench-graph: venv
 	$(PY) -m benchmarks.bench --graph
+
+# The pace-1.0 rows and their floor alone (about 15 min): out/bench/BENCHMARKS-realtime.md.
+bench-realtime: venv
+	$(PY) -m benchmarks.bench --realtime
 
 lint: venv
 	$(PY) -m ruff check .

@@ -627,9 +627,9 @@ def main() -> int:
         print(json.dumps(funcs[kind]()))
         return 0
     apply_network_defaults()
-    graph_only = sys.argv[1:] == ["--graph"]
-    if sys.argv[1:] and not graph_only:
-        print("usage: python -m benchmarks.bench [--graph]", file=sys.stderr)
+    graph_only, realtime_only = sys.argv[1:] == ["--graph"], sys.argv[1:] == ["--realtime"]
+    if sys.argv[1:] and not (graph_only or realtime_only):
+        print("usage: python -m benchmarks.bench [--graph | --realtime]", file=sys.stderr)
         return 2
     started = time.monotonic()
     results: dict = {"machine": _machine(), "load_before": os.getloadavg()}
@@ -655,20 +655,33 @@ def main() -> int:
     ]
     if graph_only:
         steps = [step for step in steps if step[0] in GUARD_KEYS]
+    if realtime_only:
+        steps = [step for step in steps if step[0].startswith(("realtime_", "floor_processes_"))]
     for key, kind, args in steps:
         print(f"bench: {key} ...", file=sys.stderr, flush=True)
         results[key] = _run(kind, *args)
         print(f"  {json.dumps(results[key])}", file=sys.stderr, flush=True)
     results["machine"]["bench_wall_min"] = round((time.monotonic() - started) / 60, 1)
     results["load_after"] = os.getloadavg()
+    out = ROOT / "out" / "bench"
+    out.mkdir(parents=True, exist_ok=True)
+    if realtime_only:  # the pace-1.0 rows alone: no history row (the graph was not measured)
+        m = results["machine"]
+        text = "\n".join(["# Real time at pace 1.0 (`python -m benchmarks.bench --realtime`)", "",
+                          f"Measured on {m['date']}, commit {m['commit']} (the run took {m['bench_wall_min']} min): {m['cpu']}, "
+                          f"{m['cores']} cores, {m['memory_gib']} GiB, Python {m['python']}; load average (1 min) before / after "
+                          f"{results['load_before'][0]:.1f} / {results['load_after'][0]:.1f}.", *realtime_report(results), ""])
+        print(text)
+        (out / "BENCHMARKS-realtime.md").write_text(text)
+        (out / "bench-realtime.json").write_text(json.dumps(results, indent=2))
+        print(f"bench: wrote {out / 'BENCHMARKS-realtime.md'} (BENCHMARKS.md is unchanged)", file=sys.stderr)
+        return 0
     tracked = ROOT / "BENCHMARKS.md"
     history = read_history(tracked)
     row = history_row(results)
     guard = guard_report(results, row, history[-1] if history else None)
     text = guard + "\n" + (tick_report(results) if graph_only else report(results)) + history_report(history + [row])
     print(text)
-    out = ROOT / "out" / "bench"
-    out.mkdir(parents=True, exist_ok=True)
     # The tracked BENCHMARKS.md is left as it is: this run's file is in out/ (copy it over to keep it).
     name = "BENCHMARKS-graph.md" if graph_only else "BENCHMARKS.md"
     (out / name).write_text(text + ("" if graph_only else _by_hand(tracked)))
@@ -801,6 +814,50 @@ def front_section(f: dict) -> list[str]:
             "(1, 5, 15 min). Excludes the cluster's start and the kernels' warm-up."]
 
 
+def realtime_report(r: dict) -> list[str]:
+    """The real-time rows (pace 1.0) and their floor, for the keys of ``r`` that were measured."""
+    lines: list[str] = []
+    rows = [("realtime_processes_500", "processes, pace 1.0, 500 Hz"),
+            ("realtime_processes_500_default_scheduler", "processes, pace 1.0, 500 Hz, default scheduler (`--fifo-priority 0`)"),
+            ("realtime_in_process_500", "in-process, pace 1.0, 500 Hz"), ("realtime_processes_250", "processes, pace 1.0, 250 Hz"),
+            ("realtime_processes_100", "processes, pace 1.0, 100 Hz")]
+    if all(k in r for k, _ in rows):
+        lines += ["", "## Real time: the paper's 120 s flight (AFSMC) at pace 1.0, each flight's own `realtime` figures", "",
+                  "Targets: real-time factor >= 0.99, latency p99 <= one control period, >= 99.9 % of ticks commanded, "
+                  "no failsafe event, MAE after 15 s within 1.5x of the same flight in lockstep (the offline flight bit for "
+                  "bit, at the same rates). The last column says which targets a row misses. Paced flights run the "
+                  "tick's nodes on SCHED_FIFO (priority 10, `heli_common/scheduling.py`) unless the row says otherwise.", "",
+                  "| flight | real-time factor | latency median / p99 / max (ms) | ticks commanded | late (> 1 period) | "
+                  "failsafe hold / trim | MAE after 15 s, paced / lockstep (mm) | targets missed |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for key, label in rows:
+            x, rt = r[key], r[key]["realtime"] or {}
+            pct = 100.0 * rt.get("ticks_commanded", 0) / max(1, rt.get("ticks", 1))
+            period_ms = 1000.0 / x["control_hz"]
+            mae, mae_lockstep = x["mae_after_15s_m"] or float("nan"), x["lockstep_mae_after_15s_m"]
+            missed = [name for name, ok in (
+                ("real-time factor", rt.get("realtime_factor", 0) >= 0.99), ("p99", (rt.get("latency_p99_ms") or 1e9) <= period_ms),
+                ("commanded", pct >= 99.9), ("failsafe", rt.get("failsafe_hold_events", 1) + rt.get("failsafe_trim_events", 1) == 0),
+                ("MAE", mae <= 1.5 * mae_lockstep)) if not ok]
+            lines.append(f"| {label} | {rt.get('realtime_factor', 0):.3f} | {rt.get('latency_median_ms') or 0:.2f} / "
+                         f"{rt.get('latency_p99_ms') or 0:.2f} / {rt.get('latency_max_ms') or 0:.1f} | {pct:.2f} % | "
+                         f"{rt.get('ticks_late')} | {rt.get('failsafe_hold_events')} / {rt.get('failsafe_trim_events')} | "
+                         f"{1000 * mae:.2f} / {1000 * mae_lockstep:.2f} | {', '.join(missed) or 'none'} |")
+    floors = [k for k in ("floor_processes_500", "floor_processes_250") if k in r]
+    if floors:
+        lines += ["", "The floor under those rows: the empty message pattern (above) as five processes on the "
+                  "EventsExecutor and on SCHED_FIFO as the flights are, paced as the plant is (state k every period on "
+                  "the steady clock, whether or not "
+                  "command k-1 is back), 60 s each, in the same figures: what rclpy and DDS give before any of our work.", "",
+                  "| empty pattern | real-time factor | latency median / p99 (ms) | ticks commanded | late (> 1 period) |",
+                  "|---|---|---|---|---|"]
+        for key in floors:
+            x = r[key]
+            lines.append(f"| processes, pace 1.0, {x['control_hz']:.0f} Hz | {x['rtf']:.3f} | {x['latency_median_ms']:.2f} / "
+                         f"{x['latency_p99_ms']:.2f} | {x['commanded_pct']:.2f} % | {x['late_pct']:.2f} % of ticks |")
+    return lines
+
+
 def report(r: dict) -> str:
     m = r["machine"]
     floor, pattern = r["floor_events_raw"]["median_us"], r["pattern_events"]["us_per_tick"]
@@ -858,44 +915,7 @@ def report(r: dict) -> str:
     for key, label in (("processes_lockstep", "lockstep"), ("processes_paced", "paced 0.5")):
         x = r[key]
         lines.append(f"| {label} | {x['latency_median_ms']} | {x['latency_p99_ms']} |")
-    rows = [("realtime_processes_500", "processes, pace 1.0, 500 Hz"),
-            ("realtime_processes_500_default_scheduler", "processes, pace 1.0, 500 Hz, default scheduler (`--fifo-priority 0`)"),
-            ("realtime_in_process_500", "in-process, pace 1.0, 500 Hz"), ("realtime_processes_250", "processes, pace 1.0, 250 Hz"),
-            ("realtime_processes_100", "processes, pace 1.0, 100 Hz")]
-    if all(k in r for k, _ in rows):
-        lines += ["", "## Real time: the paper's 120 s flight (AFSMC) at pace 1.0, each flight's own `realtime` figures", "",
-                  "Targets: real-time factor >= 0.99, latency p99 <= one control period, >= 99.9 % of ticks commanded, "
-                  "no failsafe event, MAE after 15 s within 1.5x of the same flight in lockstep (the offline flight bit for "
-                  "bit, at the same rates). The last column says which targets a row misses. Paced flights run the "
-                  "tick's nodes on SCHED_FIFO (priority 10, `heli_common/scheduling.py`) unless the row says otherwise.", "",
-                  "| flight | real-time factor | latency median / p99 / max (ms) | ticks commanded | late (> 1 period) | "
-                  "failsafe hold / trim | MAE after 15 s, paced / lockstep (mm) | targets missed |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for key, label in rows:
-            x, rt = r[key], r[key]["realtime"] or {}
-            pct = 100.0 * rt.get("ticks_commanded", 0) / max(1, rt.get("ticks", 1))
-            period_ms = 1000.0 / x["control_hz"]
-            mae, mae_lockstep = x["mae_after_15s_m"] or float("nan"), x["lockstep_mae_after_15s_m"]
-            missed = [name for name, ok in (
-                ("real-time factor", rt.get("realtime_factor", 0) >= 0.99), ("p99", (rt.get("latency_p99_ms") or 1e9) <= period_ms),
-                ("commanded", pct >= 99.9), ("failsafe", rt.get("failsafe_hold_events", 1) + rt.get("failsafe_trim_events", 1) == 0),
-                ("MAE", mae <= 1.5 * mae_lockstep)) if not ok]
-            lines.append(f"| {label} | {rt.get('realtime_factor', 0):.3f} | {rt.get('latency_median_ms') or 0:.2f} / "
-                         f"{rt.get('latency_p99_ms') or 0:.2f} / {rt.get('latency_max_ms') or 0:.1f} | {pct:.2f} % | "
-                         f"{rt.get('ticks_late')} | {rt.get('failsafe_hold_events')} / {rt.get('failsafe_trim_events')} | "
-                         f"{1000 * mae:.2f} / {1000 * mae_lockstep:.2f} | {', '.join(missed) or 'none'} |")
-    floors = [k for k in ("floor_processes_500", "floor_processes_250") if k in r]
-    if floors:
-        lines += ["", "The floor under those rows: the empty message pattern (above) as five processes on the "
-                  "EventsExecutor and on SCHED_FIFO as the flights are, paced as the plant is (state k every period on "
-                  "the steady clock, whether or not "
-                  "command k-1 is back), 60 s each, in the same figures: what rclpy and DDS give before any of our work.", "",
-                  "| empty pattern | real-time factor | latency median / p99 (ms) | ticks commanded | late (> 1 period) |",
-                  "|---|---|---|---|---|"]
-        for key in floors:
-            x = r[key]
-            lines.append(f"| processes, pace 1.0, {x['control_hz']:.0f} Hz | {x['rtf']:.3f} | {x['latency_median_ms']:.2f} / "
-                         f"{x['latency_p99_ms']:.2f} | {x['commanded_pct']:.2f} % | {x['late_pct']:.2f} % of ticks |")
+    lines += realtime_report(r)
     if "sweep_2_workers" in r:
         w = r["sweep_2_workers"]
         lines += ["", f"## Sweep throughput ({w['flights']} flights of {w['duration_s']:.0f} s: the robustness class, both controllers)", "",

@@ -3,7 +3,8 @@
 Shortened where they must be: every flight, study and graph started by a block flies a few
 seconds of sim time instead of its own duration (`SHORT_S`: 2 s; a graph started with `up` 30 s,
 so that `graph` and the block's six `param` calls find it running (at pace 0.5: 60 s; a `param get`
-took 23-36 s on a machine loaded twentyfold, and the block passed in 160 s there); a study 16 s, so that its after-15 s figures exist);
+took 23-36 s on a machine loaded twentyfold, and the block passed in 160 s there); a study and `bounds` 16 s, so that their
+after-15 s figures exist);
 the commands are otherwise the README's, word for word. Left out: `make` (the set-up itself, and the long jobs it names), and
 the sweep block, whose SPEC.yaml and scheduler address are placeholders (tests/test_sweep.py
 flies sweeps, on a real scheduler too).
@@ -17,9 +18,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SHORT_S = {"fly": "2", "compare": "2", "up": "30", "study": "16"}
+SHORT_S = {"fly": "2", "compare": "2", "up": "30", "study": "16", "bounds": "16"}
 DURATION = re.compile(r"--duration \S+")
-FLIES = re.compile(r"heli-afsmc (fly|compare|up|study)\b")
+FLIES = re.compile(r"heli-afsmc (fly|compare|up|study|bounds)\b")
 SIM_DURATION = re.compile(r"scenario\.duration_s:=\S+")
 
 

@@ -23,9 +23,9 @@ def _run(args, env, timeout=60):
 def test_up_param_and_graph_on_a_graph_started_by_hand(tmp_path, domain_id):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     bag = tmp_path / "by_hand.mcap"
-    # Paced at 0.25 so that the 12 s flight lasts long enough (48 s of wall time) to talk to it: under the
-    # whole suite's load an 8 s flight (32 s) once ended before the test's last parameter call.
-    up = subprocess.Popen([CLI, "up", "--duration", "12", "--pace", "0.25", "--controller", "smc", "--record", str(bag)], env=env,
+    # Paced at 0.25, the 120 s flight would last 8 min: long enough to talk to it under any load. The
+    # test stops it with Ctrl-C once done, as a user would (test_records: an interrupted flight's records).
+    up = subprocess.Popen([CLI, "up", "--duration", "120", "--pace", "0.25", "--controller", "smc", "--record", str(bag)], env=env,
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 60
@@ -50,19 +50,19 @@ def test_up_param_and_graph_on_a_graph_started_by_hand(tmp_path, domain_id):
         assert "SMC switching gain eta per axis" in desc.stdout
         none = _run(["param", "get", "trajectory_node", "rates.control_hz", "--timeout", "1"], env)
         assert none.returncode == 2 and "no parameter services" in none.stderr
-        log, _ = up.communicate(timeout=90)
+        assert up.poll() is None, "the 8-minute flight ended early"
     finally:
-        if up.poll() is None:  # a failed assertion: stop the graph the way a user would (Ctrl-C stops every node)
+        if up.poll() is None:  # Ctrl-C stops every node and finalises the bag
             up.send_signal(signal.SIGINT)
-            up.communicate(timeout=60)
-    assert up.returncode == 0, log
+        log, _ = up.communicate(timeout=60)
+    assert up.returncode == 130, log  # 128 + SIGINT, as a shell reports an interrupted command
     assert "[heli_sim_node]" in log and "[heli_controller_node]" in log  # every line says whose it is
     assert "parameter change: shared.k_position = [2.0, 2.0, 2.5]" in log
     # The bag knows what flew it from what the nodes announced, and keeps the run-time change.
     info = flight_info(bag)
-    assert info["controller"] == "smc" and info["engine"] == "nodes" and info["scenario"]["duration_s"] == 12.0
+    assert info["controller"] == "smc" and info["engine"] == "nodes" and info["scenario"]["duration_s"] == 120.0
     m = metrics_from_bag(bag)
-    assert m["controller"] == "smc" and m["sim_time_s"] == 12.0
+    assert m["controller"] == "smc" and 0 < m["sim_time_s"] < 120.0 and m["interrupted"] and not m["diverged"]
     from mcap.reader import make_reader
 
     from heli_afsmc.bag import _ros_string

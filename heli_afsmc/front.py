@@ -324,9 +324,12 @@ def verdict_section(out: Path) -> str | None:
     except (OSError, ValueError, KeyError) as exc:  # not a front's table: say so where the verdict would be
         return f"## Verdict\n\nNo verdict: {path} is not the table of a front ({type(exc).__name__}: {str(exc)[:200]}).\n"
     v, _ = study_verdict(ens)
+    names = [c.upper() for c in ens.controllers]
+    flown = names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}, each"
     return "\n".join(["## Verdict: AFSMC against SMC over their fronts", "",
-                      f"From `heli-afsmc study front` ({FRONT_PARQUET} in this directory): both controllers at "
-                      f"{len(ens.scales)} scales of their switching gains ({ens.scales[0]:.3g} to {ens.scales[-1]:.3g}) over the same "
+                      f"From `heli-afsmc study front` ({FRONT_PARQUET} in this directory): {flown} at "
+                      f"{len(ens.scales)} scales of its switching gains ({ens.scales[0]:.3g} to {ens.scales[-1]:.3g}) over the same "
                       f"{len(ens.plants)} plants of the +-20 % class; medians over the plants, 95 % intervals from "
-                      f"{BOOTSTRAP} paired bootstrap resamples of the plants. Per point: {FRONT_MD}.", ""]
+                      f"{BOOTSTRAP} paired bootstrap resamples of the plants. The verdict compares AFSMC with SMC; every "
+                      f"law's points: {FRONT_MD}.", ""]
                      + verdict_lines(v, ens) + ["", f"![Fig. 12]({FIGURE})", ""])

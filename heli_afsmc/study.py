@@ -207,16 +207,21 @@ def findings(summary: dict) -> list[str]:
     for law in LAWS:
         parts = [f"{ms} ms: {_cmp(_find(summary, 'afsmc', law, f'lag_{ms}'), _find(summary, 'smc', law, f'lag_{ms}'))}" for ms in lags]
         held = [ms for ms in lags if not _find(summary, "afsmc", law, f"lag_{ms}")["diverged"]]
-        out.append(f"{law} laws: " + "; ".join(parts) + ". AFSMC does not diverge (50 m criterion) "
-                   + (f"at {', '.join(str(ms) for ms in held)} ms of lag" if held else "at any lag") + ".")
+        out.append(f"{law} laws: " + "; ".join(parts) + ". "
+                   + ("AFSMC diverges (50 m criterion) at every lag" if not held else
+                      "AFSMC does not diverge (50 m criterion) at any lag" if len(held) == len(lags) else
+                      f"AFSMC does not diverge (50 m criterion) at {', '.join(str(ms) for ms in held)} ms of lag") + ".")
         out.append(f"{law} laws on the full servo profile: {_cmp(_find(summary, 'afsmc', law, 'servo'), _find(summary, 'smc', law, 'servo'))}.")
     a50 = _find(summary, "afsmc", "smooth", "lag_50")
     full = _find(summary, "afsmc", "smooth", "servo")
-    out.append("Target, smooth AFSMC within 5 mm after 15 s with a 50 ms lag: measured " + _mm(a50)
-               + (" mm: met." if not a50["diverged"] and a50["mae_after_15s_m"] <= 0.005 else " mm: not met."))
-    ok_full = not full["diverged"] and full["max_error_after_15s_m"] is not None and full["max_error_after_15s_m"] <= 0.01
-    out.append("Target, smooth AFSMC within 1 cm after 15 s on the full servo profile, never diverged: MAE " + _mm(full)
-               + (f" mm, max {1000 * full['max_error_after_15s_m']:.1f} mm" if not full["diverged"] else "")
+    out.append("Target, smooth AFSMC within 5 mm after 15 s with a 50 ms lag: "
+               + ("measured: diverged: not met." if a50["diverged"] else
+                  f"measured {_mm(a50)} mm: " + ("met." if a50["mae_after_15s_m"] <= 0.005 else "not met.")))
+    worst = full["max_error_after_15s_m"]
+    ok_full = not full["diverged"] and worst is not None and worst <= 0.01
+    out.append("Target, smooth AFSMC within 1 cm after 15 s on the full servo profile, never diverged: "
+               + ("measured: diverged" if full["diverged"] else f"MAE {_mm(full)} mm"
+                  + ("" if worst is None else f", max {1000 * worst:.1f} mm"))
                + (": met." if ok_full else ": not met."))
     ratio = _max_ratio(_find(summary, "afsmc", "smooth", "ideal")["u_hf_rms"], _find(summary, "smc", "sign", "ideal")["u_hf_rms"])
     out.append("Target, smooth AFSMC's > 5 Hz RMS of U below 2 % of sign-SMC's on every channel (ideal actuators): "

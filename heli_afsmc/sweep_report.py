@@ -10,9 +10,9 @@ Definitions (also written into the report):
   p90 is numpy's linear-interpolation percentile.
 * Chattering: the ``chattering.hf_rms_u.<channel>`` keys when the rows have them, else
   ``chattering.hf_rms.<actuator>``; per channel, never summed across units.
-* Paired win rate of an AFSMC entry over an SMC entry, over the samples where neither row is an
-  error: AFSMC wins a sample when it succeeds and SMC fails, or both succeed with a lower
-  ``mae_after_15s_m``; it loses in the mirrored cases; both failing, or equal errors, is a tie.
+* Paired win rate of each controller entry A over each later one B, over the samples where
+  neither row is an error: A wins a sample when it succeeds and B fails, or both succeed with A's
+  ``mae_after_15s_m`` lower; it loses in the mirrored cases; both failing, or equal errors, is a tie.
   Win rate = wins / (wins + losses), with its Wilson interval.
 * Sensitivity: Spearman's rank correlation of each numeric sampled value with
   ``mae_after_15s_m``, per controller, over ``ok`` flights.
@@ -173,7 +173,7 @@ def sweep_markdown(rows: Sequence[Mapping[str, Any]], spec, run=None) -> str:
     keys = chattering_keys(rows)
     if keys:
         group = keys[0].rsplit(".", 1)[0]
-        lines += ["", f"## Chattering ({group}.<channel>, t >= 15 s, ok flights)", "",
+        lines += ["", f"## Chattering (`{group}.<channel>`, t >= 15 s, ok flights)", "",
                   "| controller | channel | median | p90 | max |", "|---|---|---|---|---|"]
         for label in labels:
             ok = [r for r in rows if r["controller"] == label and r["status"] == "ok"]

@@ -11,7 +11,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 10 )))
 export MPLBACKEND ?= Agg
 
-.PHONY: venv demo test lint bench bench-graph soak sweep study clean readme
+.PHONY: venv demo test lint bench bench-graph soak sweep study gains clean readme
 
 venv: $(STAMP)
 
@@ -24,7 +24,8 @@ $(STAMP): requirements.txt pyproject.toml setup.py
 	@touch $@
 
 # The studies write first: compare's comparison.md includes what it finds in its --out (and leads
-# with the verdict of the front: here a small one, 2 laws x 7 scales x 8 plants). All of it goes
+# with the verdict of the front: here a small one, every law with switching gains (SMC, AFSMC,
+# ISMC) x 7 scales x 8 plants, 168 flights). All of it goes
 # into a fresh out/.paper.partial, which replaces out/paper only once complete (Ctrl-C or a
 # failure leaves out/paper as it was).
 demo: venv
@@ -48,7 +49,8 @@ sweep: venv
 	$(VENV)/bin/heli-afsmc sweep config/sweeps/robustness.yaml --out out/sweep
 	@cat out/sweep/sweep.md
 
-# The full front: every controller at 9 scales of its switching gains (1/32 to 8) over 50 plants, 900 flights.
+# The full front: every law with switching gains (SMC, AFSMC, ISMC; PID has none) at 9 scales of its
+# switching gains (1/32 to 8) over 50 plants, 1350 flights.
 study: venv
 	$(VENV)/bin/heli-afsmc study front --out out/study
 	@cat out/study/front.md
@@ -65,9 +67,14 @@ bench-graph: venv
 lint: venv
 	$(PY) -m ruff check .
 
-# After make demo: copy the outputs the README cites into docs/results and regenerate its tables.
+# The switching-gain design over the design class, every law with switching gains (the README's gain table).
+gains: venv
+	$(VENV)/bin/heli-afsmc bounds --design --json out/gains/bounds.json
+
+# After make demo, sweep, bench or gains: copy the outputs the README cites from each of their
+# directories that exists into docs/results and regenerate its sections.
 readme: venv
-	$(PY) -m heli_afsmc.readme_tables --update --from out/paper
+	$(PY) -m heli_afsmc.readme_tables --update $(foreach d,$(wildcard out/paper out/sweep out/bench out/gains),--from $(d))
 
 clean:
 	rm -rf out build install log .pytest_cache

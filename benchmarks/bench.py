@@ -452,7 +452,7 @@ def _sweep(samples: int, duration: float, workers: int, noop_tasks: int = 400) -
     """Sweep throughput: the same flights one after another in this process, then on a LocalCluster.
 
     The robustness class of ``config/sweeps/robustness.yaml`` (``samples`` of it, ``duration`` s,
-    both controllers). Serial and parallel rows are compared (all but wall_time_s)."""
+    every law of the SPEC). Serial and parallel rows are compared (all but wall_time_s)."""
     from distributed import as_completed
 
     from heli_afsmc import sweep as sw
@@ -803,7 +803,7 @@ def tick_report(r: dict) -> str:
 
 def front_section(f: dict) -> list[str]:
     """BENCHMARKS.md's lines for one :func:`_front` result."""
-    return ["", f"## Front throughput ({f['flights']} flights of {f['duration_s']:.0f} s: both controllers x {f['scales']} scales "
+    return ["", f"## Front throughput ({f['flights']} flights of {f['duration_s']:.0f} s: every law with switching gains x {f['scales']} scales "
             f"x {f['plants']} plants of `heli-afsmc study front`)", "",
             "| engine | wall (s) | flights per s |", "|---|---|---|",
             f"| one after another in one process | {f['serial_s']:.2f} | {f['serial_flights_per_s']:.2f} |",
@@ -918,7 +918,7 @@ def report(r: dict) -> str:
     lines += realtime_report(r)
     if "sweep_2_workers" in r:
         w = r["sweep_2_workers"]
-        lines += ["", f"## Sweep throughput ({w['flights']} flights of {w['duration_s']:.0f} s: the robustness class, both controllers)", "",
+        lines += ["", f"## Sweep throughput ({w['flights']} flights of {w['duration_s']:.0f} s: the robustness class, every law of its SPEC)", "",
                   "| engine | wall (s) | flights per s |", "|---|---|---|",
                   f"| one after another in one process | {w['serial_s']:.2f} | {w['serial_flights_per_s']:.2f} |",
                   f"| LocalCluster, {w['workers']} workers | {w['parallel_s']:.2f} | {w['parallel_flights_per_s']:.2f} |", "",

@@ -123,15 +123,29 @@ def label(name: str, scale: float) -> str:
     return f"{name} x{scale:.6g}"
 
 
+def ensemble_spec(base: dict, controllers: list[dict], plants: int, seed: int | None = None, source: str = "front"):
+    """The sweep SPEC that flies every entry of ``controllers`` (the sweep's controller entries)
+    over ``plants`` plants and starts of :data:`ENSEMBLE_SPEC`'s class (its dimensions, and its
+    seed unless ``seed`` is given), from the scenario mapping ``base``: plant i is the same plant
+    whatever else the SPEC holds (:mod:`heli_afsmc.sweep`'s streams). Raises :class:`FrontError`."""
+    from heli_afsmc.sweep import SpecError, spec_from_dict
+
+    ensemble = read_yaml(ENSEMBLE_SPEC, "SPEC", FrontError)
+    data = {"samples": plants, "seed": ensemble.get("seed", 0) if seed is None else seed, "scenario": base,
+            "dimensions": ensemble.get("dimensions") or {}, "controllers": controllers}
+    try:
+        return spec_from_dict(data, ENSEMBLE_SPEC.parent, f"{source} ({plants} plants of {ENSEMBLE_SPEC.name})")
+    except SpecError as exc:
+        raise FrontError(str(exc)) from None
+
+
 def front_spec(plants: int, scales: Sequence[float], params: Path | None = None, scenario: Path | None = None,
                duration_s: float | None = None, seed: int | None = None):
     """The sweep SPEC of a front: the ensemble of :data:`ENSEMBLE_SPEC` with ``plants`` samples,
     one controller entry per (controller, scale); returns (spec, {label: (controller, scale, law)})."""
-    from heli_afsmc.sweep import SpecError, spec_from_dict
     from heli_controller_node.config import ControllerConfig
 
-    ensemble = read_yaml(ENSEMBLE_SPEC, "SPEC", FrontError)
-    base = dict(ensemble.get("scenario") or {})
+    base = dict(read_yaml(ENSEMBLE_SPEC, "SPEC", FrontError).get("scenario") or {})
     if scenario is not None:
         base = read_yaml(scenario, "scenario file", FrontError) or {}
         if not isinstance(base, dict):
@@ -148,13 +162,7 @@ def front_spec(plants: int, scales: Sequence[float], params: Path | None = None,
             entries.append({"name": name, "label": label(name, s), "overrides": scaled_overrides(config, name, s)}
                            | ({"params": str(Path(params).resolve())} if params else {}))
             points[label(name, s)] = (name, float(s), law_of(config, name))
-    data = {"samples": plants, "seed": ensemble.get("seed", 0) if seed is None else seed, "scenario": base,
-            "dimensions": ensemble.get("dimensions") or {}, "controllers": entries}
-    try:
-        spec = spec_from_dict(data, ENSEMBLE_SPEC.parent, f"front ({plants} plants of {ENSEMBLE_SPEC.name})")
-    except SpecError as exc:
-        raise FrontError(str(exc)) from None
-    return spec, points
+    return ensemble_spec(base, entries, plants, seed), points
 
 
 def front_rows(rows: list[dict], points: dict[str, tuple[str, float, str]]) -> list[dict]:

@@ -96,6 +96,21 @@ def median_interval(values: np.ndarray, idx: np.ndarray) -> tuple[float, float, 
     return float(np.nanmedian(values)), lo, hi
 
 
+def median_ratio_interval(a: np.ndarray, b: np.ndarray, idx: np.ndarray) -> tuple[float, float, float]:
+    """median(a) / median(b) of two rows of values (n,) over the same plants, NaN entries left
+    out, and its percentile-bootstrap interval over the paired resamples ``idx`` (B, n): each
+    resample takes the same plants for both. A resample in which either has no value is left
+    out; nans when either row has none."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if np.isnan(a).all() or np.isnan(b).all():
+        return math.nan, math.nan, math.nan
+    with warnings.catch_warnings():  # as in median_interval: a resample without a value gives nan, left out
+        warnings.simplefilter("ignore", RuntimeWarning)
+        boot = np.nanmedian(a[idx], axis=1) / np.nanmedian(b[idx], axis=1)
+    lo, hi = _quantiles(boot[np.isfinite(boot)])
+    return float(np.nanmedian(a) / np.nanmedian(b)), lo, hi
+
+
 @dataclass(frozen=True)
 class Curve:
     """One controller's points in order of scale: median activity and MAE (inf where half or more failed)."""

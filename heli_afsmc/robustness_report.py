@@ -1,11 +1,11 @@
 """robustness.md: the paper's flight in Dryden turbulence with sensor noise, and the adaptive law under noise.
 
-Offline engine, both controllers with the gains of the parameter file (nothing retuned for
-this). Two tables:
+Offline engine, every registered law (:func:`heli_controller_node.law_names`) with the gains of
+the parameter file (nothing retuned for this). Two tables:
 
 * :func:`fly_robustness`: the paper's flight as specified, then with moderate turbulence
   (:data:`TURBULENCE`, added to eq 5.50's wind) and moderate sensor noise (:data:`SENSORS`), for
-  SMC, AFSMC, and AFSMC with the sigma-modification of :data:`ROBUST_OVERRIDES`;
+  every registered law, and AFSMC with the sigma-modification of :data:`ROBUST_OVERRIDES`;
 * :func:`adaptation_on_soak`: the 30-minute soak flight (``config/scenarios/soak.yaml``) clean,
   with the noise, and with the noise and each robust modification: where the fuzzy weights end
   (the share on the projection bound ``theta_max``, their RMS over ``theta_max``) and the
@@ -28,7 +28,7 @@ from heli_common.imperfections import Sensors, turbulence_from_dict
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.scenario import Scenario, load_scenario
 from heli_controller_node.config import ControllerConfig
-from heli_controller_node.registry import make_controller
+from heli_controller_node.registry import law_classes, make_controller
 
 TURBULENCE = turbulence_from_dict({"model": "dryden", "intensity": "moderate", "seed": 1})[0]
 """Moderate low-altitude Dryden turbulence at the paper's 10 m (MIL-F-8785C), the default drag."""
@@ -89,16 +89,26 @@ def fly_row(scenario: Scenario, scenario_label: str, controller: str, label: str
     return FlightRow(scenario_label, label, compute_metrics(result.record), at_bound, rms, early[0] if early else None)
 
 
+SIGMA_MOD_LABEL = "AFSMC, sigma-mod"
+
+
+def robustness_laws() -> list[str]:
+    """The laws the tables fly, in registry order: every registered law that loads."""
+    return list(law_classes())
+
+
 def fly_robustness(config: ControllerConfig | None = None, duration_s: float | None = None) -> list[FlightRow]:
-    """The paper's flight, clean and in turbulence with noise, for SMC, AFSMC and AFSMC with sigma-modification."""
+    """The paper's flight, clean and in turbulence with noise, for every registered law (its
+    :func:`~heli_afsmc.palette.law_label` the row's controller) and AFSMC with sigma-modification."""
+    from heli_afsmc.palette import law_label
+
     config = config or ControllerConfig.from_file()
     robust = ControllerConfig.from_file(overrides=ROBUST_OVERRIDES)
     paper = Scenario().with_duration(duration_s)
     rows = []
     for label, sc in (("paper", paper), ("turbulence + noise", noisy(paper))):
-        rows.append(fly_row(sc, label, "smc", "SMC", config))
-        rows.append(fly_row(sc, label, "afsmc", "AFSMC", config))
-        rows.append(fly_row(sc, label, "afsmc", "AFSMC, sigma-mod", robust))
+        rows += [fly_row(sc, label, name, law_label(name), config) for name in robustness_laws()]
+        rows.append(fly_row(sc, label, "afsmc", SIGMA_MOD_LABEL, robust))
     return rows
 
 
@@ -146,14 +156,16 @@ def _table(rows: list[FlightRow]) -> list[str]:
 def robustness_markdown(flights: list[FlightRow], soak: list[FlightRow] | None = None) -> str:
     t = TURBULENCE
     lines = ["# Turbulence, sensor noise and the adaptive law", "",
-             "Offline engine; gains of the parameter file for both controllers (none retuned here). "
+             f"Offline engine; every registered law ({', '.join(robustness_laws())}) with the gains of the parameter file "
+             "(none retuned here). "
              f"Turbulence: Dryden, {t.intensity} (MIL-F-8785C low altitude at {t.altitude_m:g} m): sigma "
              f"[{', '.join(f'{v:.2f}' for v in t.sigma_mps)}] m/s, L [{', '.join(f'{v:.1f}' for v in t.length_m)}] m, "
              f"frozen at {t.airspeed_mps:g} m/s, drag [{', '.join(f'{v:g}' for v in t.drag_per_s)}] 1/s, seed {t.seed}, "
              "added to eq 5.50's wind. Sensors (1 sigma): "
              f"position {SENSORS.position_sigma_m:g} m, velocity {SENSORS.velocity_sigma_mps:g} m/s, attitude "
              f"{SENSORS.attitude_sigma_rad:g} rad, body rates {SENSORS.rate_sigma_radps:g} rad/s, every control tick, seed "
-             f"{SENSORS.seed}. Every metric is computed on the true state. sigma-mod: "
+             f"{SENSORS.seed}. Every metric is computed on the true state; a flight is a single run (the nominal plant), "
+             "not an ensemble. sigma-mod: "
              f"sigma = {ROBUST_OVERRIDES['afsmc.sigma_modification']:g} 1/s; dead zone: |S| <= "
              f"{DEAD_ZONE_OVERRIDES['afsmc.dead_zone_position']:g} m/s (position), "
              f"{DEAD_ZONE_OVERRIDES['afsmc.dead_zone_attitude']:g} rad/s (attitude). Weight columns: at the end of the flight.",

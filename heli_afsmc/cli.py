@@ -801,6 +801,8 @@ def _after_the_transient(args, what: str) -> None:
 
 
 FRONT_OPTIONS = ("scenario", "plants", "scales", "workers", "scheduler", "seed", "resume")
+ACTUATOR_OPTIONS = ("plants", "workers", "scheduler", "seed")
+"""The front's options that study actuators takes too (its ensemble, on the same Dask machinery)."""
 
 
 def study_cmd(args) -> dict:
@@ -808,12 +810,12 @@ def study_cmd(args) -> dict:
     ``robustness`` (robustness.md: turbulence and sensor noise) or ``front`` (front.parquet,
     front.md, fig12_front.png); compare's comparison.md includes them (the front's verdict first)."""
     _after_the_transient(args, f"the {args.study} study")
-    if args.study != "front":
-        given = [o for o in FRONT_OPTIONS if getattr(args, o) not in (None, False)]
-        if given:
-            raise CliError(f"--{given[0]} applies to study front")
-    else:
+    if args.study == "front":
         return _front_cmd(args)
+    takes = ACTUATOR_OPTIONS if args.study == "actuators" else ()
+    given = [o for o in FRONT_OPTIONS if o not in takes and getattr(args, o) not in (None, False)]
+    if given:
+        raise CliError(f"--{given[0]} applies to study front" + (" and study actuators" if given[0] in ACTUATOR_OPTIONS else ""))
     if args.study == "robustness":
         from heli_afsmc.robustness_report import write_robustness
 
@@ -821,14 +823,19 @@ def study_cmd(args) -> dict:
         path = write_robustness(Path(args.out), soak=args.soak, duration_s=args.duration)
         print(f"wrote {path}")
         return {"robustness": str(path)}
-    from heli_afsmc.study import run_actuator_study
+    from heli_afsmc.study import DEFAULT_PLANTS, ROWS_PARQUET, run_actuator_study
 
+    if args.soak:
+        raise CliError("--soak applies to study robustness")
     for flag, path in (("--params", args.params), ("--smooth-params", args.smooth_params)):
         if path is not None and not Path(path).is_file():
             raise CliError(f"{flag}: no such file {path}")
-    with _as_cli_error(ValueError, OSError):
-        summary = run_actuator_study(Path(args.out), args.params, args.smooth_params, args.duration)
-    print(f"wrote {Path(args.out) / 'actuators.md'}, fig10_actuator_lag.png and fig11_control_servo.png")
+    with _as_cli_error(ValueError, OSError):  # FrontError, SweepError: ValueErrors
+        summary = run_actuator_study(Path(args.out), args.params, args.smooth_params, args.duration, plants=args.plants or DEFAULT_PLANTS,
+                                     workers=args.workers, scheduler=args.scheduler, seed=args.seed)
+    ens = summary["ensemble"]
+    print(f"wrote {Path(args.out) / 'actuators.md'}, actuators.json, {ROWS_PARQUET}, fig10_actuator_lag.png and fig11_control_servo.png "
+          f"({ens['flights']} flights, {ens['wall_s']:g} s on {ens['workers']} worker(s))")
     return summary
 
 
@@ -993,14 +1000,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--smooth-params", type=_path, default=None, help="parameter file of the smooth laws (default: config/servo.yaml)")
     p.add_argument("--soak", action="store_true", help="robustness: also the 30-minute soak flight's adaptation under noise (about 4 min)")
     p.add_argument("--scenario", type=_path, default=None, help="front: the base scenario (default: the paper's); plants and starts are drawn")
-    p.add_argument("--plants", type=_positive_int, default=None, help="front: plants of the ensemble (default 50)")
+    p.add_argument("--plants", type=_positive_int, default=None, help="front, actuators: plants of the ensemble (default 50; actuators: 8 per row)")
     p.add_argument("--scales", type=_scale, nargs="+", default=None, metavar="S",
                    help="front: factors on the switching gains (default: 9 on a log grid from 1/32 to 8)")
-    p.add_argument("--seed", type=_non_negative_int, default=None, help="front: the ensemble's seed (default: config/sweeps/robustness.yaml's)")
+    p.add_argument("--seed", type=_non_negative_int, default=None, help="front, actuators: the ensemble's seed (default: config/sweeps/robustness.yaml's)")
     p.add_argument("--resume", action="store_true", help="front: keep the flights OUT already has for this front, fly the rest")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--scheduler", default=None, help="front: an existing Dask scheduler, tcp://HOST:PORT (default: an embedded LocalCluster)")
-    where.add_argument("--workers", type=_positive_int, default=None, help="front: LocalCluster worker processes (default: one per core)")
+    where.add_argument("--scheduler", default=None, help="front, actuators: an existing Dask scheduler, tcp://HOST:PORT (default: an embedded LocalCluster)")
+    where.add_argument("--workers", type=_positive_int, default=None, help="front, actuators: LocalCluster worker processes (default: one per core)")
     p.set_defaults(func=study_cmd)
 
     p = sub.add_parser("bounds", help="check each switching gain against its mismatch bound over the design class")

@@ -1,9 +1,8 @@
-"""``heli-afsmc study actuators``: the paper's flight on real actuators (offline engine).
+"""``heli-afsmc study actuators``: the paper's flight on real actuators, every law, over an ensemble of plants.
 
 The paper claims smooth control efforts for AFSMC, where SMC's switching is one "there is not any
 actuator to react" to (section 5, around Fig. 9). This study flies the paper's scenario (figure-8,
-wind (5.50), start 3.6 m off the path) with SMC and AFSMC, each with its sign(S) law (the parameter
-file, as the paper) and with the servo-aware smooth law (``config/servo.yaml``), on
+wind (5.50)) with every registered law (:func:`heli_controller_node.law_names`), on
 
 * first-order servo lags of 0, 10, 20, 50, 100 and 200 ms on every actuator, with the main rotor's
   flapping lag (0.0682 s) on ``a_s`` and ``b_s``, no delay, rate limit or range (the lag alone);
@@ -12,42 +11,70 @@ file, as the paper) and with the servo-aware smooth law (``config/servo.yaml``),
   (:data:`heli_common.scenario.PROFILE_DEFAULTS`);
 * ideal actuators, for the chattering of the virtual control U (N, N m) above 5 Hz.
 
-It writes ``fig10_actuator_lag.png`` (MAE after 15 s against the lag), ``fig11_control_servo.png``
-(Fig. 9 for the full servo profile, commanded and applied Ua), ``actuators.md`` (the table and the
-paragraph that comparison.md includes, :func:`heli_afsmc.report.comparison_markdown`) and
-``actuators.json`` (every number in them). Every sentence of the paragraph is computed from the
-flights it describes. Beside every case it prints, tabulates and draws the delay-limited floor
-(:mod:`heli_afsmc.analysis.floor`): the MAE after 15 s that the case's actuator delay and lags
-leave on the scenario's wind even to a controller that knew the disturbance.
+The rows (:func:`study_entries`): a law with switching gains flies its sign(S) law (the parameter
+file, as the paper) and its smooth law (``config/servo.yaml``, whose rules give SMC, AFSMC and
+ISMC a boundary layer) as two rows; a law with no switching term (the cascaded PID), or one the
+smooth file gives no boundary layer (a plugin's), is one row, flown on the parameter file and
+labelled so: the smooth file changes nothing it has.
+
+Every (case, row) is an ensemble: the same N plants and starts of the +-20 % class the fronts fly
+(:func:`heli_afsmc.front.ensemble_spec`: every Table 2 parameter but g uniform in +-20 %, starts
+within 5 m of the path's start; plant i the same in every case and row, so every comparison is
+paired), on the sweep's Dask machinery (:func:`heli_afsmc.sweep.run_sweep`: batched tasks, rows
+independent of the number of workers), one sweep per case. Per row: the plants it held (not
+diverged: :data:`heli_afsmc.analysis.metrics.DIVERGENCE_M`) with the Wilson 95 % interval, the
+median MAE after 15 s over the plants it held with its 95 % bootstrap interval (the fronts'
+paired resamples of the plants, :mod:`heli_afsmc.analysis.fronts`), and the figure of the nominal
+plant from the paper's start (3.6 m off the path), one more sweep: its flights are the table's
+nominal column, the chattering table (ideal actuators) and the targets.
+
+It writes ``fig10_actuator_lag.png`` (held fraction and median MAE after 15 s against the lag),
+``fig11_control_servo.png`` (Fig. 9 for the full servo profile, every law's smooth row, commanded
+and applied Ua; nominal plant), ``actuators.md`` (the tables and the findings that comparison.md
+includes, :func:`heli_afsmc.report.comparison_markdown`), ``actuators.json`` (every number in
+them) and ``actuators.parquet`` (one row per flight, the sweep's row with ``case`` and
+``ensemble``); the sweeps' journals are in ``OUT/actuator_flights``. Every sentence of the
+findings is computed from the flights it describes. Beside every case it prints, tabulates and
+draws the delay-limited floor (:mod:`heli_afsmc.analysis.floor`): the MAE after 15 s that the
+case's actuator delay and lags leave on the scenario's wind even to a controller that knew the
+disturbance.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from heli_afsmc.analysis.floor import mae_floor
-from heli_afsmc.analysis.metrics import FlightRecord, chattering, compute_metrics
-from heli_afsmc.engines.offline import fly_scenario
+from heli_afsmc.analysis.metrics import DIVERGENCE_M, U_CHANNELS
 from heli_afsmc.report import STUDY_MD
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.scenario import PROFILE_DEFAULTS, SERVO_DEFAULTS, Actuators, Scenario
-from heli_controller_node.config import ControllerConfig
-from heli_inverter_node.config import load_limits
+from heli_controller_node.config import ControllerConfig, SwitchingGains
 from heli_sim_node.wind import wind_lines
 
 LAGS_MS = (0, 10, 20, 50, 100, 200)
-CONTROLLERS = ("smc", "afsmc")
-LAWS = ("sign", "smooth")
 SERVO_PARAMS_FILE = DEFAULT_PARAMS_FILE.with_name("servo.yaml")
 PROFILE_CASES = ("servo", "ardupilot_sitl", "digital_servo")
 """The whole-profile cases, each flown on :data:`heli_common.scenario.PROFILE_DEFAULTS`'s entry."""
-U_NAMES = ("Tm", "Q1", "Q2", "Q3")
-U_UNITS = ("N", "N m", "N m", "N m")
+CASES = ("ideal",) + tuple(f"lag_{ms}" for ms in LAGS_MS) + PROFILE_CASES
+"""Every case, in the order of the tables and the figure."""
+LAWS = ("sign", "smooth", "single")
+"""A row's law: the sign(S) law of the parameter file, the smooth law of the smooth file, or the one
+law of a row that has no smooth variant (:func:`study_entries`)."""
+DEFAULT_PLANTS = 8
+"""Plants per row in ``make demo`` (at least 8: the actuator issue's floor for an ensemble row)."""
+ROWS_PARQUET = "actuators.parquet"
+JOURNAL_DIR = "actuator_flights"
+NOMINAL = "nominal"
+"""The journal directory (under :data:`JOURNAL_DIR`) of the nominal plant's flights."""
+U_LABELS = {"Tm_N": "Tm (N)", "L_Nm": "L (N m)", "M_Nm": "M (N m)", "N_Nm": "N (N m)"}
 
 
 def lag_actuators(lag_s: float) -> Actuators:
@@ -56,62 +83,50 @@ def lag_actuators(lag_s: float) -> Actuators:
                    range=((-math.inf, math.inf),) * 4)
 
 
-@dataclass
-class Flight:
+def study_cases(base: Scenario, names: Sequence[str] = CASES) -> list[tuple[str, Scenario]]:
+    """``(case, scenario)`` for each name of :data:`CASES` in ``names``: ``base`` on that case's actuators."""
+    unknown = [n for n in names if n not in CASES]
+    if unknown:
+        raise ValueError(f"study actuators: unknown case {unknown[0]!r}; cases: {', '.join(CASES)}")
+    out = []
+    for name in (n for n in CASES if n in names):
+        act = base.actuators if name == "ideal" else PROFILE_DEFAULTS[name] if name in PROFILE_CASES else lag_actuators(int(name[4:]) / 1000.0)
+        out.append((name, replace(base, actuators=act)))
+    return out
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A row of the study: law ``controller`` flying its ``law`` (:data:`LAWS`) with parameter file ``params``."""
+
     controller: str
     law: str
-    case: str  # "lag_<ms>", a PROFILE_CASES name or "ideal"
-    mae_after_15s_m: float | None
-    max_error_after_15s_m: float | None
-    diverged: bool
-    u_hf_rms: dict[str, float | None]  # > 5 Hz RMS of U per channel, N and N m
-    record: FlightRecord
+    params: Path
+    note: str = ""  # a single row: why it has no smooth variant
 
-    def summary(self) -> dict:
-        return {"controller": self.controller, "law": self.law, "case": self.case, "mae_after_15s_m": self.mae_after_15s_m,
-                "max_error_after_15s_m": self.max_error_after_15s_m, "diverged": self.diverged, "u_hf_rms": self.u_hf_rms}
+    @property
+    def label(self) -> str:
+        """The row's label in the sweeps' rows (their ``controller`` column)."""
+        return f"{self.controller}:{self.law}"
 
-
-def _fly(scenario: Scenario, config: ControllerConfig, controller: str, law: str, case: str, limits) -> Flight:
-    rec = fly_scenario(scenario, config, controller, limits=limits).record
-    m = compute_metrics(rec)
-    hf = chattering(rec.t_command, rec.virtual_control)["hf_rms"]
-    return Flight(controller, law, case, None if m["diverged"] else m["mae_after_15s_m"],
-                  None if m["diverged"] else m["max_error_after_15s_m"], bool(m["diverged"]),
-                  dict(zip(U_NAMES, hf.values())), rec)
+    def to_dict(self) -> dict:
+        return {"controller": self.controller, "law": self.law, "params": str(self.params), "note": self.note}
 
 
-def run_actuator_study(out: Path, sign_params: Path | None = None, smooth_params: Path | None = None,
-                       duration_s: float | None = None, progress=print) -> dict:
-    """Fly every case, write the figures, ``actuators.md`` and ``actuators.json`` into ``out``; return the summary."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = {"sign": Path(sign_params) if sign_params else DEFAULT_PARAMS_FILE, "smooth": Path(smooth_params) if smooth_params else SERVO_PARAMS_FILE}
-    configs = {law: ControllerConfig.from_file(path) for law, path in files.items()}
-    limits = load_limits(files["sign"])
-    base = Scenario(rates=configs["sign"].rates).with_duration(duration_s)
-    cases = [(f"lag_{ms}", replace(base, actuators=lag_actuators(ms / 1000.0))) for ms in LAGS_MS]
-    cases += [(name, replace(base, actuators=PROFILE_DEFAULTS[name])) for name in PROFILE_CASES] + [("ideal", base)]
-    floors = case_floors(cases)
-    flights: list[Flight] = []
-    for case, scenario in cases:
-        if progress:
-            progress(f"study actuators: {case:14s} delay-limited floor of the MAE after 15 s {1000 * floors[case]:.2f} mm")
-        for law in LAWS:
-            for controller in CONTROLLERS:
-                f = _fly(scenario, configs[law], controller, law, case, limits)
-                flights.append(f)
-                if progress:
-                    mae = "diverged" if f.diverged else f"{1000 * f.mae_after_15s_m:.1f} mm"
-                    progress(f"study actuators: {case:14s} {law:6s} {controller:5s} MAE after 15 s {mae}")
-    summary = {"params": {law: str(p) for law, p in files.items()}, "duration_s": base.duration_s, "lags_ms": list(LAGS_MS),
-               "servo_profile": SERVO_DEFAULTS.to_dict(), "profiles": {n: PROFILE_DEFAULTS[n].to_dict() for n in PROFILE_CASES},
-               "floor_mae_after_15s_m": floors, "flights": [f.summary() for f in flights]}
-    (out / "actuators.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _fig10(flights, out, floors)
-    _fig11([f for f in flights if f.case == "servo" and f.law == "smooth"], out)
-    (out / STUDY_MD).write_text(study_markdown(summary))
-    return summary
+def study_entries(files: dict[str, Path], configs: dict[str, ControllerConfig]) -> list[Entry]:
+    """The rows, in registry order: a law whose section has switching gains in both files and a
+    boundary layer in the smooth one flies both (``sign`` on ``files["sign"]``, ``smooth`` on
+    ``files["smooth"]``); any other flies once (``single``, on ``files["sign"]``): the smooth
+    file's rules change nothing such a law has (module doc)."""
+    out = []
+    for name, section in configs["sign"].sections.items():
+        smooth = configs["smooth"].sections.get(name)
+        if isinstance(section, SwitchingGains) and isinstance(smooth, SwitchingGains) and smooth.boundary_layer > 0:
+            out += [Entry(name, "sign", files["sign"]), Entry(name, "smooth", files["smooth"])]
+        else:
+            why = "no switching term" if not isinstance(section, SwitchingGains) else f"no boundary layer in {files['smooth'].name}"
+            out.append(Entry(name, "single", files["sign"], f"{why}: one row, flown on {files['sign'].name}"))
+    return out
 
 
 def case_floors(cases: list[tuple[str, Scenario]]) -> dict[str, float]:
@@ -119,57 +134,275 @@ def case_floors(cases: list[tuple[str, Scenario]]) -> dict[str, float]:
     return {case: mae_floor(wind_lines(sc.wind), sc.actuators, sc.rates.control_hz, sc.duration_s) for case, sc in cases}
 
 
-def _find(summary: dict, controller: str, law: str, case: str) -> dict:
-    return next(f for f in summary["flights"] if f["controller"] == controller and f["law"] == law and f["case"] == case)
+# -- the sweeps ------------------------------------------------------------------------------------
+
+def _controllers(entries: list[Entry]) -> list[dict]:
+    return [{"name": e.controller, "label": e.label, "params": str(Path(e.params).resolve())} for e in entries]
+
+
+def study_specs(cases: list[tuple[str, Scenario]], entries: list[Entry], plants: int, seed: int | None = None):
+    """The sweep SPECs of the study: ``{case: its ensemble}`` (:func:`heli_afsmc.front.ensemble_spec`)
+    and the nominal one (Table 2's plant from the case scenario's own start, a grid over the cases:
+    sample i flies case i)."""
+    from heli_afsmc.front import ensemble_spec
+    from heli_afsmc.sweep import spec_from_dict
+
+    controllers = _controllers(entries)
+    ensembles = {case: ensemble_spec(sc.to_dict(), controllers, plants, seed, f"study actuators, {case}") for case, sc in cases}
+    base = cases[0][1].to_dict()
+    base.pop("actuators")
+    nominal = spec_from_dict({"samples": len(cases), "scenario": base, "controllers": controllers,
+                              "dimensions": {"actuators": {"grid": [sc.actuators.to_dict() for _, sc in cases]}}},
+                             source="study actuators, the nominal plant")
+    return ensembles, nominal
+
+
+@dataclass
+class StudyFlights:
+    """The rows of every sweep of the study: ``ensembles[case]`` and ``nominal`` (the sweeps' rows, sorted)."""
+
+    ensembles: dict[str, list[dict]]
+    nominal: list[dict]
+    wall_s: float
+    workers: int
+
+
+def fly_study(out: Path, cases: list[tuple[str, Scenario]], entries: list[Entry], plants: int, seed: int | None = None,
+              scheduler: str | None = None, workers: int | None = None, progress: Callable[[str], None] | None = None) -> StudyFlights:
+    """Fly the nominal sweep and one ensemble sweep per case on one Dask cluster; journals in ``out/JOURNAL_DIR``."""
+    from heli_afsmc.sweep import dask_client, draw_samples, run_sweep
+
+    ensembles, nominal = study_specs(cases, entries, plants, seed)
+    for spec in (nominal, *ensembles.values()):
+        draw_samples(spec)  # every scenario is valid before a cluster starts
+    start = time.perf_counter()
+    with dask_client(scheduler, workers) as client:
+        nominal_rows = run_sweep(nominal, out / JOURNAL_DIR / NOMINAL, client).rows
+        rows = {}
+        for case, spec in ensembles.items():
+            run = run_sweep(spec, out / JOURNAL_DIR / case, client)
+            rows[case] = run.rows
+            if progress:
+                progress(f"study actuators: {case:14s} {len(run.rows)} flights, {run.wall_s:.1f} s on {run.workers} worker(s)")
+        n = len(client.scheduler_info()["workers"])
+    return StudyFlights(rows, nominal_rows, time.perf_counter() - start, n)
+
+
+# -- the summary -----------------------------------------------------------------------------------
+
+def _none(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _ci(t) -> list[float | None] | None:
+    return None if math.isnan(t[0]) else [_none(v) for v in t]
+
+
+def _held(r: dict) -> bool:
+    return r["status"] == "ok" and r.get("mae_after_15s_m") is not None
+
+
+def ensemble_row(case: str, entry: Entry, rows: list[dict], idx: np.ndarray) -> dict:
+    """One row of the study from its flights ``rows`` (one per plant, in plant order) and the
+    paired bootstrap resamples ``idx`` (B, N): plants held (not diverged, no error) with the
+    Wilson 95 % interval, the median MAE after 15 s over the held plants with its 95 % bootstrap
+    interval (:func:`heli_afsmc.analysis.fronts.median_interval`: a resample's median over its held
+    plants), the worst max error after 15 s over them, and each plant's status and MAE."""
+    from heli_afsmc.analysis.fronts import median_interval
+    from heli_afsmc.sweep_report import wilson
+
+    n, held = len(rows), [_held(r) for r in rows]
+    k = sum(held)
+    mae = np.array([r["mae_after_15s_m"] if h else math.nan for r, h in zip(rows, held)], dtype=float)
+    worst = [r["max_error_after_15s_m"] for r, h in zip(rows, held) if h and r.get("max_error_after_15s_m") is not None]
+    return {"case": case, **{key: v for key, v in entry.to_dict().items() if key in ("controller", "law")}, "plants": n,
+            "held": k, "errors": sum(r["status"] == "error" for r in rows), "held_rate": [k / n, *wilson(k, n)],
+            "mae_after_15s_m": _ci(median_interval(mae, idx)), "worst_max_error_after_15s_m": max(worst) if worst else None,
+            "status_by_plant": [r["status"] for r in rows], "mae_after_15s_m_by_plant": [_none(v) for v in mae]}
+
+
+def nominal_flight(case: str, entry: Entry, row: dict) -> dict:
+    """The nominal plant's flight of ``entry`` in ``case`` from its sweep row."""
+    held = _held(row)
+    return {"case": case, "controller": entry.controller, "law": entry.law, "diverged": not held,
+            "mae_after_15s_m": row["mae_after_15s_m"] if held else None,
+            "max_error_after_15s_m": row.get("max_error_after_15s_m") if held else None,
+            "u_hf_rms": {k: row.get(f"chattering.hf_rms_u.{k}") if held else None for k in U_CHANNELS}}
+
+
+def afsmc_over_smc(rows: list[dict], idx: np.ndarray) -> list[dict]:
+    """Per law (sign, smooth) and case where both have that row: AFSMC's median MAE after 15 s over
+    SMC's, each over the plants it held, with the paired bootstrap interval (the same resamples of
+    the plants for both: :func:`heli_afsmc.analysis.fronts.median_ratio_interval`)."""
+    from heli_afsmc.analysis.fronts import median_ratio_interval
+
+    by = {(r["controller"], r["law"], r["case"]): r for r in rows}
+    out = []
+    for law in ("sign", "smooth"):
+        for case in dict.fromkeys(r["case"] for r in rows):
+            a, b = by.get(("afsmc", law, case)), by.get(("smc", law, case))
+            if a is None or b is None:
+                continue
+            va, vb = (np.array([math.nan if v is None else v for v in r["mae_after_15s_m_by_plant"]]) for r in (a, b))
+            out.append({"law": law, "case": case, "ratio": _ci(median_ratio_interval(va, vb, idx))})
+    return out
+
+
+def summarize(cases: list[tuple[str, Scenario]], entries: list[Entry], flights: StudyFlights, files: dict[str, Path],
+              floors: dict[str, float], seed: int) -> dict:
+    """``actuators.json``: what was flown, each row of each case, the nominal flights, AFSMC against SMC."""
+    from heli_afsmc.analysis.fronts import BOOTSTRAP, CONFIDENCE, resamples
+    from heli_afsmc.front import BOOTSTRAP_SEED, ENSEMBLE_SPEC
+
+    plants = len(next(iter(flights.ensembles.values()))) // len(entries)
+    idx = resamples(plants, np.random.default_rng(BOOTSTRAP_SEED), BOOTSTRAP)
+    rows, nominal = [], []
+    for i, (case, _sc) in enumerate(cases):
+        for e in entries:
+            mine = sorted((r for r in flights.ensembles[case] if r["controller"] == e.label), key=lambda r: r["sample"])
+            rows.append(ensemble_row(case, e, mine, idx))
+            nominal.append(nominal_flight(case, e, next(r for r in flights.nominal if r["controller"] == e.label and r["sample"] == i)))
+    duration = cases[0][1].duration_s
+    return {"params": {law: str(p) for law, p in files.items()}, "duration_s": duration, "lags_ms": list(LAGS_MS),
+            "cases": [c for c, _ in cases], "servo_profile": SERVO_DEFAULTS.to_dict(),
+            "profiles": {n: PROFILE_DEFAULTS[n].to_dict() for n in PROFILE_CASES},
+            "floor_mae_after_15s_m": floors, "entries": [e.to_dict() for e in entries],
+            "ensemble": {"plants": plants, "seed": seed, "class": str(ENSEMBLE_SPEC.relative_to(ENSEMBLE_SPEC.parents[2])),
+                         "bootstrap": BOOTSTRAP, "bootstrap_seed": BOOTSTRAP_SEED, "confidence": CONFIDENCE,
+                         "divergence_m": DIVERGENCE_M, "flights": sum(len(v) for v in flights.ensembles.values()) + len(flights.nominal),
+                         "wall_s": round(flights.wall_s, 1), "workers": flights.workers},
+            "rows": rows, "flights": nominal, "afsmc_over_smc": afsmc_over_smc(rows, idx)}
+
+
+def run_actuator_study(out: Path, sign_params: Path | None = None, smooth_params: Path | None = None,
+                       duration_s: float | None = None, progress: Callable[[str], None] | None = print, plants: int = DEFAULT_PLANTS,
+                       workers: int | None = None, scheduler: str | None = None, seed: int | None = None,
+                       cases: Sequence[str] = CASES) -> dict:
+    """Fly every case of ``cases`` (:data:`CASES`), write the figures, ``actuators.md``,
+    ``actuators.json`` and ``actuators.parquet`` into ``out``; return the summary."""
+    from heli_afsmc.front import ENSEMBLE_SPEC
+    from heli_afsmc.sweep import rows_table
+    from heli_common.files import read_yaml
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"sign": Path(sign_params) if sign_params else DEFAULT_PARAMS_FILE, "smooth": Path(smooth_params) if smooth_params else SERVO_PARAMS_FILE}
+    configs = {law: ControllerConfig.from_file(path) for law, path in files.items()}
+    entries = study_entries(files, configs)
+    flown = study_cases(Scenario(rates=configs["sign"].rates).with_duration(duration_s), cases)
+    floors = case_floors(flown)
+    if progress:
+        for case, _ in flown:
+            progress(f"study actuators: {case:14s} delay-limited floor of the MAE after 15 s {1000 * floors[case]:.2f} mm")
+    flights = fly_study(out, flown, entries, plants, seed, scheduler, workers, progress)
+    seed = read_yaml(ENSEMBLE_SPEC, "SPEC").get("seed", 0) if seed is None else seed
+    summary = summarize(flown, entries, flights, files, floors, seed)
+    import pyarrow.parquet as pq
+
+    table = [r | {"case": case, "ensemble": True} for case, rs in flights.ensembles.items() for r in rs]
+    table += [r | {"case": flown[r["sample"]][0], "ensemble": False} for r in flights.nominal]
+    pq.write_table(rows_table(table), out / ROWS_PARQUET)
+    (out / "actuators.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if progress:
+        for r in summary["rows"]:
+            progress(f"study actuators: {r['case']:14s} {r['law']:6s} {r['controller']:5s} {_held_cell(r)}, median MAE {_median_cell(r)} mm")
+    _fig10(summary, out)
+    fig11 = [e for e in entries if e.law != "sign"]
+    _fig11(dict(flown).get("servo"), fig11, out)
+    (out / STUDY_MD).write_text(study_markdown(summary))
+    return summary
+
+
+# -- tables and findings -----------------------------------------------------------------------------
+
+def _find(summary: dict, controller: str, law: str, case: str, key: str = "flights") -> dict | None:
+    """The nominal flight (``key`` "flights") or ensemble row (``key`` "rows") of a row in a case, or None."""
+    return next((f for f in summary[key] if f["controller"] == controller and f["law"] == law and f["case"] == case), None)
 
 
 def _mm(f: dict) -> str:
     return "diverged" if f["diverged"] else f"{1000 * f['mae_after_15s_m']:.1f}"
 
 
-LAW_LABELS = {"sign": "sign(S), config/heli_afsmc.yaml", "smooth": "smooth, config/servo.yaml"}
+def law_text(entry: dict, summary: dict) -> str:
+    """How the tables name a row's law: ``sign(S), heli_afsmc.yaml``, ``smooth, servo.yaml``, or a single row's note."""
+    if entry["law"] == "single":
+        return entry["note"]
+    return ("sign(S), " if entry["law"] == "sign" else "smooth, ") + Path(entry["params"]).name
+
+
+def row_name(controller: str, law: str) -> str:
+    """A row in words: ``AFSMC sign``, ``SMC smooth``, ``PID`` (a single row)."""
+    from heli_afsmc.palette import law_label
+
+    return law_label(controller) + ("" if law == "single" else f" {law}")
+
+
+def case_name(case: str) -> str:
+    return case if case == "ideal" else f"lag {case[4:]} ms" if case.startswith("lag_") else f"{case} profile"
+
+
+def _held_cell(r: dict) -> str:
+    rate, lo, hi = r["held_rate"]
+    return f"{r['held']}/{r['plants']} ({100 * lo:.0f}-{100 * hi:.0f} %)" + (f", {r['errors']} error(s)" if r["errors"] else "")
+
+
+def _median_cell(r: dict) -> str:
+    m = r["mae_after_15s_m"]
+    return "none held" if m is None else f"{1000 * m[0]:.1f} [{1000 * m[1]:.1f}, {1000 * m[2]:.1f}]"
 
 
 def actuator_table(summary: dict) -> list[str]:
-    """The study's MAE table (mm after 15 s), one line per row, with the delay-limited floor as its
-    last row, from its summary (``actuators.json``): in ``actuators.md`` and, generated, in the README."""
-    lags = summary["lags_ms"]
-    columns = ["ideal"] + [f"lag_{ms}" for ms in lags] + list(PROFILE_CASES)
-    lines = ["| controller | law | ideal | " + " | ".join(f"lag {ms} ms" for ms in lags) + " | "
-             + " | ".join(f"{p} profile" for p in PROFILE_CASES) + " |",
-             "|---|---|---|" + "---|" * (len(lags) + len(PROFILE_CASES))]
-    for law in LAWS:
-        for c in CONTROLLERS:
-            row = [_mm(_find(summary, c, law, case)) for case in columns]
-            lines.append(f"| {c.upper()} | {LAW_LABELS[law]} | " + " | ".join(row) + " |")
-    floors = summary["floor_mae_after_15s_m"]
-    lines.append("| floor | delay-limited | " + " | ".join(f"{1000 * floors[c]:.2f}" for c in columns) + " |")
+    """The study's table, one line per line, from its summary (``actuators.json``): a line per
+    case and row with the nominal plant's MAE after 15 s, the plants held with their Wilson
+    interval, the median MAE over them with its bootstrap interval and the case's delay-limited
+    floor; in ``actuators.md`` and, generated, in the README."""
+    ens, floors = summary["ensemble"], summary["floor_mae_after_15s_m"]
+    lines = [f"| case | controller | law | nominal plant (mm) | held, of {ens['plants']} plants (95 % Wilson) | "
+             "median over the held plants (mm, 95 % bootstrap) | floor (mm) |", "|---|---|---|---|---|---|---|"]
+    for case in summary["cases"]:
+        for e in summary["entries"]:
+            r = _find(summary, e["controller"], e["law"], case, "rows")
+            f = _find(summary, e["controller"], e["law"], case)
+            lines.append(f"| {case_name(case)} | {e['controller'].upper()} | {law_text(e, summary)} | {_mm(f)} | {_held_cell(r)} | "
+                         f"{_median_cell(r)} | {1000 * floors[case]:.2f} |")
     return lines
 
 
 def study_markdown(summary: dict) -> str:
-    """The table and paragraph of the study, from its summary (``actuators.json``)."""
+    """The tables and findings of the study, from its summary (``actuators.json``)."""
+    ens = summary["ensemble"]
     lines = ["## Real actuators: servo lag, flapping and the smooth laws", "",
-             f"`heli-afsmc study actuators` (offline engine, {summary['duration_s']:g} s flights of the paper's scenario). "
-             "MAE after 15 s in mm (diverged: the flight left the path by more than 50 m or stopped). The lag columns put a "
-             "first-order lag on every actuator and the rotor's flapping lag (0.0682 s) on a_s, b_s, which also lags the body's roll "
-             "and pitch rates; the servo column is the legacy `servo` profile (50 ms delay, 20 ms lag, rate limits and ranges, "
-             "flapping), the ardupilot_sitl and digital_servo columns the profiles named by their source (heli_common/scenario.py). "
+             f"`heli-afsmc study actuators` (offline engine, {summary['duration_s']:g} s flights of the paper's scenario, every "
+             f"registered law). Each case and row is flown over the same {ens['plants']} plants and starts of the +-20 % class "
+             f"({ens['class']}, seed {ens['seed']}: every Table 2 parameter but g, starts within 5 m of the path's start), paired "
+             f"across cases and rows; a plant is held when its flight did not diverge (left the path by more than "
+             f"{ens['divergence_m']:g} m or stopped). Medians of the MAE after 15 s are over the held plants, with 95 % "
+             f"percentile-bootstrap intervals ({ens['bootstrap']} paired resamples of the plants, seed {ens['bootstrap_seed']}); "
+             "the nominal column is Table 2's plant from the paper's start (3.6 m off the path). "
+             f"{ens['flights']} flights, {ens['wall_s']:g} s on {ens['workers']} Dask worker(s). The lag cases put a first-order "
+             "lag on every actuator and the rotor's flapping lag (0.0682 s) on a_s, b_s, which also lags the body's roll and "
+             "pitch rates; the servo case is the legacy `servo` profile (50 ms delay, 20 ms lag, rate limits and ranges, "
+             "flapping), the ardupilot_sitl and digital_servo cases the profiles named by their source (heli_common/scenario.py). "
              "Sign laws use the parameter file's gains (the paper gives none: the file states the rule of each); the smooth laws "
-             "config/servo.yaml (its rules are in the file); both controllers share every gain except eta. Inside the boundary "
-             "layer (|S| < phi) a smooth law is linear: eta sat(S / phi) = (eta / phi) S, a proportional gain beside k, so there "
-             "the smooth laws are linear sliding-surface controllers with no switching, and AFSMC's eta acts like SMC's.", "",
+             "config/servo.yaml (its rules are in the file); the sliding laws share every gain except their own (eta, AFSMC's "
+             "adaptation, ISMC's integral). Inside the boundary layer (|S| < phi) a smooth law is linear: eta sat(S / phi) = "
+             "(eta / phi) S, a proportional gain beside k, so there the smooth laws are linear sliding-surface controllers with "
+             "no switching, and AFSMC's eta acts like SMC's. A law with no switching term (PID) has no smooth variant: it is one "
+             "row, flown on the parameter file.", "",
              "![Fig. 10](fig10_actuator_lag.png)", ""] + actuator_table(summary) + ["", FLOOR_SENTENCE]
-    ref = _find(summary, "smc", "sign", "ideal")["u_hf_rms"]
-    lines += ["", "High-frequency content of the virtual control U on ideal actuators (RMS after a 5 Hz high-pass, t >= 15 s):", "",
-              "| controller | law | " + " | ".join(f"{n} ({u})" for n, u in zip(U_NAMES, U_UNITS)) + " | max ratio to sign-SMC |",
-              "|---|---|" + "---|" * len(U_NAMES) + "---|"]
-    for law in LAWS:
-        for c in CONTROLLERS:
-            hf = _find(summary, c, law, "ideal")["u_hf_rms"]
-            ratio = _max_ratio(hf, ref)
-            lines.append(f"| {c.upper()} | {law} | " + " | ".join("n/a" if hf[n] is None else f"{hf[n]:.3g}" for n in U_NAMES)
-                         + f" | {'n/a' if ratio is None else f'{100 * ratio:.2g} %'} |")
+    ref = _find(summary, "smc", "sign", "ideal")
+    ref = ref["u_hf_rms"] if ref else None
+    lines += ["", "High-frequency content of the virtual control U on ideal actuators, nominal plant (RMS after a 5 Hz high-pass, "
+              "t >= 15 s):", "",
+              "| controller | law | " + " | ".join(U_LABELS[k] for k in U_CHANNELS) + " | max ratio to sign-SMC |",
+              "|---|---|" + "---|" * len(U_CHANNELS) + "---|"]
+    for e in summary["entries"]:
+        hf = _find(summary, e["controller"], e["law"], "ideal")["u_hf_rms"]
+        ratio = _max_ratio(hf, ref)
+        law = e["note"].split(":")[0] if e["law"] == "single" else e["law"]
+        lines.append(f"| {e['controller'].upper()} | {law} | " + " | ".join("n/a" if hf[k] is None else f"{hf[k]:.3g}" for k in U_CHANNELS)
+                     + f" | {'n/a' if ratio is None else f'{100 * ratio:.2g} %'} |")
     lines += ["", "![Fig. 11](fig11_control_servo.png)", "", "What this measures:", ""]
     lines += [f"- {s}" for s in findings(summary)]
     lines.append("")
@@ -177,132 +410,193 @@ def study_markdown(summary: dict) -> str:
 
 
 FLOOR_SENTENCE = (
-    "The floor row is the MAE after 15 s that each case's actuators leave on eq 5.50's wind (1 m/s^2 at pi rad/s) even "
+    "The floor column is the MAE after 15 s that each case's actuators leave on eq 5.50's wind (1 m/s^2 at pi rad/s) even "
     "to a controller that knew the disturbance: the residual |1 - G(i pi)| per unit of disturbance, G the chain of delay, "
     "servo and flapping lags (2 sin(omega T / 2) for a delay T) and half a control period of hold, moved by the residual over "
     "omega^2 on each world axis (heli_afsmc/analysis/floor.py).")
 
 
-def _max_ratio(hf: dict, ref: dict) -> float | None:
-    vals = [hf[n] / ref[n] for n in U_NAMES if hf[n] is not None and ref[n]]
-    return max(vals) if len(vals) == len(U_NAMES) else None
+def _max_ratio(hf: dict | None, ref: dict | None) -> float | None:
+    if hf is None or ref is None:
+        return None
+    vals = [hf[k] / ref[k] for k in U_CHANNELS if hf[k] is not None and ref[k]]
+    return max(vals) if len(vals) == len(U_CHANNELS) else None
 
 
-def _cmp(a: dict, b: dict) -> str:
-    """How AFSMC's flight ``a`` compares with SMC's ``b``."""
-    if a["diverged"] and b["diverged"]:
-        return "both diverge"
-    if a["diverged"]:
-        return "AFSMC diverges, SMC does not"
-    if b["diverged"]:
-        return "SMC diverges, AFSMC does not"
-    r = a["mae_after_15s_m"] / b["mae_after_15s_m"]
-    return f"AFSMC's MAE is {r:.2g} of SMC's" + (" (AFSMC better)" if r < 1 else " (AFSMC not better)")
+def _ratio_words(c: dict, a: dict, b: dict) -> str:
+    """AFSMC's row ``a`` against SMC's ``b`` in one case, with their ratio ``c`` (:func:`afsmc_over_smc`)."""
+    if not a["held"] and not b["held"]:
+        return "both lost every plant"
+    if not a["held"] or not b["held"]:
+        lost, kept = ("AFSMC", b) if not a["held"] else ("SMC", a)
+        return f"{lost} lost every plant, {'SMC' if lost == 'AFSMC' else 'AFSMC'} held {kept['held']}/{kept['plants']}"
+    r, lo, hi = c["ratio"]
+    word = "AFSMC better" if hi < 1 else "AFSMC worse" if lo > 1 else "not distinguishable"
+    return f"{r:.2g} [{lo:.2g}, {hi:.2g}] ({word})"
+
+
+def _held_sentence(summary: dict, e: dict) -> str:
+    """Where row ``e`` held every plant, some, none."""
+    rows = [_find(summary, e["controller"], e["law"], case, "rows") for case in summary["cases"]]
+    every = [case_name(r["case"]) for r in rows if r["held"] == r["plants"]]
+    some = [f"{case_name(r['case'])} ({r['held']}/{r['plants']})" for r in rows if 0 < r["held"] < r["plants"]]
+    none = [case_name(r["case"]) for r in rows if r["held"] == 0]
+    parts = [f"held every plant: {', '.join(every)}" if every else "held every plant in no case",
+             *([f"some: {', '.join(some)}"] if some else []), *([f"none: {', '.join(none)}"] if none else [])]
+    return f"{row_name(e['controller'], e['law'])} ({law_text(e, summary)}): " + "; ".join(parts) + "."
 
 
 def findings(summary: dict) -> list[str]:
     """The study's findings, one sentence each, computed from its summary (``actuators.json``)."""
-    lags = summary["lags_ms"]
-    out = []
-    for law in LAWS:
-        parts = [f"{ms} ms: {_cmp(_find(summary, 'afsmc', law, f'lag_{ms}'), _find(summary, 'smc', law, f'lag_{ms}'))}" for ms in lags]
-        held = [ms for ms in lags if not _find(summary, "afsmc", law, f"lag_{ms}")["diverged"]]
-        out.append(f"{law} laws: " + "; ".join(parts) + ". "
-                   + ("AFSMC diverges (50 m criterion) at every lag" if not held else
-                      "AFSMC does not diverge (50 m criterion) at any lag" if len(held) == len(lags) else
-                      f"AFSMC does not diverge (50 m criterion) at {', '.join(str(ms) for ms in held)} ms of lag") + ".")
-        out.append(f"{law} laws on the full servo profile: {_cmp(_find(summary, 'afsmc', law, 'servo'), _find(summary, 'smc', law, 'servo'))}.")
-    a50 = _find(summary, "afsmc", "smooth", "lag_50")
-    full = _find(summary, "afsmc", "smooth", "servo")
-    out.append("Target, smooth AFSMC within 5 mm after 15 s with a 50 ms lag: "
-               + ("measured: diverged: not met." if a50["diverged"] else
-                  f"measured {_mm(a50)} mm: " + ("met." if a50["mae_after_15s_m"] <= 0.005 else "not met.")))
-    worst = full["max_error_after_15s_m"]
-    ok_full = not full["diverged"] and worst is not None and worst <= 0.01
-    out.append("Target, smooth AFSMC within 1 cm after 15 s on the full servo profile, never diverged: "
-               + ("measured: diverged" if full["diverged"] else f"MAE {_mm(full)} mm"
-                  + ("" if worst is None else f", max {1000 * worst:.1f} mm"))
-               + (": met." if ok_full else ": not met."))
-    ratio = _max_ratio(_find(summary, "afsmc", "smooth", "ideal")["u_hf_rms"], _find(summary, "smc", "sign", "ideal")["u_hf_rms"])
-    out.append("Target, smooth AFSMC's > 5 Hz RMS of U below 2 % of sign-SMC's on every channel (ideal actuators): "
-               + ("n/a" if ratio is None else f"largest ratio {100 * ratio:.2g} %" + (": met." if ratio < 0.02 else ": not met.")))
+    n = summary["ensemble"]["plants"]
+    out = [f"Plants held (of {n}; a plant is lost when its flight diverges, 50 m criterion) per row:"]
+    out = [out[0] + " " + " ".join(_held_sentence(summary, e) for e in summary["entries"])]
+    for law in ("sign", "smooth"):
+        comps = [c for c in summary["afsmc_over_smc"] if c["law"] == law]
+        if comps:
+            parts = [f"{case_name(c['case'])}: " + _ratio_words(c, _find(summary, "afsmc", law, c["case"], "rows"),
+                                                                 _find(summary, "smc", law, c["case"], "rows")) for c in comps]
+            out.append(f"{law} laws, AFSMC's median MAE after 15 s over SMC's (each over the plants it held; 95 % paired bootstrap): "
+                       + "; ".join(parts) + ".")
+    best = []
+    for case in summary["cases"]:
+        full = [r for r in summary["rows"] if r["case"] == case and r["held"] == r["plants"] and r["mae_after_15s_m"] is not None]
+        if full:
+            r = min(full, key=lambda r: r["mae_after_15s_m"][0])
+            best.append(f"{case_name(case)}: {row_name(r['controller'], r['law'])} {1000 * r['mae_after_15s_m'][0]:.1f} mm")
+        else:
+            best.append(f"{case_name(case)}: no row held every plant")
+    out.append("Lowest median MAE after 15 s among the rows that held every plant: " + "; ".join(best) + ".")
+    out += _targets(summary)
     return out
 
 
-FIG10_LAW_STYLE = {"sign": ("--", "o"), "smooth": ("-", "s")}
+def _targets(summary: dict) -> list[str]:
+    """The smooth-AFSMC targets, measured on the ensemble (and the nominal plant's chattering)."""
+    out = []
+    a50, full = _find(summary, "afsmc", "smooth", "lag_50", "rows"), _find(summary, "afsmc", "smooth", "servo", "rows")
+    if a50 is not None:
+        m = a50["mae_after_15s_m"]
+        met = a50["held"] == a50["plants"] and m is not None and m[2] <= 0.005
+        out.append("Target, smooth AFSMC within 5 mm after 15 s with a 50 ms lag on every plant: held "
+                   f"{a50['held']}/{a50['plants']}" + ("" if m is None else f", median {_median_cell(a50)} mm")
+                   + (": met." if met else ": not met."))
+    if full is not None:
+        worst = full["worst_max_error_after_15s_m"]
+        met = full["held"] == full["plants"] and worst is not None and worst <= 0.01
+        out.append("Target, smooth AFSMC within 1 cm after 15 s on the full servo profile, never diverged: held "
+                   f"{full['held']}/{full['plants']}" + ("" if worst is None else f", worst max error {1000 * worst:.1f} mm over the held plants")
+                   + (": met." if met else ": not met."))
+    a, s = _find(summary, "afsmc", "smooth", "ideal"), _find(summary, "smc", "sign", "ideal")
+    if a is not None and s is not None:
+        ratio = _max_ratio(a["u_hf_rms"], s["u_hf_rms"])
+        out.append("Target, smooth AFSMC's > 5 Hz RMS of U below 2 % of sign-SMC's on every channel (ideal actuators, nominal plant): "
+                   + ("n/a" if ratio is None else f"largest ratio {100 * ratio:.2g} %" + (": met." if ratio < 0.02 else ": not met.")))
+    return out
+
+
+# -- figures ---------------------------------------------------------------------------------------
+
+FIG10_LAW_STYLE = {"sign": ("--", "o"), "smooth": ("-", "s"), "single": ("-.", "^")}
 """Fig. 10's line style and marker of each law (the colour is the controller's, :mod:`heli_afsmc.palette`)."""
 
 
-def _fig10(flights: list[Flight], out: Path, floors: dict[str, float]) -> Path:
-    """MAE after 15 s against the servo lag on a true (linear) ms scale, the ideal actuators and
-    each actuator profile as their own columns beside it, the delay-limited floor of every case
-    (:mod:`heli_afsmc.analysis.floor`) as a dotted grey line or mark, and a row above that marks
-    every flight that diverged (which has no MAE)."""
+def _fig10(summary: dict, out: Path) -> Path:
+    """Per row: the fraction of the plants held (upper panels, Wilson intervals) and the median MAE
+    after 15 s over the held plants (lower panels, bootstrap intervals; the nominal plant's figure a
+    hollow marker) against the servo lag on a true (linear) ms scale, the ideal actuators and each
+    actuator profile as their own columns beside it, and the delay-limited floor of every case
+    (:mod:`heli_afsmc.analysis.floor`) as a dotted grey line or mark."""
     from heli_afsmc.figures import plt, save_figure
-    from heli_afsmc.palette import law_color, law_label
+    from heli_afsmc.palette import law_color
 
-    fig = plt.figure(figsize=(11, 6.4))
-    gs = fig.add_gridspec(2, 2 + len(PROFILE_CASES), height_ratios=[1.1, 4], width_ratios=[1, 6] + [1] * len(PROFILE_CASES), hspace=0.08, wspace=0.06)
-    series = [(c, law) for c in CONTROLLERS for law in LAWS]
-    columns = (("ideal", ["ideal"]), ("lag", [f"lag_{ms}" for ms in LAGS_MS])) + tuple((p, [p]) for p in PROFILE_CASES)
-    mae_axes, div_axes = [], []
+    floors, entries = summary["floor_mae_after_15s_m"], summary["entries"]
+    have = set(summary["cases"])
+    columns = [(k, cs) for k, cs in (("ideal", ["ideal"]), ("lag", [f"lag_{ms}" for ms in LAGS_MS])) + tuple((p, [p]) for p in PROFILE_CASES)
+               if all(c in have for c in cs)]
+    fig = plt.figure(figsize=(12, 7.5))
+    gs = fig.add_gridspec(2, len(columns), height_ratios=[1.6, 4], width_ratios=[6 if k == "lag" else 1.2 for k, _ in columns],
+                          hspace=0.08, wspace=0.06)
+    mae_axes, held_axes = [], []
+    n = len(entries)
     for j, (kind, cases) in enumerate(columns):
-        d = fig.add_subplot(gs[0, j], sharey=div_axes[0] if div_axes else None)
-        a = fig.add_subplot(gs[1, j], sharex=d, sharey=mae_axes[0] if mae_axes else None)
-        div_axes.append(d)
+        h = fig.add_subplot(gs[0, j], sharey=held_axes[0] if held_axes else None)
+        a = fig.add_subplot(gs[1, j], sharex=h, sharey=mae_axes[0] if mae_axes else None)
+        held_axes.append(h)
         mae_axes.append(a)
-        for row, (c, law) in enumerate(series):
-            ls, marker = FIG10_LAW_STYLE[law]
-            fl = [next(f for f in flights if f.controller == c and f.law == law and f.case == case) for case in cases]
-            x = np.array(LAGS_MS, dtype=float) if kind == "lag" else np.array([(row - 1.5) * 0.15])
-            y = np.array([np.nan if f.diverged else f.mae_after_15s_m for f in fl])
-            a.plot(x, y, ls=ls if kind == "lag" else "none", marker=marker, color=law_color(c), label=f"{law_label(c)}, {law} law")
-            gone = [xi for xi, f in zip(x, fl) if f.diverged]
-            d.plot(gone, [row] * len(gone), "X", color=law_color(c), ms=9)
-        floor_x = np.array(LAGS_MS, dtype=float) if kind == "lag" else np.array([-0.4, 0.4])
-        floor_y = [floors[case] for case in cases] if kind == "lag" else [floors[cases[0]]] * 2
+        for i, e in enumerate(entries):
+            ls, marker = FIG10_LAW_STYLE[e["law"]]
+            color = law_color(e["controller"])
+            rows = [_find(summary, e["controller"], e["law"], c, "rows") for c in cases]
+            nom = [_find(summary, e["controller"], e["law"], c) for c in cases]
+            off = i - (n - 1) / 2
+            x = np.array(LAGS_MS, dtype=float) + 1.2 * off if kind == "lag" else np.array([0.1 * off])
+            style = dict(ls=ls if kind == "lag" else "none", marker=marker, color=color, ms=4)
+            rate = np.array([r["held_rate"] for r in rows], dtype=float)
+            h.errorbar(x, rate[:, 0], yerr=[rate[:, 0] - rate[:, 1], rate[:, 2] - rate[:, 0]], elinewidth=0.8, capsize=0, **style)
+            med = np.array([[np.nan] * 3 if r["mae_after_15s_m"] is None else r["mae_after_15s_m"] for r in rows], dtype=float)
+            a.errorbar(x, med[:, 0], yerr=[med[:, 0] - med[:, 1], med[:, 2] - med[:, 0]], elinewidth=0.8, capsize=0,
+                       label=f"{row_name(e['controller'], e['law'])}", **style)
+            a.plot(x, [np.nan if f["diverged"] else f["mae_after_15s_m"] for f in nom], marker, mfc="none", mec=color, ms=7, ls="none")
+        floor_x = np.array(LAGS_MS, dtype=float) if kind == "lag" else np.array([-0.45, 0.45])
+        floor_y = [floors[c] for c in cases] if kind == "lag" else [floors[cases[0]]] * 2
         a.plot(floor_x, floor_y, ":", color="0.3", lw=1.5, label="delay-limited floor (eq 5.50 wind)" if kind == "lag" else None)
         a.set_yscale("log")
-        a.grid(alpha=0.3, which="both")
-        d.grid(alpha=0.3, axis="x")
-        d.tick_params(labelbottom=False)
+        for ax in (a, h):
+            ax.grid(alpha=0.3, which="both")
+        h.tick_params(labelbottom=False)
+        h.set_ylim(-0.05, 1.05)
         if kind != "lag":
             a.set_xlim(-0.5, 0.5)
             a.set_xticks([0.0], ["ideal\nactuators" if kind == "ideal" else kind.replace("_", "\n") + "\nprofile"], fontsize=8)
+        else:
+            a.set_xlim(-8, 208)
+            a.set_xticks(list(LAGS_MS))
+            a.set_xlabel("servo lag on every actuator, ms (linear scale); the rotor's flapping lag, 68 ms, on a_s and b_s")
+            h.set_title(f"plants held of {summary['ensemble']['plants']} (not diverged, 50 m), 95 % Wilson interval", fontsize=9)
         if j:
             a.tick_params(labelleft=False)
-            d.tick_params(labelleft=False)
-    lag_ax = mae_axes[1]
-    lag_ax.set_xlim(-8, 208)
-    lag_ax.set_xticks(list(LAGS_MS))
-    lag_ax.set_xlabel("servo lag on every actuator, ms (linear scale); the rotor's flapping lag, 68 ms, on a_s and b_s")
-    mae_axes[0].set_ylabel("MAE after 15 s (m)")
-    d0 = div_axes[0]
-    d0.set_ylim(len(series) - 0.5, -0.5)
-    d0.set_yticks(range(len(series)), [f"{law_label(c)} {law}" for c, law in series], fontsize=8)
-    div_axes[1].set_title("diverged (left the path by > 50 m or stopped): no MAE", fontsize=9)
+            h.tick_params(labelleft=False)
+    mae_axes[0].set_ylabel("median MAE after 15 s over the held plants (m)\n95 % bootstrap; hollow: nominal plant")
+    held_axes[0].set_ylabel("fraction held")
+    lag_ax = next((a for a, (k, _) in zip(mae_axes, columns) if k == "lag"), mae_axes[0])
     handles, labels = lag_ax.get_legend_handles_labels()
     fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.02), ncol=4, fontsize=9, frameon=False)
-    fig.suptitle("Fig. 10 - tracking against actuator lag (paper's figure-8)")
+    fig.suptitle(f"Fig. 10 - tracking against actuator lag (paper's figure-8), every law over {summary['ensemble']['plants']} plants")
     return save_figure(fig, out / "fig10_actuator_lag.png")
 
 
 FIG11_ZOOM_S = 1.0
 
 
-def _fig11(flights: list[Flight], out: Path) -> Path:
+def _fig11(scenario: Scenario | None, entries: list[Entry], out: Path) -> Path | None:
+    """Fig. 11: the control efforts of ``entries`` (every law's smooth or single row) on the full
+    servo profile, nominal plant, flown here for their records (the same flights as the nominal
+    sweep's: both engines of a flight are deterministic). None without the servo case."""
+    if scenario is None or not entries:
+        return None
+    from heli_afsmc.engines.offline import fly_scenario
     from heli_afsmc.figures import control_figure, default_zoom
     from heli_afsmc.palette import series_styles
+    from heli_inverter_node.config import load_limits
 
-    records = {f.controller: f.record for f in flights}
+    records = {}
+    for e in entries:
+        config = ControllerConfig.from_file(e.params)
+        records[e.controller] = fly_scenario(scenario, config, e.controller, limits=load_limits(e.params)).record
     # Smooth laws: a 1 s zoom shows their commands as lines and the servos' lag behind them.
     return control_figure(records, series_styles((c, c) for c in records), default_zoom(records.values(), FIG11_ZOOM_S),
-                          "Fig. 11 - control efforts on the servo profile (smooth laws): commanded Ua (range shaded, ticks in the zoom) "
-                          "and applied Ua (line)", out / "fig11_control_servo.png", applied=True)
+                          "Fig. 11 - control efforts on the servo profile (smooth laws; PID: no switching term), nominal plant: "
+                          "commanded Ua (range shaded, ticks in the zoom) and applied Ua (line)", out / "fig11_control_servo.png",
+                          applied=True)
 
 
 def _sig2(x: float) -> float:
     return float(f"{x:.2g}")
+
+
+SERVO_SLIDING_LAWS = ("smc", "afsmc", "ismc")
+"""The built-in laws with switching gains: config/servo.yaml gives each one boundary layer (its rule 2)."""
 
 
 def servo_law_parameters(actuators: Actuators, config: ControllerConfig) -> dict[str, object]:
@@ -311,8 +605,12 @@ def servo_law_parameters(actuators: Actuators, config: ControllerConfig) -> dict
 
     1. ``tau_sum`` = delay + servo tau + flapping tau on roll and pitch, delay + tail servo tau on
        yaw; attitude ``c = k = 1 / (4 tau_sum)``.
-    2. Boundary layer ``phi = max over channels of eta_SMC / k`` (Slotine's balance).
+    2. Boundary layer ``phi = max over channels of eta_SMC / k`` (Slotine's balance), one for
+       every law of :data:`SERVO_SLIDING_LAWS` (ISMC's as SMC's).
     3. Adaptation gain ``1/rho = k^2 / 4`` (position: the smallest position k; attitude: the smallest attitude k).
+    4. AFSMC's windup guard on.
+    5. ISMC's attitude integral weights by the parameter file's rule ``c_i = c^2 / 4`` on the new
+       attitude ``c`` (its position ``c``, and so ``c_i_position``, stay the parameter file's).
     """
     a = actuators
     tau_cyclic = a.delay_s + max(a.tau_s[2], a.tau_s[3]) + a.flapping_tau_s
@@ -321,6 +619,7 @@ def servo_law_parameters(actuators: Actuators, config: ControllerConfig) -> dict
     k_all = np.concatenate([config.k_position, lam])
     eta_all = np.concatenate([config.smc.eta_position, config.smc.eta_attitude])
     phi = _sig2(float(np.max(eta_all / k_all)))
-    return {"shared.c_attitude": lam, "shared.k_attitude": lam, "smc.boundary_layer": phi, "afsmc.boundary_layer": phi,
-            "afsmc.gain_position": _sig2(float(np.min(config.k_position)) ** 2 / 4.0),
-            "afsmc.gain_attitude": _sig2(min(lam) ** 2 / 4.0), "afsmc.freeze_outside_domain": True}
+    return ({"shared.c_attitude": lam, "shared.k_attitude": lam} | {f"{law}.boundary_layer": phi for law in SERVO_SLIDING_LAWS}
+            | {"afsmc.gain_position": _sig2(float(np.min(config.k_position)) ** 2 / 4.0),
+               "afsmc.gain_attitude": _sig2(min(lam) ** 2 / 4.0), "afsmc.freeze_outside_domain": True,
+               "ismc.c_i_attitude": [_sig2(c * c / 4.0) for c in lam]})

@@ -11,6 +11,8 @@ import pytest
 from heli_afsmc import readme_tables
 from heli_afsmc.readme_tables import README, RESULTS, SECTIONS, TARGETS, SourceError, plan, render, sections, stale, target_files, update
 
+from .actuator_summary import synthetic_summary
+
 COMMIT = "abc1234"  # the commit a refreshed section's marker names (update's commit argument)
 
 
@@ -49,10 +51,14 @@ def test_every_cited_file_belongs_to_one_make_target_and_its_directory():
 
 @pytest.fixture
 def copy(tmp_path):
+    """README and its tracked outputs copied, actuators.json a synthetic summary of the study's
+    layout (:mod:`tests.actuator_summary`) and the copy's sections rendered from it."""
     readme = tmp_path / "README.md"
     shutil.copyfile(README, readme)
     results = tmp_path / "docs" / "results"
     shutil.copytree(RESULTS, results)
+    (results / "actuators.json").write_text(json.dumps(synthetic_summary(lambda c, law, case: law == "smooth" and case == "servo")))
+    update(readme, results)
     return readme, results
 
 
@@ -71,19 +77,20 @@ def note(readme, name):
 def test_a_changed_output_makes_its_section_stale_and_update_from_a_run_refreshes_it(copy, tmp_path):
     readme, results = copy
     run = demo_run(results, tmp_path / "out" / "paper")
-    summary = json.loads((results / "actuators.json").read_text())
-    flight = next(f for f in summary["flights"] if not f["diverged"])
-    flight["mae_after_15s_m"] *= 2  # a new run with other numbers
+    tracked = (results / "actuators.json").read_text()
+    summary = json.loads(tracked)
+    row = next(r for r in summary["rows"] if r["held"] == r["plants"])
+    row["held"] -= 1  # a new run with other numbers: a row that lost a plant
     (run / "actuators.json").write_text(json.dumps(summary))
     assert stale(readme, results) == []
     before = note(readme, "verdict")
     shutil.copyfile(run / "actuators.json", results / "actuators.json")
     problems = stale(readme, results)
     assert len(problems) == 2 and all("does not match" in p for p in problems)  # the table and the findings
-    shutil.copyfile(RESULTS / "actuators.json", results / "actuators.json")  # back to the tracked copy: the run is new
+    (results / "actuators.json").write_text(tracked)  # back to the tracked copy: the run is new
     assert sorted(update(readme, results, [run], commit=COMMIT)) == ["actuator-findings", "actuators"]
     assert stale(readme, results) == []
-    assert f"{1000 * flight['mae_after_15s_m']:.1f}" in sections(readme.read_text())["actuators"][1]
+    assert f"| {row['held']}/{row['plants']} (" in sections(readme.read_text())["actuators"][1]
     # actuators.json changed: its sections name the commit given; comparison.md did not: its sections keep theirs
     assert note(readme, "actuators").endswith(f"at commit {COMMIT}") and note(readme, "verdict") == before
 

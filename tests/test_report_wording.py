@@ -9,47 +9,40 @@ import pytest
 
 from heli_afsmc import front as fr
 from heli_afsmc.analysis.metrics import U_CHANNELS
-from heli_afsmc.study import CONTROLLERS, LAWS, U_NAMES, findings
+from heli_afsmc.study import findings
 
-LAGS = (0, 50)
-
-
-def summary(diverged) -> dict:
-    """An actuators.json summary: ``diverged(controller, law, case)`` says which flights diverged;
-    the others have SMC at 4 mm and AFSMC at 3 mm after 15 s (max 9 mm)."""
-    flights = []
-    for c in CONTROLLERS:
-        for law in LAWS:
-            for case in ("ideal", *(f"lag_{ms}" for ms in LAGS), "servo"):
-                gone = diverged(c, law, case)
-                flights.append({"controller": c, "law": law, "case": case, "diverged": gone,
-                                "mae_after_15s_m": None if gone else (0.003 if c == "afsmc" else 0.004),
-                                "max_error_after_15s_m": None if gone else 0.009,
-                                "u_hf_rms": {n: 1e-4 if law == "smooth" else 1.0 for n in U_NAMES}})
-    return {"lags_ms": list(LAGS), "flights": flights}
+from .actuator_summary import PLANTS
+from .actuator_summary import synthetic_summary as summary
 
 
-def law_line(lines: list[str], law: str) -> str:
-    return next(line for line in lines if line.startswith(f"{law} laws: "))
+def held_line(lines: list[str], row: str) -> str:
+    """The part of the held sentence about ``row`` (e.g. ``AFSMC smooth``)."""
+    text = next(line for line in lines if line.startswith("Plants held"))
+    return text.split(f" {row} (", 1)[1].split(". ", 1)[0]
 
 
-def test_findings_say_afsmc_diverges_at_every_lag_when_it_does():
+def test_findings_say_afsmc_lost_every_plant_at_every_lag_when_it_does():
     lines = findings(summary(lambda c, law, case: law == "smooth" and case != "ideal"))
-    smooth = law_line(lines, "smooth")
-    assert smooth.endswith("AFSMC diverges (50 m criterion) at every lag.") and "does not diverge" not in smooth
-    assert law_line(lines, "sign").endswith("AFSMC does not diverge (50 m criterion) at any lag.")
+    assert held_line(lines, "AFSMC smooth").endswith("held every plant: ideal; none: lag 0 ms, lag 50 ms, servo profile")
+    assert held_line(lines, "AFSMC sign").endswith(f"held every plant: {', '.join(['ideal', 'lag 0 ms', 'lag 50 ms', 'servo profile'])}")
+    smooth = next(line for line in lines if line.startswith("smooth laws, AFSMC's median"))
+    assert "lag 50 ms: both lost every plant" in smooth and "ideal: 0.75 [0.75, 0.75] (AFSMC better)" in smooth
     target_lag = next(line for line in lines if "with a 50 ms lag" in line)
     target_servo = next(line for line in lines if "on the full servo profile, never diverged" in line)
-    assert target_lag.endswith("with a 50 ms lag: measured: diverged: not met.") and " mm" not in target_lag.split(": ", 1)[1]
-    assert target_servo.endswith("never diverged: measured: diverged: not met.")
+    assert target_lag.endswith(f"with a 50 ms lag on every plant: held 0/{PLANTS}: not met.")  # no median: nothing held
+    assert target_servo.endswith(f"never diverged: held 0/{PLANTS}: not met.")
 
 
-def test_findings_name_the_lags_afsmc_holds_and_the_figures_of_a_flight_that_held():
+def test_findings_name_where_afsmc_holds_and_the_figures_of_a_row_that_held():
     lines = findings(summary(lambda c, law, case: c == "afsmc" and case == "lag_50"))
-    assert law_line(lines, "sign").endswith("AFSMC does not diverge (50 m criterion) at 0 ms of lag.")
-    assert any(line.endswith("never diverged: MAE 3.0 mm, max 9.0 mm: met.") for line in lines)
+    assert held_line(lines, "AFSMC sign").endswith("held every plant: ideal, lag 0 ms, servo profile; none: lag 50 ms")
+    assert any(line.endswith(f"never diverged: held {PLANTS}/{PLANTS}, worst max error 9.0 mm over the held plants: met.") for line in lines)
+    sign = next(line for line in lines if line.startswith("sign laws, AFSMC's median"))
+    assert f"lag 50 ms: AFSMC lost every plant, SMC held {PLANTS}/{PLANTS}" in sign
     lines = findings(summary(lambda c, law, case: False))
-    assert any(line.endswith("with a 50 ms lag: measured 3.0 mm: met.") for line in lines)
+    assert any(line.endswith(f"with a 50 ms lag on every plant: held {PLANTS}/{PLANTS}, median 3.0 [3.0, 3.0] mm: met.") for line in lines)
+    best = next(line for line in lines if line.startswith("Lowest median MAE"))
+    assert "ideal: AFSMC sign 3.0 mm" in best
 
 
 def write_front(path, controllers: tuple[str, ...], scales=(0.5, 2.0), plants=(0, 1)) -> None:

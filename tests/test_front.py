@@ -120,7 +120,8 @@ def test_comparison_leads_with_the_verdict_of_the_front(two_workers):
     (["study", "front", "--scales", "1", "1.0000001"], "same to 6 digits"),
     (["study", "front", "--plants", "0"], "--plants"),
     (["study", "front", "--scenario", "/nonexistent.yaml"], "--scenario"),
-    (["study", "actuators", "--plants", "3"], "--plants applies to study front"),
+    (["study", "actuators", "--scenario", "s.yaml"], "--scenario applies to study front"),
+    (["study", "robustness", "--plants", "3"], "--plants applies to study front and study actuators"),
     (["study", "front", "--soak"], "--soak does not apply"),
     (["study", "front", "--duration", "10"], "at least 16"),
 ])

@@ -208,9 +208,6 @@ def fly(args) -> dict:
         raise CliError(f"--live: port {args.live} is not in 0..65535")
     if args.bag and args.engine != "offline":
         raise CliError("--bag applies to the offline engine (the graph engines always write OUT/flight.mcap)")
-    if scenario.suite is not None and args.engine != "offline":
-        raise CliError(f"scenario key 'sensors.suite': {scenario.suite.name} flies through the estimator, which only the offline "
-                       "engine runs so far; use --engine offline")
     if args.domain is not None and args.engine == "offline":
         raise CliError("--domain applies to the graph engines (the offline engine uses no ROS domain)")
     out = _prepare_out(Path(args.out))
@@ -701,6 +698,9 @@ def up_cmd(args) -> int:
 
     config, scenario = _load(args)
     controller = _controller(args, config)
+    if scenario.suite is not None:
+        raise CliError(f"scenario key 'sensors.suite': up starts no estimator yet for {scenario.suite.name}; "
+                       "fly it with `fly --engine processes` (or graph, offline)")
     _use_domain(args)
     sim = scenario_to_parameters(scenario) | {"pace": float(args.pace)}
     overrides = {"heli_sim_node": sim, "trajectory_node": {"scenario.trajectory": scenario.trajectory},

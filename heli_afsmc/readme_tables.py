@@ -40,7 +40,7 @@ def topic_table() -> str:
     """The README's topic table: every topic of :mod:`heli_common.ros.topics` with its type and content."""
     from heli_common.ros import topics
 
-    types = topics.TYPES | topics.SCENE_TYPES | topics.OTHER_TYPES
+    types = topics.TYPES | topics.SUITE_TYPES | topics.SCENE_TYPES | topics.OTHER_TYPES
     missing = sorted(set(types) - set(topics.CONTENT))
     if missing:
         raise ValueError(f"topics.CONTENT has no description of {', '.join(missing)}")

@@ -49,7 +49,18 @@ RECORDER_SPECS = [
               "sets it: its executor thread carries the whole flight)", read_only=True),
     ParamSpec("flight_info", "str", "", "YAML describing the flight (controller, scenario), stored in the bag's heli_afsmc metadata",
               read_only=True),
+    ParamSpec("sensor_topics", "str", "", "A sensor suite's topics to record too, comma-separated (the sensors' and the estimator's: "
+              + ", ".join(topics.SUITE_TYPES) + ")", read_only=True),
 ]
+
+
+def sensor_topics(values: dict) -> tuple[str, ...]:
+    """The ``sensor_topics`` parameter's topics; ValueError naming one that is no suite topic."""
+    names = tuple(t.strip() for t in values["sensor_topics"].split(",") if t.strip())
+    for t in names:
+        if t not in topics.SUITE_TYPES:
+            raise ValueError(f"sensor_topics: {t!r} is not a sensor suite's topic ({', '.join(topics.SUITE_TYPES)})")
+    return names
 
 
 class _Recorded:
@@ -68,19 +79,20 @@ class HeliBagRecorder(Node):
         # Read-only parameters only: no parameter services (fewer wait-set entities per spin).
         kwargs.setdefault("start_parameter_services", False)
         super().__init__(NODE_NAME, **kwargs)
-        self.params = declare(self, RECORDER_SPECS)
+        self.params = declare(self, RECORDER_SPECS, check=sensor_topics)
+        self.topics = {t: topics.TYPES[t] for t in topics.RECORDED} | {t: topics.SUITE_TYPES[t] for t in sensor_topics(self.params)}
         self.bag = McapBagWriter(Path(self.params["output"]))
         self.bag.add_flight_info(self.params["flight_info"])
         self.error: str | None = None
         self.listeners: list = []
         self.recorded: dict[str, _Recorded] = {}
-        for topic in topics.RECORDED:
-            self.bag.add_topic(topic, topics.TYPES[topic])
+        for topic, type_name in self.topics.items():
+            self.bag.add_topic(topic, type_name)
         self.bag.add_scene_topics()
         self.recording = QueuedRecording(self.bag, int(self.params["flush_interval_s"] * 1e9), self.listeners,
                                          threaded=self.params["writer_thread"])
-        self.subs = [self.create_subscription(message_class(topics.TYPES[topic]), topic, self._receiver(topic), qos.for_topic(topic),
-                                              raw=True, event_callbacks=qos.subscription_events()) for topic in topics.RECORDED]
+        self.subs = [self.create_subscription(message_class(type_name), topic, self._receiver(topic), qos.for_topic(topic),
+                                              raw=True, event_callbacks=qos.subscription_events()) for topic, type_name in self.topics.items()]
         # Not part of readiness: latched, so it arrives whenever its publisher and we match.
         self.sub_path = self.create_subscription(message_class(topics.SCENE_TYPES[topics.PATH]), topics.PATH,
                                                  self._receiver(topics.PATH), qos.REFERENCE_PATH, raw=True,

@@ -102,7 +102,7 @@ class McapBagWriter:
                  f"  starting_time:\n    nanoseconds_since_epoch: {first}",
                  f"  message_count: {sum(self.counts.values())}", "  topics_with_message_count:"]
         for topic, n in self.counts.items():
-            lines += [f"    - topic_metadata:\n        name: {topic}\n        type: {topics.BAG_TYPES.get(topic, '')}\n"
+            lines += [f"    - topic_metadata:\n        name: {topic}\n        type: {topics.ANY_BAG_TYPES.get(topic, '')}\n"
                       f"        serialization_format: cdr\n        offered_qos_profiles: []\n        type_description_hash: \"\"\n"
                       f"      message_count: {n}"]
         lines += ["  compression_format: \"\"", "  compression_mode: \"\"", "  relative_file_paths: []", "  files: []",

@@ -27,7 +27,9 @@ install (``config/`` at the top of the source tree links to it; a colcon install
 
 FLIGHT_NODES = ("heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_bag_recorder")
 """The nodes of a flight, the plant first and the recorder last (the graph engines' order)."""
-GRAPH_NODES = FLIGHT_NODES + ("heli_foxglove_bridge",)
+ESTIMATOR_NODE = "heli_estimator_node"
+"""The node a flight with a sensor suite adds, after the plant."""
+GRAPH_NODES = FLIGHT_NODES + (ESTIMATOR_NODE, "heli_foxglove_bridge")
 """The nodes a parameter file configures: its sections are these names (or ``/**``, for every node)."""
 
 

@@ -412,6 +412,7 @@ def scenario_specs():
                   read_only=True),
         ParamSpec("scenario.setpoints", "str", "[]", "Scripted setpoints, JSON [[t_s, x, y, z, yaw], ...] (heli_common/commands.py)",
                   read_only=True),
+        SENSOR_SUITE_SPEC,
     ]
     specs += [ParamSpec(f"plant_scale.{n}", "float", 1.0, f"Plant factor on Table 2 parameter {n}", *PLANT_SCALE_RANGE, read_only=True)
               for n in SCALABLE]
@@ -447,6 +448,35 @@ def _from_param(x: float, zero_is_none: bool = False) -> float:
     return x
 
 
+def _sensor_suite_spec():
+    from heli_common.paramspec import ParamSpec
+
+    return ParamSpec("scenario.sensor_suite", "str", "", "The sensor suite, JSON of the scenario's sensors: {suite: ...} (every field "
+                     "given; empty: perfect sensing, the true state)", read_only=True)
+
+
+SENSOR_SUITE_SPEC = _sensor_suite_spec()
+"""The parameter that carries a scenario's sensor suite to the nodes (the plant, the estimator)."""
+
+
+def suite_to_parameter(suite: SensorSuite | None) -> str:
+    """:data:`SENSOR_SUITE_SPEC`'s value for ``suite``: its file form as JSON ("" for perfect sensing)."""
+    return "" if suite is None else json.dumps(suite.to_dict())
+
+
+def suite_from_parameter(value: str, rates: Rates) -> SensorSuite | None:
+    """The suite of a :data:`SENSOR_SUITE_SPEC` value, checked as a scenario file's (raises ScenarioError naming the key)."""
+    if not value:
+        return None
+    try:
+        data = json.loads(value)
+    except ValueError:
+        data = None
+    if not isinstance(data, Mapping) or "suite" not in data:
+        raise ScenarioError(f"scenario.sensor_suite: expected JSON of a scenario's sensors: {{suite: ...}}, got {value[:80]!r}")
+    return suite_from_dict(data, rates)
+
+
 def scenario_to_parameters(s: Scenario) -> dict[str, Any]:
     out: dict[str, Any] = {
         "scenario.initial_position": [float(v) for v in s.initial_position],
@@ -456,6 +486,7 @@ def scenario_to_parameters(s: Scenario) -> dict[str, Any]:
         "scenario.trajectory": s.trajectory,
         "scenario.waypoints": "" if s.waypoints is None else str(Path(s.waypoints.path).resolve()),
         "scenario.setpoints": json.dumps([[sp.t_s, *sp.position, sp.yaw] for sp in s.setpoints]),
+        "scenario.sensor_suite": suite_to_parameter(s.suite),
     } | {f"rates.{k}": v for k, v in asdict(s.rates).items()}
     out.update({f"plant_scale.{n}": float(s.plant_scale.get(n, 1.0)) for n in SCALABLE})
     out.update(imperfections_to_parameters(s.turbulence, s.sensors))
@@ -475,12 +506,14 @@ def scenario_from_parameters(v: Mapping[str, Any], read_files: bool = True) -> S
     without reading it (a bag's scenario, read back after the file has changed or gone)."""
     scale = {n: float(v[f"plant_scale.{n}"]) for n in SCALABLE if float(v[f"plant_scale.{n}"]) != 1.0}
     turbulence, sensors = imperfections_from_parameters(v)
+    rates = Rates.from_parameters(v)
     return Scenario(turbulence=turbulence, sensors=sensors, **commands_from_parameters(v, read_files),
+        suite=suite_from_parameter(v.get("scenario.sensor_suite", ""), rates),
         initial_position=tuple(float(x) for x in v["scenario.initial_position"]),
         initial_yaw=float(v["scenario.initial_yaw"]),
         duration_s=float(v["scenario.duration_s"]),
         wind=v["scenario.wind"], plant_scale=scale,
-        rates=Rates.from_parameters(v),
+        rates=rates,
         actuators=_actuators_from_parameters(v),
     )
 

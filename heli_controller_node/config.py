@@ -46,7 +46,13 @@ def controller_specs() -> tuple[ParamSpec, ...]:
 
     names = law_names()
     choice = ParamSpec("controller", "str", "afsmc", "Control law, one of the registered laws: " + ", ".join(names), choices=names)
-    return RATE_SPECS + (choice,) + SHARED_SPECS + law_specs()
+    return RATE_SPECS + (choice, STATE_INPUT_SPEC) + SHARED_SPECS + law_specs()
+
+
+STATE_INPUTS = ("plant", "estimate")
+STATE_INPUT_SPEC = ParamSpec("state_input", "str", "plant", "The state the law reads: plant (/heli/pose, /heli/twist) or estimate "
+                             "(heli_estimator_node's /heli/estimate/pose and /heli/estimate/twist, with a sensor suite)",
+                             choices=STATE_INPUTS, read_only=True)
 
 
 def __getattr__(name: str):

@@ -1,8 +1,10 @@
 """heli_controller_node: any registered law (parameter ``controller``) with three sim-time timers.
 
 The control, approximation and adaptation loops each have a timer at their own rate on sim
-time (the paper's Fig. 5). Timers and messages arrive in either order: :mod:`.ticks` matches
-them on stamps and says when tick k is due; the node then runs the due loops in the fixed order
+time (the paper's Fig. 5). The state comes from the plant (``/heli/pose``, ``/heli/twist``) or,
+with a sensor suite (``state_input: estimate``), from heli_estimator_node (``/heli/estimate/*``).
+Timers and messages arrive in either order: :mod:`.ticks` matches them on stamps and says when
+tick k is due; the node then runs the due loops in the fixed order
 adaptation, approximation, control (the offline engine's order) and publishes ``U`` stamped t_k
 on ``/heli/virtual_control``, and the position loop's force before the tilt limiter on
 ``/heli/demanded_force`` (what a bag's saturation figures need; every law writes it, the shared
@@ -15,7 +17,15 @@ from __future__ import annotations
 
 import sys
 
-from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import (
+    AccelStamped,
+    PoseStamped,
+    PoseWithCovarianceStamped,
+    TwistStamped,
+    TwistWithCovarianceStamped,
+    Vector3Stamped,
+    WrenchStamped,
+)
 from rclpy.node import Node
 
 from heli_common.ros import qos, topics
@@ -32,9 +42,13 @@ from heli_controller_node.registry import make_controller, reconfigured
 from heli_controller_node.ticks import LOOPS, DueTick, Repeat, TickAssembly
 
 NODE_NAME = "heli_controller_node"
-SUBSCRIPTIONS = ((topics.POSE, PoseStamped, "pose", "pose"), (topics.TWIST, TwistStamped, "twist", "twist"),
-                 (topics.REF_POSE, PoseStamped, "ref_pose", "pose"), (topics.REF_TWIST, TwistStamped, "ref_twist", "twist"),
-                 (topics.REF_ACCEL, AccelStamped, "ref_accel", "accel"))
+STATE_SUBSCRIPTIONS = {  # parameter state_input -> the state's topics: (topic, type, input, validator)
+    "plant": ((topics.POSE, PoseStamped, "pose", "pose"), (topics.TWIST, TwistStamped, "twist", "twist")),
+    "estimate": ((topics.ESTIMATE_POSE, PoseWithCovarianceStamped, "pose", "pose_covariance"),
+                 (topics.ESTIMATE_TWIST, TwistWithCovarianceStamped, "twist", "twist_covariance")),
+}
+REFERENCE_SUBSCRIPTIONS = ((topics.REF_POSE, PoseStamped, "ref_pose", "pose"), (topics.REF_TWIST, TwistStamped, "ref_twist", "twist"),
+                           (topics.REF_ACCEL, AccelStamped, "ref_accel", "accel"))
 
 
 class HeliControllerNode(Node):
@@ -50,7 +64,7 @@ class HeliControllerNode(Node):
         self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.pub_force = self.create_publisher(Vector3Stamped, topics.DEMANDED_FORCE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.guard = InputGuard(self)
-        for topic, typ, name, kind in SUBSCRIPTIONS:
+        for topic, typ, name, kind in STATE_SUBSCRIPTIONS[self.params["state_input"]] + REFERENCE_SUBSCRIPTIONS:
             self.create_subscription(typ, topic, lambda m, n=name, t=topic, v=VALIDATORS[kind]: self._on_input(n, t, v, m),
                                      qos.FLIGHT_DATA, raw=True, event_callbacks=qos.subscription_events())
         hz = {"control": rates.control_hz, "approximation": rates.approximation_hz, "adaptation": rates.adaptation_hz}

@@ -233,9 +233,12 @@ def estimate(ecfg, nom, P, ring, queue, ist, out):
 
 @njit(cache=True)
 def _fuse_stamp(ecfg, nom, P, queue, ist, h, now):
-    """Fuse every queued reading stamped ``h`` (arrival order: queue order); refuse older ones.
-    Returns whether the state changed."""
+    """Fuse every queued reading stamped ``h`` in the order of their kinds (MOCAP, GNSS,
+    MAGNETOMETER, BAROMETER; one kind's in queue order), whenever each arrived: the same
+    sequence in every engine; refuse older ones. Returns whether the state changed."""
     fused = False
+    at = np.empty(queue.shape[0], dtype=np.int64)
+    n = 0
     for r in range(queue.shape[0]):
         kind = int(queue[r, 0])
         if kind < 0:
@@ -245,8 +248,15 @@ def _fuse_stamp(ecfg, nom, P, queue, ist, h, now):
             ist[I_LATE] += 1
             queue[r, 0] = -1.0
         elif stamp == h and queue[r, 2] <= now:
-            fused |= _fuse(ecfg, nom, P, queue[r], ist)
-            queue[r, 0] = -1.0
+            j = n  # insertion by kind, stable
+            while j > 0 and queue[at[j - 1], 0] > queue[r, 0]:
+                at[j] = at[j - 1]
+                j -= 1
+            at[j] = r
+            n += 1
+    for i in range(n):
+        fused |= _fuse(ecfg, nom, P, queue[at[i]], ist)
+        queue[at[i], 0] = -1.0
     return fused
 
 

@@ -2,7 +2,9 @@
 
 At every control tick it publishes ``/clock``, the measured state (``/heli/pose``,
 ``/heli/twist``: the scenario's sensor model, the true state without one), the true state
-(``/heli/ground_truth/...``) and the total disturbance (``/heli/wind``); it takes Ua on
+(``/heli/ground_truth/...``) and the total disturbance (``/heli/wind``); with a sensor suite also
+the tick's IMU samples and the readings that arrived during it (:mod:`heli_common.ros.sensor_wire`,
+for ``heli_estimator_node``); it takes Ua on
 ``/heli/actuators`` (held between ticks) and publishes what its actuators apply of it on
 ``/heli/actuators_applied``. Lockstep (``pace`` = 0): tick ``k`` is integrated once the command
 stamped ``t_k`` has arrived, so a flight is deterministic and as fast as the graph. Paced
@@ -29,8 +31,10 @@ from heli_common.ros import messages, qos, topics
 from heli_common.ros.diagnostics import InputGuard
 from heli_common.ros.domain_guard import DomainGuard, raise_if_foreign
 from heli_common.ros.matching import MatchTable, parse_required
+from heli_common.ros.msgdefs import message_class
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
+from heli_common.ros.sensor_wire import SensorWire
 from heli_common.ros.topics import FLIGHT_END
 from heli_common.scenario import scenario_from_parameters
 from heli_common.signals import ATTITUDE, BODY_RATES, POSITION, VELOCITY
@@ -64,6 +68,10 @@ class HeliSimNode(Node):
         self.pub_twist, self.pub_truth_twist = (publisher(TwistStamped, t) for t in (topics.TWIST, topics.GROUND_TRUTH_TWIST))
         self.pub_wind = publisher(Vector3Stamped, topics.WIND)
         self.pub_applied = publisher(JointState, topics.ACTUATORS_APPLIED)
+        suite = self.scenario.suite  # a sensor suite: its readings go out as they arrive, for the estimator
+        self.wire = None if suite is None else SensorWire(suite)
+        self.pub_sensors = {} if suite is None else {t: publisher(message_class(topics.SUITE_TYPES[t]), t)
+                                                     for t in (topics.IMU, *self.wire.topics.values())}
         self.matches = MatchTable()
         self.required = parse_required(self.params["require_subscribers"])
         self.recorder_ready = False
@@ -100,7 +108,18 @@ class HeliSimNode(Node):
         self.pub_truth_pose.publish(messages.pose(ns, s[POSITION], s[ATTITUDE]))
         self.pub_truth_twist.publish(messages.twist(ns, s[VELOCITY], s[BODY_RATES]))
         self.pub_wind.publish(messages.vector(ns, self.sim.wind(ns / 1e9)))
+        if self.wire is not None:
+            self._publish_sensors()
         self.flight.published(self.steady.now().nanoseconds)
+
+    def _publish_sensors(self) -> None:
+        """The IMU samples of the tick just integrated and the readings that arrived during it."""
+        imu = self.pub_sensors[topics.IMU]
+        for row in self.sim.imu_samples:
+            imu.publish(self.wire.imu_message(row))
+        for row in self.sim.arrived:
+            topic, data = self.wire.reading_message(row)
+            self.pub_sensors[topic].publish(data)
 
     def _on_recorder_ready(self, msg: Bool) -> None:
         self.recorder_ready = bool(msg.data)
@@ -156,7 +175,7 @@ class HeliSimNode(Node):
     def flush_outputs(self, timeout_s: float = 2.0) -> None:
         """Before exiting: wait until subscribers acknowledged the last step (reliable QoS)."""
         for pub in (self.pub_clock, self.pub_pose, self.pub_twist, self.pub_truth_pose, self.pub_truth_twist, self.pub_wind,
-                    self.pub_applied, self.guard.pub):
+                    self.pub_applied, self.guard.pub, *self.pub_sensors.values()):
             pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
     def _start(self) -> None:

@@ -120,10 +120,39 @@ class SuiteSensors:
         :func:`sample_steps` over up to ``steps`` physics steps."""
         return np.zeros((steps, 7)), np.zeros((4 * steps, MEAS_COLS)), np.zeros(2, dtype=np.int64)
 
+    def sample(self, window: np.ndarray, j0: int) -> tuple[np.ndarray, np.ndarray]:
+        """Sample over the physics steps ``j0 + 1 .. j0 + len(window) - 1``, ``window[i]`` the state
+        at step ``j0 + i`` (``j0`` and the steps whole IMU periods): the IMU rows and the
+        measurement rows, copies (the plant node's step; the offline loop calls :func:`sample_steps` itself)."""
+        steps = len(window) - 1
+        every = int(self.cfg[C_IMU_EVERY])
+        if j0 % every or steps % every:
+            raise ValueError(f"sensors: physics steps {j0 + 1}..{j0 + steps} are not whole IMU periods ({every} steps)")
+        imu_out, meas_out, counts = self.outboxes(steps)
+        sample_steps(window, j0, j0 + steps, self.cfg, self.state, self.normals(steps), j0 + 1, imu_out, meas_out, counts, j0)
+        return imu_out[:counts[0]].copy(), meas_out[:counts[1]].copy()
+
+
+class ArrivalLine:
+    """Readings on their way: each is held from its sampling until its arrival (the sensor's
+    latency, column 2 of a measurement row), when the plant publishes it, stamped when it was sampled."""
+
+    def __init__(self) -> None:
+        self._rows: list[np.ndarray] = []
+
+    def put(self, rows: np.ndarray) -> None:
+        self._rows.extend(rows)
+
+    def arrived(self, imu_step: int) -> list[np.ndarray]:
+        """The readings that have arrived by ``imu_step``, in the order they were sampled; they leave the line."""
+        due = [r for r in self._rows if r[2] <= imu_step]
+        self._rows = [r for r in self._rows if r[2] > imu_step]
+        return due
+
 
 @njit(cache=True)
-def sample_steps(states, j0, j1, cfg, sstate, normals, n0, imu_out, meas_out, counts):
-    """Sample the sensors over physics steps ``j0 + 1 .. j1`` (``states[j]`` the state at step j).
+def sample_steps(states, j0, j1, cfg, sstate, normals, n0, imu_out, meas_out, counts, s0):
+    """Sample the sensors over physics steps ``j0 + 1 .. j1`` (``states[j - s0]`` the state at step j).
 
     ``normals`` row ``j - n0`` is step j's. Writes ``counts[0]`` IMU rows ``[imu step, gyro (3),
     accel (3)]`` into ``imu_out`` and ``counts[1]`` measurement rows into ``meas_out``; updates the
@@ -140,10 +169,10 @@ def sample_steps(states, j0, j1, cfg, sstate, normals, n0, imu_out, meas_out, co
         n = normals[j - n0]
         if j % every == 0:
             ja = j - every
-            a = states[ja]
-            b = states[j]
+            a = states[ja - s0]
+            b = states[j - s0]
             w = np.zeros(3)
-            for m in range(ja, j):  # trapezoid mean of the body rates over the period
+            for m in range(ja - s0, j - s0):  # trapezoid mean of the body rates over the period
                 for i in range(3):
                     w[i] += 0.5 * (states[m, 9 + i] + states[m + 1, 9 + i]) / every
             x, y, z, ww = quaternion_from_euler(a[6], a[7], a[8])
@@ -167,7 +196,7 @@ def sample_steps(states, j0, j1, cfg, sstate, normals, n0, imu_out, meas_out, co
             base = C_KIND + 8 * k
             if cfg[base] == 0.0 or j % int(cfg[base + 1]) != 0:
                 continue
-            s = states[j]
+            s = states[j - s0]
             row = meas_out[counts[1]]
             row[0] = k
             row[1] = j // every

@@ -19,7 +19,7 @@ from heli_common.scenario import Scenario
 from heli_common.signals import STATE_SIZE, initial_state
 from heli_sim_node.actuators import applied_now, initial_actuator_state, pack_actuators
 from heli_sim_node.dynamics import pack, rk4_steps
-from heli_sim_node.sensor_suite import SuiteSensors
+from heli_sim_node.sensor_suite import ArrivalLine, SuiteSensors
 from heli_sim_node.sensors import SensorModel
 from heli_sim_node.trim import full_hover_trim
 from heli_sim_node.turbulence import DrydenGenerator
@@ -62,6 +62,9 @@ class Simulator:
         self.turbulence = None if scenario.turbulence is None else DrydenGenerator(scenario.turbulence, self.rates.physics_hz)
         self.sensors = None if scenario.sensors is None else SensorModel(scenario.sensors, self.rates.control_hz)
         self.suite_sensors = None if scenario.suite is None else SuiteSensors(scenario.suite, self.rates.physics_hz, self.params.g)
+        self.arrivals = ArrivalLine()
+        self.imu_samples = np.empty((0, 7))  # a suite's IMU samples over the last advance, and the readings that arrived by its end
+        self.arrived: list[np.ndarray] = []
         # Load the compiled code now (numba's disk cache), not at the first step: zero steps change nothing.
         self.advance(0)
 
@@ -103,10 +106,23 @@ class Simulator:
         return buf
 
     def advance(self, steps: int, out: np.ndarray | None = None) -> None:
-        """Integrate ``steps`` physics steps; if ``out`` (steps, 12) is given, store each new state."""
+        """Integrate ``steps`` physics steps; if ``out`` (steps, 12) is given, store each new state.
+
+        With a sensor suite the sensors sample those steps (whole IMU periods): their IMU samples
+        are then :attr:`imu_samples`, the readings that have arrived by the end :attr:`arrived`."""
+        sensing = self.suite_sensors is not None and steps > 0
+        if sensing:
+            window = np.empty((steps + 1, STATE_SIZE))
+            window[0] = self.state
+            out = window[1:] if out is None else out
         extra = self._no_extra if self.turbulence is None or steps == 0 else self.turbulence.acceleration(self.step_index, steps)
         rk4_steps(self.state, self._ua, steps, self.step_index, self.rates.physics_hz, self._packed, self._wind_code,
                   self._no_out if out is None else out, extra, self._act, self.actuator_state, self._delay_buf)
+        if sensing:
+            window[1:] = out
+            self.imu_samples, readings = self.suite_sensors.sample(window, self.step_index)
+            self.arrivals.put(readings)
+            self.arrived = self.arrivals.arrived((self.step_index + steps) * self.suite_sensors.suite.imu.rate_hz // self.rates.physics_hz)
         self.step_index += steps
 
     def actuator_arguments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

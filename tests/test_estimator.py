@@ -46,7 +46,7 @@ def _fly_filter(suite, truth, seed, on_step=None, tamper=None):
     every = PHYSICS_HZ // suite.imu.rate_hz
     imu_out, meas_out, counts = sensors.outboxes(every)
     for j0 in range(0, len(truth) - every, every):
-        sample_steps(truth, j0, j0 + every, sensors.cfg, sensors.state, sensors.normals(every), j0 + 1, imu_out, meas_out, counts)
+        sample_steps(truth, j0, j0 + every, sensors.cfg, sensors.state, sensors.normals(every), j0 + 1, imu_out, meas_out, counts, 0)
         for r in range(counts[0]):
             est.push_imu(imu_out[r])
         for r in range(counts[1]):
@@ -218,3 +218,53 @@ def test_the_quaternion_rotation_is_the_plants_zyx_matrix(euler):
     quat_multiply(np.array(quaternion_from_euler(phi, theta, psi)), dq, q2)
     quat_rotation(q2, r2)
     np.testing.assert_allclose(r2, rz @ ry @ rx @ np.array([[c(0.4), -s(0.4), 0], [s(0.4), c(0.4), 0], [0, 0, 1]]), atol=1e-15 * 8)
+
+
+# -- the estimator node's data path, without ROS ------------------------------------------------
+
+@pytest.mark.parametrize("name", ["mocap", "rtk_gps_ins"])
+def test_the_wire_and_the_node_ticks_give_the_offline_engines_estimate_bit_for_bit(name):
+    """Replay an offline flight's commands through the plant node's simulator; its sensor rows go
+    through the standard messages (sensor_wire: encoded, then decoded from the bytes) into the
+    estimator node's tick assembly, each tick's messages in a shuffled order (an executor
+    guarantees none). Every tick's estimate equals the one the offline engine's controller read."""
+    from heli_afsmc.engines.offline import fly_scenario
+    from heli_common.params import NOMINAL
+    from heli_common.ros import topics
+    from heli_common.ros.messages import clock, clock_ns
+    from heli_common.ros.sensor_wire import IMU_KIND, SensorWire
+    from heli_controller_node.config import ControllerConfig
+    from heli_estimator_node.fusion import FusionTicks
+    from heli_sim_node.simulator import Simulator
+
+    scenario = scenario_from_dict({"duration_s": 0.5, "sensors": {"suite": name, "seed": 11}})
+    off = fly_scenario(scenario, ControllerConfig.from_file(), "afsmc")
+    sim = Simulator(scenario, NOMINAL)
+    wire = SensorWire(scenario.suite)
+    fusion = FusionTicks(scenario.suite, scenario.rates, NOMINAL.g, sim.state)
+    period = scenario.rates.control_period_ns
+    rng = np.random.default_rng(0)
+    estimates = []
+    for k in range(len(off.record.actuators) + 1):
+        if k:
+            sim.set_command(off.record.actuators[k - 1])
+            sim.advance(scenario.rates.substeps)
+        inbox = [(topics.CLOCK, clock(k * period))] + [(topics.IMU, wire.imu_message(r)) for r in sim.imu_samples]
+        inbox += [wire.reading_message(r) for r in sim.arrived]
+        got = []
+        for i in rng.permutation(len(inbox)):
+            topic, data = inbox[i]
+            if topic == topics.CLOCK:
+                got += fusion.clock(clock_ns(data) // period)
+                continue
+            kind, decode = wire.decoders[topic]
+            ns, values = decode(data)
+            got += fusion.imu(wire.step_of(ns), values) if kind == IMU_KIND else fusion.reading(kind, wire.step_of(ns), values)
+        assert [e.k for e in got] == [k]  # complete once the last of its messages is in, and not before
+        estimates.append(got[0].state)
+    n = len(off.record.measured)
+    assert n == int(0.5 * scenario.rates.control_hz)
+    np.testing.assert_array_equal(np.array(estimates[:n]), off.record.measured)
+    counts = fusion.counters()
+    assert counts[f"{scenario.suite.AIDING[0 if name == 'mocap' else 1]}_accepted"] > 0
+    assert sum(v for k, v in counts.items() if not k.endswith("_accepted")) == 0

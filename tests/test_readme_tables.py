@@ -20,7 +20,7 @@ def test_the_topic_table_lists_every_topic_of_the_registry():
 
     body = sections(README.read_text())["topics"][1]
     listed = [line.split("|")[1].strip() for line in body.splitlines()[2:]]
-    assert listed == list(topics.TYPES | topics.SCENE_TYPES | topics.OTHER_TYPES)
+    assert listed == list(topics.TYPES | topics.SUITE_TYPES | topics.SCENE_TYPES | topics.OTHER_TYPES)
     for t in (topics.ACTUATORS_APPLIED, topics.PUBLISHER_MATCHES, topics.RECORDER_READY, topics.SETPOINT):
         assert t in listed
 

@@ -33,26 +33,54 @@ import yaml
 
 from heli_afsmc.analysis.metrics import FlightRecord
 from heli_common.flightwatch import STALLED_EXIT, ProgressBoard, Stall, StallWatch, demote
-from heli_common.paramspec import DEFAULT_PARAMS_FILE, FLIGHT_NODES, load_node_parameters
+from heli_common.paramspec import DEFAULT_PARAMS_FILE, ESTIMATOR_NODE, FLIGHT_NODES, load_node_parameters
 from heli_common.ros import rosenv, topics
 from heli_common.ros.rosenv import SUPERVISOR_ENV, apply_network_defaults
 from heli_common.scenario import Scenario, scenario_to_parameters
 from heli_common.scheduling import DEFAULT_FIFO_PRIORITY, FIFO_ENV, fifo_refused, hasten_start, parse_priority, set_fifo
 
-# Every consumer of every topic (recorder included) must be there before the first step.
-REQUIRED = ",".join(f"{t}={n}" for t, n in (
-    (topics.CLOCK, 3), (topics.POSE, 2), (topics.TWIST, 2), (topics.WIND, 1), (topics.GROUND_TRUTH_POSE, 1),
-    (topics.GROUND_TRUTH_TWIST, 1), (topics.REF_POSE, 2), (topics.REF_TWIST, 2),
-    (topics.REF_ACCEL, 2), (topics.VIRTUAL_CONTROL, 2), (topics.ACTUATORS, 2), (topics.DIAGNOSTICS, 1),
-    (topics.ACTUATORS_APPLIED, 1)))
+# Every consumer of every topic (recorder included) must be there before the first step: the
+# readers of each topic besides the recorder, which reads them all.
+CONSUMERS = ((topics.CLOCK, 2), (topics.POSE, 1), (topics.TWIST, 1), (topics.WIND, 0), (topics.GROUND_TRUTH_POSE, 0),
+             (topics.GROUND_TRUTH_TWIST, 0), (topics.REF_POSE, 1), (topics.REF_TWIST, 1), (topics.REF_ACCEL, 1),
+             (topics.VIRTUAL_CONTROL, 1), (topics.ACTUATORS, 1), (topics.DIAGNOSTICS, 0), (topics.ACTUATORS_APPLIED, 0))
+REQUIRED = ",".join(f"{t}={n + 1}" for t, n in CONSUMERS)
 NODES = FLIGHT_NODES
 # Paced, the nodes of a tick's chain run on SCHED_FIFO, and the recorder one level below them: it
 # runs whenever the chain waits. On the default scheduler, behind a loaded machine's other jobs, it
 # fell seconds behind, the writers' shared-memory buffers it still held filled up, and the writers'
 # deliveries went to Fast DDS's sender thread, whose retries then held the writers' locks
 # (heli_common/config/fastdds.xml). A live view stays on the default scheduler.
-FIFO_NODES = NODES[:4]
+FIFO_NODES = NODES[:4] + (ESTIMATOR_NODE,)
 RECORDER = NODES[4]
+
+
+def flight_nodes(scenario: Scenario) -> tuple[str, ...]:
+    """The nodes that fly ``scenario``, the plant first and the recorder last: with a sensor suite
+    the estimator after the plant."""
+    return NODES[:1] + ((ESTIMATOR_NODE,) if scenario.suite is not None else ()) + NODES[1:]
+
+
+def required_subscribers(scenario: Scenario, recorder: bool) -> str:
+    """The plant's start condition (``require_subscribers``): every consumer of every topic.
+
+    Without a suite and a recorder, none (the plant waits for the controller and the inverter
+    only, ``min_state_subscribers``). With a suite the controller reads the estimate instead of
+    ``/heli/pose`` and ``/heli/twist``, the estimator reads ``/clock`` and the sensors."""
+    suite = scenario.suite
+    if suite is None:
+        return REQUIRED if recorder else ""
+    counts = dict(CONSUMERS)
+    counts[topics.CLOCK] += 1
+    counts[topics.POSE] = counts[topics.TWIST] = 0
+    counts |= {t: 0 if t == topics.ODOMETRY else 1 for t in topics.suite_topics(aiding_sensors(scenario))}
+    return ",".join(f"{t}={n + recorder}" for t, n in counts.items() if n + recorder > 0)
+
+
+def aiding_sensors(scenario: Scenario) -> list[str]:
+    """The aiding sensors the scenario's suite carries (none without one)."""
+    suite = scenario.suite
+    return [] if suite is None else [k for k in suite.AIDING if getattr(suite, k) is not None]
 
 
 PROGRESS_FILE = "flight.progress"  # the plant's progress board in a flight's directory (heli_common.flightwatch)
@@ -166,19 +194,24 @@ def flight_params(scenario: Scenario, controller: str, pace: float, bag: Path | 
     default ``graph`` or ``processes``; ``progress_file``: where the plant tells its supervisor how
     it steps, none for a flight without one)."""
     common = scenario_to_parameters(scenario)
+    suite = scenario.suite is not None  # the controller reads the estimator, which the state topics no longer feed
     doc = {
         "/**": {"ros__parameters": {k: v for k, v in common.items() if k.startswith("rates.")} | {"use_sim_time": True}},
         "heli_sim_node": {"ros__parameters": common | {"pace": float(pace), "progress_file": str(progress_file or ""),
-                                                       "min_state_subscribers": 2 if recorder else 1,
-                                                       "require_subscribers": REQUIRED if recorder else "", "wait_for_recorder": recorder,
-                                                       "use_sim_time": False}},
+                                                       "min_state_subscribers": int(recorder) + (0 if suite else 1),
+                                                       "require_subscribers": required_subscribers(scenario, recorder),
+                                                       "wait_for_recorder": recorder, "use_sim_time": False}},
         "trajectory_node": {"ros__parameters": {k: common[k] for k in ("scenario.trajectory", "scenario.duration_s", "scenario.waypoints",
                                                                        "scenario.setpoints")}},
-        "heli_controller_node": {"ros__parameters": {"controller": controller}},
+        "heli_controller_node": {"ros__parameters": {"controller": controller} | ({"state_input": "estimate"} if suite else {})},
         "heli_bag_recorder": {"ros__parameters": {"output": str(bag or ""), "writer_thread": not processes, "flight_info": yaml.safe_dump(
             {"controller": controller, "engine": engine or ("processes" if processes else "graph"), "pace": float(pace),
              "scenario": scenario.to_dict()}, sort_keys=False)}},
     }
+    if suite:
+        doc[ESTIMATOR_NODE] = {"ros__parameters": {k: common[k] for k in ("scenario.sensor_suite", "scenario.initial_position",
+                                                                          "scenario.initial_yaw")} | {"use_sim_time": False}}
+        doc["heli_bag_recorder"]["ros__parameters"]["sensor_topics"] = ",".join(topics.suite_topics(aiding_sensors(scenario)))
     for node, params in (overrides or {}).items():
         doc.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)
     return doc
@@ -187,12 +220,13 @@ def flight_params(scenario: Scenario, controller: str, pace: float, bag: Path | 
 def _node_classes():
     from heli_bag_recorder.node import HeliBagRecorder
     from heli_controller_node.node import HeliControllerNode
+    from heli_estimator_node.node import HeliEstimatorNode
     from heli_inverter_node.node import HeliInverterNode
     from heli_sim_node.node import HeliSimNode
     from trajectory_node.node import TrajectoryNode
 
     return {"heli_sim_node": HeliSimNode, "trajectory_node": TrajectoryNode, "heli_controller_node": HeliControllerNode,
-            "heli_inverter_node": HeliInverterNode, "heli_bag_recorder": HeliBagRecorder}
+            "heli_inverter_node": HeliInverterNode, "heli_bag_recorder": HeliBagRecorder, ESTIMATOR_NODE: HeliEstimatorNode}
 
 
 def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path | None = None, pace: float = 0.0,
@@ -219,8 +253,6 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     from heli_afsmc.bag import read_record
 
     executor = resolve_executor(executor)
-    if scenario.suite is not None:  # the ROS parameters do not carry a suite: the graph would fly on the true state
-        raise ValueError(f"sensors.suite {scenario.suite.name}: the estimator runs in the offline engine only so far")
     if processes and live_port == 0:
         raise ValueError("--live: the processes engine needs a port number (0 picks one only in-process)")
     apply_network_defaults()
@@ -340,7 +372,8 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
         try:
             cli = ["--ros-args", "--params-file", str(base), "--params-file", str(flight)]
             classes = _node_classes()
-            for name in NODES:
+            names = flight_nodes(scenario)
+            for name in names:
                 nodes.append(classes[name](context=ctx, cli_args=cli))
             sim, recorder = nodes[0], nodes[-1]
             plant_flight = sim.flight  # the plant's ticks, start and end
@@ -360,7 +393,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             last_report = 0
             proc = psutil.Process()
             rss = [proc.memory_info().rss]
-            by_name = dict(zip(NODES, nodes))
+            by_name = dict(zip(names, nodes))
             milestone = None  # one pending future at a time (a paced second takes several 0.1 s spins)
             while ctx.ok():
                 if plant_flight.finished:
@@ -448,7 +481,7 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
         if live_port is not None:  # first, so that it sees the latched path and the whole flight
             spawn("heli_foxglove_bridge")
             print(f"live view: ws://127.0.0.1:{live_port} (Foxglove: Open connection -> Foxglove WebSocket)", file=sys.stderr, flush=True)
-        for name in NODES:
+        for name in flight_nodes(scenario):
             spawn(name)
         if watch is not None:
             watch.guard([p.pid for n, p in procs.items() if node_fifo_priority(n, fifo_priority)], watch.watch.stall_s)

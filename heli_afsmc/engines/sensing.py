@@ -45,7 +45,7 @@ def read_estimate(est, out):
 def sense_and_fuse(states, j0, j1, est):
     """Sample the sensors over physics steps ``j0 + 1 .. j1`` and queue everything for the filter."""
     imu_out, meas_out, counts = est[4], est[5], est[6]
-    sample_steps(states, j0, j1, est[0], est[1], est[2], est[3], imu_out, meas_out, counts)
+    sample_steps(states, j0, j1, est[0], est[1], est[2], est[3], imu_out, meas_out, counts, 0)
     for r in range(counts[0]):
         push_imu(est[10], est[12], imu_out[r])
     for r in range(counts[1]):

@@ -53,14 +53,51 @@ def _frame_field(frame: str) -> bytes:
     return body[_TIME.size:] + b"\x00" * _pad(len(body), 8)
 
 
-_DOUBLES = {n: struct.Struct(f"<{n}d") for n in (3, 6, 7)}
-_DOUBLES_BE = {n: struct.Struct(f">{n}d") for n in (3, 6, 7)}
+STAMPED_DOUBLES = (2, 3, 6, 7, 12, 37, 42, 43)
+"""The float64 counts of the messages made of a Header and float64 only: FluidPressure (2),
+Vector3Stamped (3), TwistStamped, AccelStamped, WrenchStamped (6), PoseStamped (7), MagneticField
+(12), Imu (37), TwistWithCovarianceStamped (42), PoseWithCovarianceStamped (43)."""
+_DOUBLES = {n: struct.Struct(f"<{n}d") for n in STAMPED_DOUBLES}
+_DOUBLES_BE = {n: struct.Struct(f">{n}d") for n in STAMPED_DOUBLES}
+ODOMETRY_DOUBLES = 85  # nav_msgs/Odometry after its child_frame_id: PoseWithCovariance (43), TwistWithCovariance (42)
+_ODOMETRY = {e: struct.Struct(f"{e}{ODOMETRY_DOUBLES}d") for e in "<>"}
 
 
 def encode_stamped(ns: int, frame: str, values) -> bytes:
-    """A ``Header`` followed by ``len(values)`` float64 (3, 6 or 7): Vector3Stamped, TwistStamped,
-    AccelStamped, WrenchStamped (force, torque), PoseStamped (position, orientation x y z w)."""
+    """A ``Header`` followed by ``len(values)`` float64 (one of :data:`STAMPED_DOUBLES`), in the
+    message's field order (PoseStamped: position, orientation x y z w; Imu: orientation, its
+    covariance, angular velocity, its covariance, linear acceleration, its covariance; ...)."""
     return _header(ns, frame) + _DOUBLES[len(values)].pack(*values)
+
+
+def encode_odometry(ns: int, frame: str, child: str, values) -> bytes:
+    """nav_msgs/Odometry: header, ``child_frame_id``, then its :data:`ODOMETRY_DOUBLES` float64
+    (pose: position, orientation x y z w, covariance (36); twist: linear, angular, covariance (36))."""
+    b = _Builder()
+    b.header(ns, frame)
+    b.string(child)
+    b._align(8)
+    return b.bytes() + _ODOMETRY["<"].pack(*values)
+
+
+def decode_odometry(data: bytes) -> tuple[int, str, str, tuple[float, ...]]:
+    """(stamp ns, frame_id, child_frame_id, the :data:`ODOMETRY_DOUBLES` float64) of a nav_msgs/Odometry."""
+    e, ns, frame, off = _read_header(data)
+    off += _pad(off - 4, 4)
+    if off + 4 > len(data):
+        raise CdrError("Odometry: truncated child_frame_id")
+    (n,) = struct.unpack_from(e + "I", data, off)
+    end = off + 4 + n
+    if n < 1 or end > len(data) or data[end - 1] != 0:
+        raise CdrError("Odometry: bad child_frame_id string")
+    try:
+        child = data[off + 4:end - 1].decode()
+    except UnicodeDecodeError as exc:
+        raise CdrError("Odometry: child_frame_id is not UTF-8") from exc
+    end += _pad(end - 4, 8)
+    if end + _ODOMETRY[e].size != len(data):
+        raise CdrError(f"Odometry: expected {ODOMETRY_DOUBLES} float64 after the frames, got {len(data) - end} bytes")
+    return ns, frame, child, _ODOMETRY[e].unpack_from(data, end)
 
 
 def encode_string(text: str) -> bytes:

@@ -45,10 +45,13 @@ class InputGuard:
     """Counts refused messages per ``topic: field`` and other events; 1 Hz (wall) on /diagnostics."""
 
     def __init__(self, node: Node, period_s: float = 1.0, stamp_ns: Callable[[], int] | None = None,
-                 extra: Callable[[], dict[str, Any]] | None = None) -> None:
+                 extra: Callable[[], dict[str, Any]] | None = None, refusals: Callable[[], dict[str, int]] | None = None) -> None:
         """``stamp_ns``: the sim time to stamp with (default: the node's clock, sim time where it
-        uses it); ``extra``: further figures published as a second status, ``<node>: timekeeping``."""
+        uses it); ``extra``: further figures published as a second status, ``<node>: timekeeping``;
+        ``refusals``: inputs the node's core refused itself (the estimator's gate), counted with
+        the dropped messages under their own names."""
         self.node = node
+        self.refusals = refusals
         self.counts: Counter[str] = Counter()
         self.events: Counter[str] = Counter()
         self.stamp_ns = stamp_ns or (lambda: node.get_clock().now().nanoseconds)
@@ -70,10 +73,11 @@ class InputGuard:
 
     def publish(self) -> None:
         status = DiagnosticStatus(name=f"{self.node.get_name()}: inputs", hardware_id="heli-afsmc")
-        bad = sum(self.counts.values())
+        counts = self.counts | (self.refusals() if self.refusals is not None else {})
+        bad = sum(counts.values())
         status.level = DiagnosticStatus.WARN if bad or self.events else DiagnosticStatus.OK
         status.message = f"{bad} input message(s) dropped" if bad else "all inputs good"
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in sorted(self.counts.items())]
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in sorted(counts.items())]
         status.values += [KeyValue(key=f"event: {k}", value=str(v)) for k, v in sorted(self.events.items())]
         statuses = [status]
         if self.extra is not None:

@@ -41,14 +41,17 @@ class MatchReporter:
     decision taken), so it never runs beside the flight. The node's own ``/clock`` reader (its
     sim-time source) is among them."""
 
-    def __init__(self, node) -> None:
+    def __init__(self, node, started=None) -> None:
+        """``started()``: whether the flight is under way, for a node that does not run on sim time
+        (default: its sim time has started)."""
         self.node = node
+        self.started = started or (lambda: self.node.get_parameter("use_sim_time").value and self.node.get_clock().now().nanoseconds > 0)
         self.pub = node.create_publisher(DiagnosticStatus, topics.PUBLISHER_MATCHES, qos.LATCHED)
         self._last: list[KeyValue] | None = None
         self.timer = node.create_timer(POLL_S, self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _poll(self) -> None:
-        flight = topics.FLIGHT_TOPICS
+        flight = topics.FLIGHT_TOPICS + tuple(topics.SUITE_TYPES)
         values = [KeyValue(key=WRITER + p.topic_name, value=str(p.get_subscription_count())) for p in self.node.publishers
                   if p.topic_name in flight]
         values += [KeyValue(key=READER + s.topic_name, value=str(s.get_publisher_count())) for s in self.node.subscriptions
@@ -56,7 +59,7 @@ class MatchReporter:
         if values != self._last:
             self._last = values
             self.pub.publish(DiagnosticStatus(name=self.node.get_fully_qualified_name(), values=values))
-        if self.node.get_parameter("use_sim_time").value and self.node.get_clock().now().nanoseconds > 0:
+        if self.started():
             self.timer.cancel()
 
 

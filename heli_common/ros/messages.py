@@ -14,7 +14,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 
 from heli_common.ros import cdr
-from heli_common.ros.topics import BODY_FRAME, WORLD_FRAME
+from heli_common.ros.topics import BODY_FRAME, ODOM_FRAME, WORLD_FRAME
 from heli_common.rotations import euler_from_quaternion, quaternion_from_euler
 from heli_common.signals import ACTUATOR_NAMES, Reference, VehicleState
 from heli_common.validation import (
@@ -93,6 +93,65 @@ def joint(ns: int, ua) -> bytes:
     return cdr.encode_joint_state(ns, "", ACTUATOR_NAMES, _floats(ua))
 
 
+# -- a sensor suite's messages (core -> wire) --------------------------------------------------------
+# A variance of -1 marks a quantity the sensor does not measure (sensor_msgs/Imu's convention,
+# used for every covariance here).
+
+NOT_MEASURED = -1.0
+
+
+def covariance(variances) -> list[float]:
+    """A row-major square covariance with ``variances`` on its diagonal."""
+    n = len(variances)
+    out = [0.0] * (n * n)
+    for i, v in enumerate(variances):
+        out[i * n + i] = float(v)
+    return out
+
+
+def imu(ns: int, gyro, accel, gyro_var: float, accel_var: float) -> bytes:
+    """sensor_msgs/Imu in the body frame: rates (rad/s) and specific force (m/s^2), no orientation."""
+    return cdr.encode_stamped(ns, BODY_FRAME, (0.0, 0.0, 0.0, 1.0, NOT_MEASURED, *[0.0] * 8, *_floats(gyro), *covariance([gyro_var] * 3),
+                                               *_floats(accel), *covariance([accel_var] * 3)))
+
+
+def pose_with_covariance(ns: int, position, quaternion, cov) -> bytes:
+    """geometry_msgs/PoseWithCovarianceStamped in the world frame: position, orientation (x, y, z, w),
+    covariance (36,) row-major over (x, y, z, rotation about x, y, z)."""
+    return cdr.encode_stamped(ns, WORLD_FRAME, (*_floats(position), *_floats(quaternion), *_floats(cov)))
+
+
+def twist_with_covariance(ns: int, linear, angular, cov) -> bytes:
+    """geometry_msgs/TwistWithCovarianceStamped, :func:`twist`'s convention (linear: world frame, angular: body rates)."""
+    return cdr.encode_stamped(ns, WORLD_FRAME, (*_floats(linear), *_floats(angular), *_floats(cov)))
+
+
+def gnss_odometry(ns: int, position, velocity, position_var, velocity_var: float) -> bytes:
+    """nav_msgs/Odometry of a GNSS fix in the local ENU frame: position (world), velocity (world:
+    the child frame is the world frame too), ``position_var`` (3,) per axis; orientation and
+    angular velocity not measured."""
+    pose_cov = covariance([*_floats(position_var), NOT_MEASURED, NOT_MEASURED, NOT_MEASURED])
+    twist_cov = covariance([velocity_var] * 3 + [NOT_MEASURED] * 3)
+    return cdr.encode_odometry(ns, WORLD_FRAME, WORLD_FRAME, (*_floats(position), 0.0, 0.0, 0.0, 1.0, *pose_cov,
+                                                              *_floats(velocity), 0.0, 0.0, 0.0, *twist_cov))
+
+
+def odometry(ns: int, position, quaternion, pose_covariance, linear_body, angular, twist_covariance) -> bytes:
+    """nav_msgs/Odometry ``odom`` -> ``base_link`` (REP-105): pose in ``odom``, twist in ``base_link``."""
+    return cdr.encode_odometry(ns, ODOM_FRAME, BODY_FRAME, (*_floats(position), *_floats(quaternion), *_floats(pose_covariance),
+                                                            *_floats(linear_body), *_floats(angular), *_floats(twist_covariance)))
+
+
+def magnetic_field(ns: int, field_t, variance_t2: float) -> bytes:
+    """sensor_msgs/MagneticField in the body frame, T."""
+    return cdr.encode_stamped(ns, BODY_FRAME, (*_floats(field_t), *covariance([variance_t2] * 3)))
+
+
+def fluid_pressure(ns: int, pressure_pa: float, variance_pa2: float) -> bytes:
+    """sensor_msgs/FluidPressure, Pa."""
+    return cdr.encode_stamped(ns, BODY_FRAME, (float(pressure_pa), float(variance_pa2)))
+
+
 # -- wire -> core: each raises BadMessageError naming the first bad field -------------------------
 
 
@@ -129,22 +188,75 @@ _QUATERNION_BOUND = 1.0 + QUATERNION_NORM_TOL
 def pose_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
     """PoseStamped -> (ns, (position (3,) m, ZYX euler (3,) rad))."""
     ns, v = _stamped(data, 7)
+    return ns, _pose(v)
+
+
+def pose_covariance_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
+    """PoseWithCovarianceStamped -> :func:`pose_values`' result (the covariance is not read)."""
+    ns, v = _stamped(data, 43)
+    return ns, _pose(v)
+
+
+def _pose(v) -> tuple[np.ndarray, np.ndarray]:
     pos, quat = v[0:3], v[3:7]
     if not (_within(pos, POSITION_MAX_M) and _within(quat, _QUATERNION_BOUND)
             and abs(math.sqrt(sum(c * c for c in quat)) - 1.0) <= QUATERNION_NORM_TOL):
         pos = [check(f"pose.position.{n}", x, POSITION_MAX_M) for n, x in zip("xyz", pos)]
         quat = check_quaternion("pose.orientation", *quat)
-    return ns, (np.array(pos), np.array(euler_from_quaternion(*quat)))
+    return np.array(pos), np.array(euler_from_quaternion(*quat))
 
 
 def twist_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
     """TwistStamped -> (ns, (linear (3,) m/s, angular (3,) rad/s))."""
     ns, v = _stamped(data, 6)
+    return ns, _twist(v)
+
+
+def twist_covariance_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
+    """TwistWithCovarianceStamped -> :func:`twist_values`' result (the covariance is not read)."""
+    ns, v = _stamped(data, 42)
+    return ns, _twist(v)
+
+
+def _twist(v) -> tuple[np.ndarray, np.ndarray]:
     lin, ang = v[0:3], v[3:6]
     if not (_within(lin, VELOCITY_MAX_M_S) and _within(ang, RATE_MAX_RAD_S)):
         lin = [check(f"twist.linear.{n}", x, VELOCITY_MAX_M_S) for n, x in zip("xyz", lin)]
         ang = [check(f"twist.angular.{n}", x, RATE_MAX_RAD_S) for n, x in zip("xyz", ang)]
-    return ns, (np.array(lin), np.array(ang))
+    return np.array(lin), np.array(ang)
+
+
+# A sensor's reading is passed on as it came, non-finite values included: the estimator's gate
+# refuses and counts those (heli_estimator_node.ekf). Only a malformed buffer is refused here.
+
+def imu_values(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """sensor_msgs/Imu -> (ns, (gyro (3) rad/s, specific force (3) m/s^2))."""
+    ns, v = _stamped(data, 37)
+    return ns, v[13:16] + v[25:28]
+
+
+def mocap_values(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """PoseWithCovarianceStamped -> (ns, (position (3) m, orientation x y z w))."""
+    ns, v = _stamped(data, 43)
+    return ns, v[0:7]
+
+
+def gnss_values(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """nav_msgs/Odometry of a GNSS fix -> (ns, (position (3) m, velocity (3) m/s), world frame)."""
+    ns, _frame, _child, v = _decode(cdr.decode_odometry, data)
+    return ns, v[0:3] + v[43:46]
+
+
+def magnetic_values(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """sensor_msgs/MagneticField -> (ns, field (3) T)."""
+    ns, v = _stamped(data, 12)
+    return ns, v[0:3]
+
+
+def pressure_values(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """sensor_msgs/FluidPressure -> (ns, (pressure Pa,))."""
+    ns, v = _stamped(data, 2)
+    return ns, v[0:1]
 
 
 def accel_values(data: bytes) -> tuple[int, np.ndarray]:
@@ -193,6 +305,8 @@ def joint_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
 VALIDATORS = {
     "pose": pose_values,
     "twist": twist_values,
+    "pose_covariance": pose_covariance_values,
+    "twist_covariance": twist_covariance_values,
     "accel": accel_values,
     "wrench": wrench_values,
     "joint": joint_values,

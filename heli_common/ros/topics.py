@@ -15,6 +15,15 @@ DIAGNOSTICS = "/diagnostics"
 NODE_CONFIG = "/heli/node_config"
 ACTUATORS_APPLIED = "/heli/actuators_applied"  # the plant's actuator positions (servo profile: delayed, lagged)
 DEMANDED_FORCE = "/heli/demanded_force"  # world frame, N: the controller's position-loop force before the tilt limiter
+# A sensor suite's topics (scenario ``sensors: {suite: ...}``): the plant's sensors, the estimator's output.
+IMU = "/heli/imu"
+MOCAP_POSE = "/heli/mocap/pose"
+GNSS_ODOMETRY = "/heli/gnss/odometry"
+MAGNETIC_FIELD = "/heli/magnetic_field"
+PRESSURE = "/heli/pressure"
+ESTIMATE_POSE = "/heli/estimate/pose"
+ESTIMATE_TWIST = "/heli/estimate/twist"
+ODOMETRY = "/heli/odometry"
 
 TYPES = {
     CLOCK: "rosgraph_msgs/msg/Clock",
@@ -33,6 +42,28 @@ TYPES = {
     ACTUATORS_APPLIED: "sensor_msgs/msg/JointState",
     DEMANDED_FORCE: "geometry_msgs/msg/Vector3Stamped",
 }
+SUITE_TYPES = {
+    IMU: "sensor_msgs/msg/Imu",
+    MOCAP_POSE: "geometry_msgs/msg/PoseWithCovarianceStamped",
+    GNSS_ODOMETRY: "nav_msgs/msg/Odometry",
+    MAGNETIC_FIELD: "sensor_msgs/msg/MagneticField",
+    PRESSURE: "sensor_msgs/msg/FluidPressure",
+    ESTIMATE_POSE: "geometry_msgs/msg/PoseWithCovarianceStamped",
+    ESTIMATE_TWIST: "geometry_msgs/msg/TwistWithCovarianceStamped",
+    ODOMETRY: "nav_msgs/msg/Odometry",
+}
+"""The topics of a flight with a sensor suite, recorded beside :data:`TYPES` (a flight without one has none of them)."""
+AIDING_TOPICS = {"mocap": MOCAP_POSE, "gnss": GNSS_ODOMETRY, "magnetometer": MAGNETIC_FIELD, "barometer": PRESSURE}
+"""Each aiding sensor of a suite (:data:`heli_common.scenario.SensorSuite.AIDING`) -> its topic."""
+ESTIMATE_TOPICS = (ESTIMATE_POSE, ESTIMATE_TWIST, ODOMETRY)
+
+
+def suite_topics(aiding) -> tuple[str, ...]:
+    """The recorded topics a suite adds: the IMU's, those of the aiding sensors named in ``aiding``
+    (in :data:`AIDING_TOPICS`' order), and the estimator's."""
+    return (IMU,) + tuple(t for k, t in AIDING_TOPICS.items() if k in aiding) + ESTIMATE_TOPICS
+
+
 RECORDED = tuple(TYPES)
 FLIGHT_TOPICS = tuple(t for t in RECORDED if t not in (DIAGNOSTICS, NODE_CONFIG))
 """The recorded topics a lockstep flight determines bit for bit (/diagnostics carries wall-clock figures,
@@ -49,7 +80,8 @@ SCENE_TYPES = {
     MARKERS: "visualization_msgs/msg/MarkerArray",
     PATH: "nav_msgs/msg/Path",
 }
-BAG_TYPES = TYPES | SCENE_TYPES  # every topic of a bag (and of the live view)
+BAG_TYPES = TYPES | SCENE_TYPES  # every topic of a bag without a sensor suite (and of the live view)
+ANY_BAG_TYPES = BAG_TYPES | SUITE_TYPES  # every topic a bag may hold
 RECORDER_READY = "/heli/recorder/ready"  # std_msgs/msg/Bool, latched: every recorded topic is matched
 # diagnostic_msgs/msg/DiagnosticStatus, latched, one per node: its writers' matched readers and its
 # readers' matched writers (heli_common.ros.matching); not recorded.
@@ -63,6 +95,7 @@ TIMEKEEPING_STATUS = f"heli_sim_node: {TIMEKEEPING}"
 FLIGHT_END = "flight_end"  # its key for how the flight ended: "" while it flies, "complete", or why the plant stopped it
 WORLD_FRAME = "world"
 BODY_FRAME = "base_link"
+ODOM_FRAME = "odom"  # REP-105's frame of /heli/odometry: the world frame, named for ROS tools
 
 OTHER_TYPES = {
     RECORDER_READY: "std_msgs/msg/Bool",
@@ -92,6 +125,21 @@ CONTENT = {
                  "timekeeping and `flight_end` (\"\" while flying, then `complete` or why it stopped), and once more at the "
                  "end of the flight",
     NODE_CONFIG: "latched: each node's parameters as JSON, at start and after every accepted change",
+    IMU: "with a sensor suite: one per IMU sample, stamped at its end, body frame `base_link`: the mean body rate (rad/s) and specific "
+         "force (m/s^2) over the period, with bias and noise; orientation not measured (covariance[0] = -1)",
+    MOCAP_POSE: "with a suite that has motion capture: position and attitude, stamped when sampled and published when they arrive "
+                "(the latency later)",
+    GNSS_ODOMETRY: "with a suite that has GNSS: the fix in the local ENU frame `world`, position and velocity (twist in `world`: "
+                   "child_frame_id `world`), stamped when sampled, published when it arrives; orientation and angular velocity "
+                   "not measured (variance -1)",
+    MAGNETIC_FIELD: "with a suite that has a magnetometer: the body-frame field, T, stamped when sampled, published when it arrives",
+    PRESSURE: "with a suite that has a barometer: static pressure, Pa (ISA troposphere of the altitude), stamped when sampled, "
+              "published when it arrives",
+    ESTIMATE_POSE: "with a suite: the estimator's position and attitude at the newest IMU sample, every control tick (what the "
+                   "controller reads); covariance (world axes) at the filter's fusion horizon",
+    ESTIMATE_TWIST: "with a suite: linear: world-frame velocity; angular: body rates (the bias-corrected gyro), as /heli/twist",
+    ODOMETRY: "with a suite: the same estimate as nav_msgs/Odometry for ROS tools, `odom` -> `base_link` (REP-105: twist in "
+              "`base_link`)",
     TF: "world -> base_link, one per /heli/pose (bag and live view only: derived from the pose)",
     MARKERS: "the helicopter in base_link (fuselage, tail boom, rotor discs), every 0.2 s of sim time (bag and live view only)",
     PATH: "the whole reference, every 0.05 s, once per flight, latched (transient local), from trajectory_node",

@@ -37,12 +37,14 @@ import math
 import numpy as np
 from numba import njit
 
+from heli_common.atmosphere import altitude_from_pressure
 from heli_common.rotations import euler_from_quaternion, quat_exp, quat_multiply, quat_rotation, quaternion_from_euler
 from heli_common.scenario import SensorSuite
 
 GATE_PROBABILITY = 0.9999
 """The chi-square gate passes this fraction of consistent readings (1 in 10 000 refused)."""
 MOCAP, GNSS, MAGNETOMETER, BAROMETER = 0, 1, 2, 3  # heli_sim_node.sensor_suite's kinds
+UT = 1e-6  # T per uT: the magnetometer's readings are in T, the scenario's figures in uT
 KINDS = ("mocap", "gnss", "magnetometer", "barometer")
 DIMS = (6, 6, 3, 1)
 QUEUE_ROWS = 256
@@ -107,9 +109,9 @@ def pack_estimator(suite: SensorSuite, g: float) -> np.ndarray:
             var = [s.position_sigma_m ** 2] * 3 + [s.attitude_sigma_rad ** 2] * 3
         elif k == GNSS:
             var = [s.horizontal_sigma_m ** 2] * 2 + [s.vertical_sigma_m ** 2] + [s.velocity_sigma_mps ** 2] * 3
-        elif k == MAGNETOMETER:
-            var = [s.sigma_ut ** 2] * 3
-            e[base + 9:base + 12] = s.field_ut
+        elif k == MAGNETOMETER:  # in T, the reading's unit
+            var = [(s.sigma_ut * UT) ** 2] * 3
+            e[base + 9:base + 12] = np.multiply(s.field_ut, UT)
         else:
             var = [s.sigma_m ** 2 + s.drift_sigma_m ** 2]
         e[base + 3:base + 3 + len(var)] = var
@@ -376,8 +378,8 @@ def _fuse(ecfg, nom, P, row, ist):
         H[0, 7], H[0, 8] = -hb[2], hb[1]
         H[1, 6], H[1, 8] = hb[2], -hb[0]
         H[2, 6], H[2, 7] = -hb[1], hb[0]
-    else:
-        y[0] = z[0] - nom[2]
+    else:  # the altitude of the static pressure read
+        y[0] = altitude_from_pressure(z[0]) - nom[2]
         H[0, 2] = 1.0
     # S = H P H^T + R, PHt = P H^T
     PHt = np.zeros((15, m))

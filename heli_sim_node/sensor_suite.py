@@ -14,7 +14,9 @@ same kernel, :func:`sample_steps`, over the physics steps just integrated:
   ``[kind, stamp (IMU step), arrival (IMU step), z (up to 7)]``.
 
 Kinds: :data:`MOCAP` ``z = [p (3) m, q (x, y, z, w)]``, :data:`GNSS` ``z = [p (3) m, v (3) m/s]``
-(ENU world), :data:`MAGNETOMETER` ``z = m_body (3) uT``, :data:`BAROMETER` ``z = [altitude m]``.
+(ENU world), :data:`MAGNETOMETER` ``z = m_body (3) T``, :data:`BAROMETER` ``z = [static pressure Pa]``
+(:mod:`heli_common.atmosphere` of the altitude with its errors): the units of the messages they go
+out in (:mod:`heli_common.ros.sensor_wire`), so that the wire carries a reading's very numbers.
 """
 
 from __future__ import annotations
@@ -24,10 +26,12 @@ import math
 import numpy as np
 from numba import njit
 
+from heli_common.atmosphere import pressure_from_altitude
 from heli_common.rotations import quat_exp, quat_multiply, quat_rotation, quaternion_from_euler
 from heli_common.scenario import SensorSuite
 
 MOCAP, GNSS, MAGNETOMETER, BAROMETER = 0, 1, 2, 3
+UT = 1e-6  # T per uT (the scenario's magnetometer figures are in uT)
 KINDS = ("mocap", "gnss", "magnetometer", "barometer")
 Z_SIZE = 7
 MEAS_COLS = 3 + Z_SIZE
@@ -74,8 +78,8 @@ def pack_suite(suite: SensorSuite, physics_hz: int, g: float) -> np.ndarray:
             cfg[base + 3:base + 7] = s.horizontal_sigma_m, s.vertical_sigma_m, _gm_decay(1.0 / s.rate_hz, s.correlation_s), \
                 s.velocity_sigma_mps
         elif k == MAGNETOMETER:
-            cfg[base + 3] = s.sigma_ut
-            cfg[base + 4:base + 7] = s.field_ut
+            cfg[base + 3] = s.sigma_ut * UT
+            cfg[base + 4:base + 7] = np.multiply(s.field_ut, UT)
         else:
             cfg[base + 3:base + 6] = s.sigma_m, s.drift_sigma_m, _gm_decay(1.0 / s.rate_hz, s.correlation_s)
     return cfg
@@ -231,5 +235,5 @@ def sample_steps(states, j0, j1, cfg, sstate, normals, n0, imu_out, meas_out, co
             else:
                 phi = cfg[base + 5]
                 sstate[S_BARO_DRIFT] = phi * sstate[S_BARO_DRIFT] + math.sqrt(1.0 - phi * phi) * cfg[base + 4] * n[28]
-                z[0] = s[2] + sstate[S_BARO_DRIFT] + cfg[base + 3] * n[27]
+                z[0] = pressure_from_altitude(s[2] + sstate[S_BARO_DRIFT] + cfg[base + 3] * n[27])
             counts[1] += 1

@@ -106,3 +106,61 @@ def test_big_endian_buffers_decode():
     names += b"\x00" * ((-len(names)) % 4) + struct.pack(">I", 1)
     names += b"\x00" * ((-len(names)) % 8) + struct.pack(">d", 0.5) + struct.pack(">II", 0, 0)
     assert cdr.decode_joint_state(b"\x00\x00\x00\x00" + names) == (10**9 + 2, ["a"], (0.5,))
+
+
+@pytest.mark.parametrize("frame, child", [("world", "world"), ("odom", "base_link"), ("", "a"), ("a" * 7, "b" * 8), ("ünï", "")])
+def test_odometry_codec_matches_rclpy(frame, child):
+    from nav_msgs.msg import Odometry
+
+    rng = np.random.default_rng(len(frame) + 3 * len(child))
+    vals = tuple(float(v) for v in rng.normal(size=cdr.ODOMETRY_DOUBLES) * 10.0 ** rng.integers(-300, 300, size=cdr.ODOMETRY_DOUBLES))
+    ns = 12 * 10**9 + 345
+    ours = cdr.encode_odometry(ns, frame, child, vals)
+    m = deserialize_message(ours, Odometry)
+    assert (m.header.frame_id, m.child_frame_id, m.header.stamp.sec, m.header.stamp.nanosec) == (frame, child, 12, 345)
+    p, q, t = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist
+    assert (p.x, p.y, p.z, q.x, q.y, q.z, q.w) == vals[0:7] and tuple(m.pose.covariance) == vals[7:43]
+    assert (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z) == vals[43:49]
+    assert tuple(m.twist.covariance) == vals[49:85]
+    assert len(serialize_message(m)) == len(ours)  # the same layout (rclpy leaves its padding unset)
+    assert cdr.decode_odometry(serialize_message(m)) == (ns, frame, child, vals)
+
+
+def test_the_suite_messages_read_back_in_rclpy_and_in_our_decoders():
+    """Every sensor and estimate message as rclpy sees it, and its values through the decoders the estimator and the controller use."""
+    from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import FluidPressure, Imu, MagneticField
+
+    from heli_common.ros import messages
+
+    ns = 3 * 10**9 + 7
+    gyro, accel, pos, quat, vel = (0.1, -0.2, 0.3), (0.4, 0.5, 9.8), (1.0, 2.0, 3.0), (0.0, 0.6, 0.0, 0.8), (4.0, 5.0, -6.0)
+    m = deserialize_message(messages.imu(ns, gyro, accel, 1e-6, 2e-5), Imu)
+    assert m.orientation_covariance[0] == -1.0 and m.header.frame_id == "base_link"
+    assert (m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z) == gyro and m.angular_velocity_covariance[4] == 1e-6
+    assert (m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z) == accel
+    assert messages.imu_values(serialize_message(m)) == (ns, gyro + accel)
+    cov = messages.covariance([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    m = deserialize_message(messages.pose_with_covariance(ns, pos, quat, cov), PoseWithCovarianceStamped)
+    assert m.pose.pose.orientation.y == 0.6 and tuple(m.pose.covariance) == tuple(cov) and m.pose.covariance[7] == 2.0
+    assert messages.mocap_values(serialize_message(m)) == (ns, pos + quat)
+    _, (p, euler) = messages.pose_covariance_values(serialize_message(m))
+    assert tuple(p) == pos and euler[1] == pytest.approx(2 * math.asin(0.6))
+    m = deserialize_message(messages.twist_with_covariance(ns, vel, gyro, cov), TwistWithCovarianceStamped)
+    assert m.twist.twist.linear.z == -6.0 and m.twist.covariance[35] == 6.0
+    _, (lin, ang) = messages.twist_covariance_values(serialize_message(m))
+    assert tuple(lin) == vel and tuple(ang) == gyro
+    m = deserialize_message(messages.gnss_odometry(ns, pos, vel, (0.1, 0.1, 0.4), 0.0025), Odometry)
+    assert m.child_frame_id == "world" and m.pose.covariance[14] == 0.4 and m.pose.covariance[21] == -1.0
+    assert messages.gnss_values(serialize_message(m)) == (ns, pos + vel)
+    m = deserialize_message(messages.odometry(ns, pos, quat, cov, vel, gyro, cov), Odometry)
+    assert (m.header.frame_id, m.child_frame_id) == ("odom", "base_link") and m.twist.twist.angular.x == 0.1
+    m = deserialize_message(messages.magnetic_field(ns, (2e-5, 0.0, -4.5e-5), 2.5e-13), MagneticField)
+    assert m.magnetic_field.z == -4.5e-5 and m.magnetic_field_covariance[8] == 2.5e-13
+    assert messages.magnetic_values(serialize_message(m)) == (ns, (2e-5, 0.0, -4.5e-5))
+    m = deserialize_message(messages.fluid_pressure(ns, 101300.5, 1.5), FluidPressure)
+    assert (m.fluid_pressure, m.variance) == (101300.5, 1.5)
+    assert messages.pressure_values(serialize_message(m)) == (ns, (101300.5,))
+    nan = messages.imu(ns, (math.nan, 0.0, 0.0), accel, 1e-6, 2e-5)  # a reading's bad value is the filter's to refuse
+    assert math.isnan(messages.imu_values(nan)[1][0])

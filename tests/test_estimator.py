@@ -187,15 +187,15 @@ def test_nan_inf_and_a_ten_sigma_outlier_are_refused_counted_and_change_nothing(
     assert np.abs(x[:3] - clean.estimate()[:3]).max() < sigma
 
 
-def test_the_graph_engines_refuse_a_suite_in_one_line(tmp_path):
-    """The graph has no estimator node yet: a suite would silently fly on the true state there."""
+def test_up_refuses_a_suite_in_one_line(tmp_path):
+    """``up`` starts no estimator node: a suite would silently fly on the true state there."""
     import subprocess
     import sys
 
     scenario = tmp_path / "s.yaml"
     scenario.write_text("duration_s: 1\nsensors: {suite: mocap}\n")
-    run = subprocess.run([sys.executable, "-m", "heli_afsmc.cli", "fly", "--engine", "graph", "--scenario", str(scenario),
-                          "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    run = subprocess.run([sys.executable, "-m", "heli_afsmc.cli", "up", "--scenario", str(scenario)], capture_output=True, text=True,
+                         timeout=300)
     assert run.returncode != 0 and "sensors.suite" in run.stderr and "Traceback" not in run.stderr
     assert len(run.stderr.strip().splitlines()) == 1
 
@@ -222,7 +222,7 @@ def test_the_quaternion_rotation_is_the_plants_zyx_matrix(euler):
 
 # -- the estimator node's data path, without ROS ------------------------------------------------
 
-@pytest.mark.parametrize("name", ["mocap", "rtk_gps_ins"])
+@pytest.mark.parametrize("name", ["mocap", "rtk_gps_ins", "gps_ins"])
 def test_the_wire_and_the_node_ticks_give_the_offline_engines_estimate_bit_for_bit(name):
     """Replay an offline flight's commands through the plant node's simulator; its sensor rows go
     through the standard messages (sensor_wire: encoded, then decoded from the bytes) into the
@@ -266,5 +266,6 @@ def test_the_wire_and_the_node_ticks_give_the_offline_engines_estimate_bit_for_b
     assert n == int(0.5 * scenario.rates.control_hz)
     np.testing.assert_array_equal(np.array(estimates[:n]), off.record.measured)
     counts = fusion.counters()
-    assert counts[f"{scenario.suite.AIDING[0 if name == 'mocap' else 1]}_accepted"] > 0
+    for sensor in scenario.suite.AIDING:
+        assert (counts[f"{sensor}_accepted"] > 0) == (getattr(scenario.suite, sensor) is not None), sensor
     assert sum(v for k, v in counts.items() if not k.endswith("_accepted")) == 0

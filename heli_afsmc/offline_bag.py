@@ -79,7 +79,9 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
     n_cmd = len(record.actuators)
     trajectory = commanded_reference(scenario.trajectory, scenario.waypoints, scenario.setpoints, period)
     n_states = len(states)
-    measured = record.measured
+    # /heli/pose carries what the legacy sensor model measured (the truth without it); with a sensor
+    # suite the controller read the estimator, which this bag does not hold (the graph's bag does).
+    measured = record.measured if scenario.suite is None else None
     ref = trajectory(np.arange(n_states) * period / 1e9)
     ref_yaw = np.broadcast_to(ref.yaw, (n_states,))  # a constant yaw (the named trajectories: 0) or one per tick
     writer = McapBagWriter(Path(path))

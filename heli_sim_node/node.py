@@ -72,6 +72,7 @@ class HeliSimNode(Node):
         self.wire = None if suite is None else SensorWire(suite)
         self.pub_sensors = {} if suite is None else {t: publisher(message_class(topics.SUITE_TYPES[t]), t)
                                                      for t in (topics.IMU, *self.wire.topics.values())}
+        self.sensor_stamps: dict[str, int] = {}  # per sensor topic, the stamp of the last message published
         self.matches = MatchTable()
         self.required = parse_required(self.params["require_subscribers"])
         self.recorder_ready = False
@@ -117,9 +118,11 @@ class HeliSimNode(Node):
         imu = self.pub_sensors[topics.IMU]
         for row in self.sim.imu_samples:
             imu.publish(self.wire.imu_message(row))
+            self.sensor_stamps[topics.IMU] = self.wire.stamp_ns(row[0])
         for row in self.sim.arrived:
             topic, data = self.wire.reading_message(row)
             self.pub_sensors[topic].publish(data)
+            self.sensor_stamps[topic] = self.wire.stamp_ns(row[1])
 
     def _on_recorder_ready(self, msg: Bool) -> None:
         self.recorder_ready = bool(msg.data)

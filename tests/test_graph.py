@@ -230,3 +230,55 @@ def test_graph_equals_offline_on_waypoints_and_a_scripted_setpoint(tmp_path, dom
     recorded = flight_info(g.bag_path)["scenario"]
     assert recorded["setpoints"] == [{"t_s": 1.5011, "position": [0.0, 0.5, 2.5], "yaw": -0.3}]
     assert recorded["trajectory"] == {"waypoints": str(route.resolve())}
+
+
+# -- a sensor suite: the plant's sensors, the estimator node, the controller on the estimate ------
+
+SUITE_FLIGHT_S = 1.0  # long enough for every sensor of both suites to be fused (RTK: 10 Hz, 100 ms late)
+
+
+def _estimates(bag: Path) -> np.ndarray:
+    """The position of every /heli/estimate/pose of a bag, in stamp order."""
+    from heli_common.ros.messages import mocap_values
+
+    return np.array([mocap_values(d)[1][0:3] for d in _raw(bag)[topics.ESTIMATE_POSE]])
+
+
+@pytest.mark.parametrize("name, offset", [("mocap", 55), ("rtk_gps_ins", 56)])
+def test_graph_equals_offline_with_a_sensor_suite(name, offset, tmp_path):
+    """The sensors sample the plant node's physics steps, their messages reach the estimator node,
+    whose estimate the controller flies on: the offline engine's flight bit for bit, and the bag
+    holds every sensor topic of the suite, the estimate and the odometry."""
+    import os
+
+    from heli_common.scenario import scenario_from_dict
+
+    scenario = scenario_from_dict({"duration_s": SUITE_FLIGHT_S, "sensors": {"suite": name, "seed": 5}})
+    g = fly_graph(scenario, "afsmc", tmp_path, domain_id=(int(os.environ["ROS_DOMAIN_ID"]) + offset) % 100 + 1)
+    off = fly_scenario(scenario, ControllerConfig.from_file(), "afsmc")
+    np.testing.assert_array_equal(g.record.position, off.record.position[::scenario.rates.substeps])
+    np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+    n = int(SUITE_FLIGHT_S * scenario.rates.control_hz)
+    estimate = _estimates(g.bag_path)
+    assert len(estimate) == n + 1  # every tick's, the last state's too
+    np.testing.assert_array_equal(estimate[:n], off.record.measured[:, 0:3])  # what the offline controller read
+    raw = _raw(g.bag_path)
+    aiding = {"mocap": [topics.MOCAP_POSE], "rtk_gps_ins": [topics.GNSS_ODOMETRY, topics.MAGNETIC_FIELD]}[name]
+    assert set(raw) == set(topics.BAG_TYPES) | set(topics.suite_topics([k for k, t in topics.AIDING_TOPICS.items() if t in aiding]))
+    imu_hz = scenario.suite.imu.rate_hz
+    assert len(raw[topics.IMU]) == int(SUITE_FLIGHT_S * imu_hz) and len(raw[topics.ODOMETRY]) == n + 1
+    for topic in aiding:  # every reading sampled whose latency has passed by the end
+        sensor = getattr(scenario.suite, next(k for k, t in topics.AIDING_TOPICS.items() if t == topic))
+        arrived = (SUITE_FLIGHT_S - sensor.latency_s) * sensor.rate_hz
+        assert len(raw[topic]) == int(round(arrived)), topic
+    assert not np.array_equal(off.record.measured[:, 0:3], off.record.states[:-1:scenario.rates.substeps, 0:3])  # the estimate, not the truth
+
+
+def test_processes_engine_flies_a_sensor_suite_as_offline(tmp_path, domain_id):
+    from heli_common.scenario import scenario_from_dict
+
+    scenario = scenario_from_dict({"duration_s": SUITE_FLIGHT_S, "sensors": {"suite": "mocap", "seed": 2}})
+    g = fly_graph(scenario, "smc", tmp_path, processes=True, domain_id=domain_id)
+    off = fly_scenario(scenario, ControllerConfig.from_file(), "smc")
+    np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+    np.testing.assert_array_equal(_estimates(g.bag_path)[:-1], off.record.measured[:, 0:3])

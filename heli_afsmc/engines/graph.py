@@ -395,6 +395,8 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             rss = [proc.memory_info().rss]
             by_name = dict(zip(names, nodes))
             milestone = None  # one pending future at a time (a paced second takes several 0.1 s spins)
+            last_topics = (topics.POSE, topics.GROUND_TRUTH_POSE, topics.REF_POSE, topics.DIAGNOSTICS) \
+                + (topics.ESTIMATE_TOPICS if scenario.suite is not None else ())
             while ctx.ok():
                 if plant_flight.finished:
                     ex.spin_once(timeout_sec=0.1)  # the recorder takes the last step's messages
@@ -410,8 +412,8 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
                     raise_if_foreign(n)
                 if fault is not None:
                     fault(by_name, ex)
-                last_topics = (topics.POSE, topics.GROUND_TRUTH_POSE, topics.REF_POSE, topics.DIAGNOSTICS)
-                if plant_flight.finished and (plant_flight.error or all(recorder.last_stamp.get(t) == final_ns for t in last_topics)):
+                last = {t: final_ns for t in last_topics} | sim.sensor_stamps  # the sensors' last readings were stamped earlier
+                if plant_flight.finished and (plant_flight.error or all(recorder.last_stamp.get(t) == ns for t, ns in last.items())):
                     break
                 if plant_flight.tick - last_report >= scenario.rates.control_hz:  # once a sim second
                     last_report = plant_flight.tick

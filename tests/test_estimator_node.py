@@ -7,28 +7,21 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from rclpy.context import Context
 
 from heli_common.params import NOMINAL
 from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.scenario import scenario_from_dict, suite_to_parameter
 
+from .test_nodes import ctx  # noqa: F401  (a Context per test, in its own domain)
+
 G = NOMINAL.g  # the filter's gravity: an IMU at rest reads it as specific force, and the filter holds still
-
-
-@pytest.fixture
-def ctx(domain_id):
-    c = Context()
-    rclpy.init(context=c, domain_id=domain_id)
-    yield c
-    rclpy.try_shutdown(context=c)
 
 
 def _cli(suite: str) -> list[str]:
     return ["--ros-args", "--params-file", str(DEFAULT_PARAMS_FILE), "-p", "use_sim_time:=false", "-p", f"scenario.sensor_suite:='{suite}'"]
 
 
-def test_nan_readings_are_gated_counted_on_diagnostics_and_the_estimate_stays_finite(ctx):
+def test_nan_readings_are_gated_counted_on_diagnostics_and_the_estimate_stays_finite(ctx):  # noqa: F811
     """At rest on the pad: each tick's clock, IMU samples and due motion-capture fixes, one IMU sample
     and one fix NaN, one fix 10 sigma off. Every tick's estimate comes, finite, near the pad; the
     filter's counts of what it refused reach /diagnostics; no callback raises."""
@@ -98,7 +91,7 @@ def test_nan_readings_are_gated_counted_on_diagnostics_and_the_estimate_stays_fi
         feeder.destroy_node()
 
 
-def test_the_node_refuses_a_missing_or_bad_suite_in_one_line(ctx):
+def test_the_node_refuses_a_missing_or_bad_suite_in_one_line(ctx):  # noqa: F811
     from heli_estimator_node.node import HeliEstimatorNode
 
     with pytest.raises(ValueError, match="scenario.sensor_suite") as exc:

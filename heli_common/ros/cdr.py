@@ -80,20 +80,25 @@ def encode_odometry(ns: int, frame: str, child: str, values) -> bytes:
     return b.bytes() + _ODOMETRY["<"].pack(*values)
 
 
-def decode_odometry(data: bytes) -> tuple[int, str, str, tuple[float, ...]]:
-    """(stamp ns, frame_id, child_frame_id, the :data:`ODOMETRY_DOUBLES` float64) of a nav_msgs/Odometry."""
-    e, ns, frame, off = _read_header(data)
+def _read_string(data: bytes, off: int, e: str, what: str) -> tuple[str, int]:
+    """The CDR string at ``off`` (4-aligned from there) and the offset after its NUL; ``what`` names it in errors."""
     off += _pad(off - 4, 4)
     if off + 4 > len(data):
-        raise CdrError("Odometry: truncated child_frame_id")
+        raise CdrError(f"{what}: truncated")
     (n,) = struct.unpack_from(e + "I", data, off)
     end = off + 4 + n
     if n < 1 or end > len(data) or data[end - 1] != 0:
-        raise CdrError("Odometry: bad child_frame_id string")
+        raise CdrError(f"{what}: bad string")
     try:
-        child = data[off + 4:end - 1].decode()
+        return data[off + 4:end - 1].decode(), end
     except UnicodeDecodeError as exc:
-        raise CdrError("Odometry: child_frame_id is not UTF-8") from exc
+        raise CdrError(f"{what}: not UTF-8") from exc
+
+
+def decode_odometry(data: bytes) -> tuple[int, str, str, tuple[float, ...]]:
+    """(stamp ns, frame_id, child_frame_id, the :data:`ODOMETRY_DOUBLES` float64) of a nav_msgs/Odometry."""
+    e, ns, frame, off = _read_header(data)
+    child, end = _read_string(data, off, e, "Odometry: child_frame_id")
     end += _pad(end - 4, 8)
     if end + _ODOMETRY[e].size != len(data):
         raise CdrError(f"Odometry: expected {ODOMETRY_DOUBLES} float64 after the frames, got {len(data) - end} bytes")
@@ -380,17 +385,7 @@ def decode_tf(data: bytes) -> tuple[int, str, str, tuple[float, ...]]:
     # (its fields are 4-byte aligned either way).
     inner = bytes(data[0:4]) + bytes(data[8:])
     _e, ns, parent, off = _read_header(inner)
-    off += _pad(off - 4, 4)
-    if off + 4 > len(inner):
-        raise CdrError("TFMessage: truncated child_frame_id")
-    (n,) = struct.unpack_from(e + "I", inner, off)
-    end = off + 4 + n
-    if n < 1 or end > len(inner) or inner[end - 1] != 0:
-        raise CdrError("TFMessage: bad child_frame_id string")
-    try:
-        child = inner[off + 4:end - 1].decode()
-    except UnicodeDecodeError as exc:
-        raise CdrError("TFMessage: child_frame_id is not UTF-8") from exc
+    child, end = _read_string(inner, off, e, "TFMessage: child_frame_id")
     # Alignment counts from the real buffer's origin: inner offset o is data offset o + 4.
     real = end + 4
     real += _pad(real - 4, 8)

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-NODES = ["heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_bag_recorder", "heli_foxglove_bridge"]
+NODES = ["heli_sim_node", "trajectory_node", "heli_controller_node", "heli_inverter_node", "heli_estimator_node", "heli_bag_recorder",
+         "heli_foxglove_bridge"]
 
 
 def test_colcon_build_installs_the_ros_layout(tmp_path, domain_id):

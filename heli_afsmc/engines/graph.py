@@ -17,6 +17,7 @@ MultiThreadedExecutor stalls here and is not offered. The processes engine start
 
 from __future__ import annotations
 
+import copy
 import os
 import shutil
 import signal
@@ -209,8 +210,8 @@ def flight_params(scenario: Scenario, controller: str, pace: float, bag: Path | 
              "scenario": scenario.to_dict()}, sort_keys=False)}},
     }
     if suite:
-        doc[ESTIMATOR_NODE] = {"ros__parameters": {k: common[k] for k in ("scenario.sensor_suite", "scenario.initial_position",
-                                                                          "scenario.initial_yaw")} | {"use_sim_time": False}}
+        doc[ESTIMATOR_NODE] = {"ros__parameters": {k: copy.deepcopy(common[k]) for k in (  # copies: a YAML alias is refused by rcl
+            "scenario.sensor_suite", "scenario.initial_position", "scenario.initial_yaw")} | {"use_sim_time": False}}
         doc["heli_bag_recorder"]["ros__parameters"]["sensor_topics"] = ",".join(topics.suite_topics(aiding_sensors(scenario)))
     for node, params in (overrides or {}).items():
         doc.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(params)

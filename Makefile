@@ -75,10 +75,10 @@ lint: venv
 gains: venv
 	$(VENV)/bin/heli-afsmc bounds --design --json out/gains/bounds.json
 
-# After make demo, sweep, bench or gains: copy the outputs the README cites from each of their
+# After make demo, sweep, bench, gains or study: copy the outputs the README cites from each of their
 # directories that exists into docs/results and regenerate its sections.
 readme: venv
-	$(PY) -m heli_afsmc.readme_tables --update $(foreach d,$(wildcard out/paper out/sweep out/bench out/gains),--from $(d))
+	$(PY) -m heli_afsmc.readme_tables --update $(foreach d,$(wildcard out/paper out/sweep out/bench out/gains out/study),--from $(d))
 
 clean:
 	rm -rf out build install log .pytest_cache

@@ -11,7 +11,8 @@ from a tracked copy under ``docs/results/``, whose marker names the file, the co
 it and the commit it was made at; ``tests/test_readme_tables.py`` fails when a section no longer
 matches what it cites. Each section's files come from one make target (:data:`TARGETS`: ``make
 demo`` writes out/paper, ``make sweep`` out/sweep, ``make bench`` out/bench, ``make gains``
-out/gains). To refresh after any of them (``make readme`` passes every one of those directories
+out/gains, ``make study`` out/study: its copies go into ``docs/results/study/``, since make demo's
+small front writes a front.md too). To refresh after any of them (``make readme`` passes every one of those directories
 that exists)::
 
     python -m heli_afsmc.readme_tables --update --from out/paper --from out/sweep   # copy the outputs, rewrite the sections
@@ -48,8 +49,17 @@ NOT_MEASURED = "not measured"
 RENDER_ERRORS = (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError)
 """What a cited file that is not what its section reads raises while rendering."""
 
-TARGETS: dict[str, str] = {"make demo": "out/paper", "make sweep": "out/sweep", "make bench": "out/bench", "make gains": "out/gains"}
+TARGETS: dict[str, str] = {"make demo": "out/paper", "make sweep": "out/sweep", "make bench": "out/bench", "make gains": "out/gains",
+                           "make study": "out/study"}
 """Each make target whose outputs the README cites, and the directory it writes them into."""
+
+TRACKED_UNDER: dict[str, str] = {"make study": "study"}
+"""Targets whose tracked copies live in a subdirectory of ``docs/results`` (their file names are
+another target's too: make study's front.md is also in make demo's out/paper)."""
+
+WRITTEN_BY_TOO: dict[str, str] = {"make study": "make demo"}
+"""Targets whose files another target writes too (make demo flies a small front, front.md): a
+directory holding the whole of that other target's files is that target's, not this one's."""
 
 
 class SourceError(ValueError):
@@ -257,6 +267,23 @@ def gains_table(results: Path) -> str:
     return "\n".join(head + lines + [""] + notes) + "\n"
 
 
+def study_front(results: Path) -> str:
+    """make study's front.md under its title: what was flown, the verdict (its heading left out:
+    the README's section heads it), Fig. 12 (tracked beside it) and the table of every point."""
+    lines = (results / "front.md").read_text().splitlines()
+    if not lines or not lines[0].startswith("# Fronts"):
+        raise ValueError(f"{results / 'front.md'} is not the front.md of heli-afsmc study front")
+    body = [line for line in lines[1:] if line != "## Verdict"]
+    text = "\n".join(body).strip("\n").replace("](fig", f"]({STUDY_DOCS}/fig")
+    return re.sub(r"\n{3,}", "\n\n", text) + "\n"
+
+
+STUDY_DOCS = "docs/results/" + TRACKED_UNDER["make study"]
+"""Where make study's tracked copies (front.md and its figure) live, as the README links them."""
+
+TRACKED_FIGURES: dict[str, tuple[str, ...]] = {"make study": ("fig12_front.png",)}
+"""Figures tracked beside a target's files (make demo's go into docs/: :data:`DEMO_FIGURES`)."""
+
 DEMO = "make demo (out/paper/comparison.md)"
 DEMO_FIGURES = ("fig8_error.png", "fig9_control.png", "fig12_front.png")
 """Figures of ``make demo`` the README shows, copied into docs/ by ``--update --from``."""
@@ -288,6 +315,7 @@ SECTIONS: dict[str, Section] = {
                           "heli-afsmc study robustness --out out/paper (make demo)", "make demo"),
     "sweep": Section(sweep_summary, ("sweep.md",), "heli-afsmc sweep config/sweeps/robustness.yaml --out out/sweep (make sweep)", "make sweep"),
     "speed": Section(speed_table, ("bench.json",), "python -m benchmarks.bench (make bench)", "make bench"),
+    "study-front": Section(study_front, ("front.md",), "heli-afsmc study front --out out/study (make study)", "make study"),
     "gains": Section(gains_table, ("bounds.json",), "heli-afsmc bounds --design --json out/gains/bounds.json (make gains)", "make gains"),
 }
 
@@ -297,10 +325,16 @@ def target_files(target: str) -> tuple[str, ...]:
     return tuple(dict.fromkeys(f for s in SECTIONS.values() if s.target == target for f in s.outputs))
 
 
-def render(name: str, results: Path = RESULTS) -> str:
-    """Section ``name`` from the tracked copies in ``results``; one line naming the target that
-    makes them when they were never copied."""
+def tracked(results: Path, target: str | None) -> Path:
+    """Where the tracked copies of ``target``'s files live under ``results``."""
+    return results / TRACKED_UNDER[target] if target in TRACKED_UNDER else results
+
+
+def render(name: str, results: Path = RESULTS, source: Path | None = None) -> str:
+    """Section ``name`` from the tracked copies under ``results`` (or from the run directory
+    ``source``); one line naming the target that makes them when they were never copied."""
     sec = SECTIONS[name]
+    results = source if source is not None else tracked(results, sec.target)
     if any(not (results / f).is_file() for f in sec.outputs):
         return f"Not measured yet: run `{sec.target}`, then `make readme`.\n"
     return sec.render(results)
@@ -341,7 +375,8 @@ def plan(dirs: Sequence[Path]) -> dict[str, Path]:
         for target in TARGETS:
             files = target_files(target)
             have = [f for f in files if (d / f).is_file()]
-            if not have:
+            other = WRITTEN_BY_TOO.get(target)
+            if not have or (other is not None and all((d / f).is_file() for f in target_files(other))):
                 continue
             missing = [f for f in files if f not in have]
             if missing:
@@ -366,6 +401,7 @@ def _commit() -> str:
 
 
 def _cited(readme: Path, results: Path, sec: Section) -> str:
+    results = tracked(results, sec.target)
     return ", ".join(str((results / f).relative_to(readme.parent)) if results.is_relative_to(readme.parent) else str(results / f)
                      for f in sec.outputs)
 
@@ -378,8 +414,8 @@ def update(readme: Path = README, results: Path = RESULTS, sources: Sequence[Pat
     rendered before anything is copied or written: a file that cannot be rendered raises
     :class:`SourceError` and changes nothing. Returns the names whose body changed."""
     where = plan(sources)
-    changed_files = {f for t, d in where.items() for f in target_files(t)
-                     if not (results / f).is_file() or (results / f).read_bytes() != (d / f).read_bytes()}
+    changed_files = {(t, f) for t, d in where.items() for f in target_files(t)
+                     if not (tracked(results, t) / f).is_file() or (tracked(results, t) / f).read_bytes() != (d / f).read_bytes()}
     changed = []
 
     def one(m: re.Match) -> str:
@@ -387,17 +423,17 @@ def update(readme: Path = README, results: Path = RESULTS, sources: Sequence[Pat
         sec = SECTIONS.get(name)
         if sec is None:
             return m.group(0)
-        src = where.get(sec.target, results)
+        src = where.get(sec.target, tracked(results, sec.target))
         if sec.outputs:
             cited = _cited(readme, results, sec)
             old = NOTE_COMMIT.search(note)
             if not all((src / f).is_file() for f in sec.outputs):
                 note = f" from {cited}, made by `{sec.command}` (not made yet)"
             elif sec.target in where or old is None:
-                keep = old is not None and not changed_files & set(sec.outputs)
+                keep = old is not None and not changed_files & {(sec.target, f) for f in sec.outputs}
                 note = f" from {cited}, made by `{sec.command}` at commit {old['commit'] if keep else commit or _commit()}"
         try:
-            body = render(name, src)
+            body = render(name, source=src)
         except RENDER_ERRORS as exc:
             raise SourceError(f"section {name!r} cannot be rendered from {src}: {type(exc).__name__}: {exc}") from exc
         if body != m["body"]:
@@ -406,9 +442,11 @@ def update(readme: Path = README, results: Path = RESULTS, sources: Sequence[Pat
 
     text = MARKER.sub(one, readme.read_text())
     for target, d in where.items():
-        results.mkdir(parents=True, exist_ok=True)
-        for f in target_files(target):
-            shutil.copyfile(d / f, results / f)
+        into = tracked(results, target)
+        into.mkdir(parents=True, exist_ok=True)
+        for f in target_files(target) + TRACKED_FIGURES.get(target, ()):
+            if (d / f).is_file():
+                shutil.copyfile(d / f, into / f)
     readme.write_text(text)
     return changed
 
@@ -419,7 +457,8 @@ def main(argv=None) -> int:
     g.add_argument("--check", action="store_true", help="exit 1 naming each README section that no longer matches what it cites")
     g.add_argument("--update", action="store_true", help="rewrite the README's generated sections")
     p.add_argument("--from", dest="sources", type=Path, action="append", default=[], metavar="DIR",
-                   help="with --update: copy the cited outputs from this run directory first (repeatable: out/paper, out/sweep, out/bench, out/gains)")
+                   help="with --update: copy the cited outputs from this run directory first "
+                   "(repeatable: out/paper, out/sweep, out/bench, out/gains, out/study)")
     p.add_argument("--commit", default=None, help="with --from: the commit the changed outputs were made at (default: this checkout's HEAD)")
     args = p.parse_args(argv)
     if args.check and (args.sources or args.commit):

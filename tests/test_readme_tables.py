@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from heli_afsmc import readme_tables
-from heli_afsmc.readme_tables import README, RESULTS, SECTIONS, TARGETS, SourceError, plan, render, sections, stale, target_files, update
+from heli_afsmc.readme_tables import README, RESULTS, SECTIONS, TARGETS, SourceError, plan, render, sections, stale, target_files, tracked, update
 
 from .actuator_summary import synthetic_summary
 
@@ -36,8 +36,9 @@ def test_a_cited_section_names_its_file_command_and_commit_or_that_it_was_never_
         sec = SECTIONS[name]
         if not sec.outputs:
             continue
-        assert all(f"docs/results/{f}" in note for f in sec.outputs) and f"`{sec.command}`" in note, name
-        made = all((RESULTS / f).is_file() for f in sec.outputs)
+        assert all(f"{tracked(RESULTS, sec.target).relative_to(README.parent) / f}" in note for f in sec.outputs), name
+        assert f"`{sec.command}`" in note, name
+        made = all((tracked(RESULTS, sec.target) / f).is_file() for f in sec.outputs)
         assert ("at commit " in note) == made and ("(not made yet)" in note) != made, name
 
 
@@ -46,7 +47,9 @@ def test_every_cited_file_belongs_to_one_make_target_and_its_directory():
         assert (sec.target is None) == (not sec.outputs)
         assert sec.target is None or sec.target in TARGETS
     assert target_files("make demo") == ("actuators.json", "comparison.md", "robustness.md")
-    assert [target_files(t) for t in ("make sweep", "make bench", "make gains")] == [("sweep.md",), ("bench.json",), ("bounds.json",)]
+    assert [target_files(t) for t in ("make sweep", "make bench", "make gains", "make study")] == [
+        ("sweep.md",), ("bench.json",), ("bounds.json",), ("front.md",)]
+    assert tracked(RESULTS, "make study") == RESULTS / "study" and tracked(RESULTS, "make demo") == RESULTS
 
 
 @pytest.fixture
@@ -299,3 +302,45 @@ def test_the_command_line_checks_and_refuses_a_run_without_the_outputs(tmp_path,
     with pytest.raises(SystemExit):
         readme_tables.main(["--check", "--from", str(tmp_path)])
     assert render("speed", tmp_path) == "Not measured yet: run `make bench`, then `make readme`.\n"
+
+
+def front_md(where, mae: str = "3.65"):
+    """make study's front.md in the layout heli_afsmc.front.front_markdown writes (title, what was
+    flown, ``## Verdict``, its lines, Fig. 12, the point table), and its figure."""
+    where.mkdir(parents=True, exist_ok=True)
+    (where / "front.md").write_text("\n".join([
+        "# Fronts: tracking against control activity over an ensemble", "", "`heli-afsmc study front`: smc, afsmc over 50 plants.", "",
+        "Activity = hf(Tm) / T0 + ...", "", "## Verdict", "", "- At matched activity: AFSMC's MAE is 0.232 x SMC's.", "",
+        "![Fig. 12](fig12_front.png)", "", "| controller | law | s | MAE after 15 s (mm) |", "|---|---|---|---|",
+        f"| afsmc | sign | 0.25 | {mae} (3.2-4.1) |", ""]))
+    (where / "fig12_front.png").write_bytes(b"png")
+    return where
+
+
+def test_the_study_front_section_is_make_studys_front_md_tracked_apart_from_make_demos(copy, tmp_path):
+    readme, results = copy
+    study = front_md(tmp_path / "out" / "study")
+    paper = demo_run(results, tmp_path / "out" / "paper")
+    front_md(paper, mae="9.99")  # make demo's small front writes a front.md too: out/paper stays make demo's
+    assert plan([paper, study]) == {"make demo": paper, "make study": study}
+    shutil.rmtree(results / "study", ignore_errors=True)
+    update(readme, results)
+    assert sections(readme.read_text())["study-front"][1] == "Not measured yet: run `make study`, then `make readme`.\n"
+    assert "study-front" in update(readme, results, [paper, study], commit=COMMIT)
+    body = sections(readme.read_text())["study-front"][1]
+    assert body.startswith("`heli-afsmc study front`: smc, afsmc over 50 plants.\n\nActivity")
+    assert "# Fronts" not in body and "## Verdict" not in body and "| afsmc | sign | 0.25 | 3.65 (3.2-4.1) |" in body
+    assert "![Fig. 12](docs/results/study/fig12_front.png)" in body  # tracked beside its front.md, not over make demo's Fig. 12
+    assert (results / "study" / "front.md").read_bytes() == (study / "front.md").read_bytes()
+    assert (results / "study" / "fig12_front.png").is_file() and "9.99" not in (results / "study" / "front.md").read_text()
+    assert note(readme, "study-front") == (" from docs/results/study/front.md, made by "
+                                           f"`{SECTIONS['study-front'].command}` at commit {COMMIT}")
+    assert stale(readme, results) == []
+    (results / "study" / "front.md").write_text((study / "front.md").read_text().replace("3.65", "3.66"))
+    assert stale(readme, results) == ["README.md: section 'study-front' does not match what it cites; run python -m heli_afsmc.readme_tables --update"]
+    (paper / "front.md").unlink()
+    assert plan([paper]) == {"make demo": paper}  # make demo's files alone: no study in it
+    other = front_md(tmp_path / "other")
+    (other / "front.md").write_text("# Other\n")
+    with pytest.raises(SourceError, match="not the front.md of heli-afsmc study front"):
+        update(readme, results, [other])

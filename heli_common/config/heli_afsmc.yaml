@@ -40,6 +40,7 @@
 heli_controller_node:
   ros__parameters:
     controller: afsmc            # a registered law: afsmc | smc | ismc | pid | one a package registers (README "Controllers")
+    state_input: plant           # the state the law reads: plant (/heli/pose, /heli/twist) | estimate (/heli/estimate/*; the graph engines set it with a sensor suite)
     shared:
       c_position: [1.5, 1.5, 1.5]      # sliding-surface slope c of S = e_dot + c e, 1/s
       k_position: [2.0, 2.0, 2.0]      # linear reaching gain k (k S beside eta sign S), 1/s

@@ -262,7 +262,8 @@ def _pattern(executor: str, variant: str = "full", ticks: int = 5000) -> dict:
     """The graph's message pattern with no work in it, in one process, in lockstep: the same five
     nodes, topics, types, QoS, fan-out, ``use_sim_time`` clocks and three sim-time timers, every
     callback reduced to reading a stamp and publishing constant values encoded with it (the
-    messages a tick must send). What a tick costs in rclpy before any of our work runs.
+    messages a tick must send), the sim-time clocks driven by one /clock subscription as in the
+    graph (node_main.share_sim_clock). What a tick costs in rclpy before any of our work runs.
 
     ``variant`` takes parts away to show what they cost: ``no_recorder`` (no recorder node),
     ``sim_time_controller_only`` (only the controller, which has timers, uses sim time)."""
@@ -272,7 +273,7 @@ def _pattern(executor: str, variant: str = "full", ticks: int = 5000) -> dict:
     from rclpy.task import Future
 
     from heli_common.ros import cdr
-    from heli_common.ros.node_main import make_executor
+    from heli_common.ros.node_main import make_executor, share_sim_clock
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id())
@@ -280,6 +281,7 @@ def _pattern(executor: str, variant: str = "full", ticks: int = 5000) -> dict:
     plant = rclpy.create_node("pattern_plant", context=ctx)
     nodes = {r: rclpy.create_node(f"pattern_{r}", context=ctx, parameter_overrides=[
         Parameter("use_sim_time", value=variant != "sim_time_controller_only" or r == "controller")]) for r in roles}
+    share_sim_clock(nodes.values())  # as the in-process graph does: one /clock subscription
     pubs, publish_state = _pattern_plant(plant)
     for role, n in nodes.items():
         pubs += _pattern_role(role, n)

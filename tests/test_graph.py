@@ -282,3 +282,22 @@ def test_processes_engine_flies_a_sensor_suite_as_offline(tmp_path, domain_id):
     off = fly_scenario(scenario, ControllerConfig.from_file(), "smc")
     np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
     np.testing.assert_array_equal(_estimates(g.bag_path)[:-1], off.record.measured[:, 0:3])
+
+
+def test_an_in_process_graph_subscribes_to_clock_once(tmp_path, domain_id):
+    """Every sim-time node of the in-process graph keeps sim time (use_sim_time, now() follows the
+    plant) from the one TimeSource subscription node_main.share_sim_clock leaves: the controller
+    and the inverter, which read /clock for nothing else, no longer subscribe to it."""
+    seen = []
+
+    def look(nodes, _ex):
+        sim = nodes["heli_sim_node"]
+        timed = [n for n in nodes.values() if n.get_parameter("use_sim_time").value]
+        seen.append(([i.node_name for i in sim.get_subscriptions_info_by_topic("/clock")], len(timed),
+                     {n.get_clock().now().nanoseconds for n in timed}))
+
+    fly_graph(Scenario(duration_s=2.0), "smc", tmp_path, domain_id=domain_id, fault=look)
+    subscribers, timed, clocks = seen[-1]
+    assert timed >= 4 and "heli_controller_node" not in subscribers and "heli_inverter_node" not in subscribers
+    assert subscribers.count("trajectory_node") == 2  # the shared TimeSource's, and the node's own (it steps on /clock)
+    assert len(clocks) == 1 and clocks.pop() > 0  # every sim-time node's clock at the plant's one sim time

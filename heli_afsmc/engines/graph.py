@@ -361,7 +361,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
     from rclpy.context import Context
 
     from heli_common.ros.domain_guard import raise_if_foreign
-    from heli_common.ros.node_main import load_logging, make_executor
+    from heli_common.ros.node_main import load_logging, make_executor, share_sim_clock
 
     ctx = Context()
     dom = rosenv.domain_id() if domain_id is None else domain_id
@@ -376,6 +376,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             names = flight_nodes(scenario)
             for name in names:
                 nodes.append(classes[name](context=ctx, cli_args=cli))
+            share_sim_clock(nodes)  # one /clock subscription in this process, not one per node
             sim, recorder = nodes[0], nodes[-1]
             plant_flight = sim.flight  # the plant's ticks, start and end
             if live_port is not None:

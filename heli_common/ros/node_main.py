@@ -33,6 +33,25 @@ def make_executor(kind: str | None = None, context=None):
     raise ValueError(f"executor: unknown {kind!r}; choose one of {', '.join(EXECUTORS)}")
 
 
+def share_sim_clock(nodes) -> int:
+    """Drive the sim-time clocks of ``nodes`` (one process, one executor) from one ``/clock``
+    subscription: the first sim-time node's TimeSource, to which the others' clocks are attached
+    after their own subscriptions are removed. Each node keeps its ``use_sim_time`` and its clock
+    (timers, ``now()``, stamps are as before); what goes is the same /clock message decoded and
+    dispatched once per node per tick. Returns the number of subscriptions removed.
+
+    rclpy gives a node's TimeSource no public handle: ``Node._time_source`` is read here, the one
+    place, and only ``TimeSource.detach_node`` and ``attach_clock`` (public) are called on it."""
+    timed = [n for n in nodes if n.get_parameter("use_sim_time").value]
+    if len(timed) < 2:
+        return 0
+    source = timed[0]._time_source
+    for node in timed[1:]:
+        node._time_source.detach_node()
+        source.attach_clock(node.get_clock())
+    return len(timed) - 1
+
+
 def load_logging() -> None:
     """Index the loaded modules for rclpy's logging now, while the node starts: every log call
     inspects its caller's frame, and the first one in a process maps every module to its file

@@ -234,7 +234,7 @@ def test_graph_equals_offline_on_waypoints_and_a_scripted_setpoint(tmp_path, dom
 
 # -- a sensor suite: the plant's sensors, the estimator node, the controller on the estimate ------
 
-SUITE_FLIGHT_S = 1.0  # long enough for every sensor of both suites to be fused (RTK: 10 Hz, 100 ms late)
+SUITE_FLIGHT_S = 1.0  # long enough for every sensor of every suite to be fused (RTK: 10 Hz, 100 ms late; GNSS 5 Hz, 150 ms)
 
 
 def _estimates(bag: Path) -> np.ndarray:
@@ -244,7 +244,7 @@ def _estimates(bag: Path) -> np.ndarray:
     return np.array([mocap_values(d)[1][0:3] for d in _raw(bag)[topics.ESTIMATE_POSE]])
 
 
-@pytest.mark.parametrize("name, offset", [("mocap", 55), ("rtk_gps_ins", 56)])
+@pytest.mark.parametrize("name, offset", [("mocap", 55), ("rtk_gps_ins", 56), ("gps_ins", 57)])
 def test_graph_equals_offline_with_a_sensor_suite(name, offset, tmp_path):
     """The sensors sample the plant node's physics steps, their messages reach the estimator node,
     whose estimate the controller flies on: the offline engine's flight bit for bit, and the bag
@@ -263,7 +263,8 @@ def test_graph_equals_offline_with_a_sensor_suite(name, offset, tmp_path):
     assert len(estimate) == n + 1  # every tick's, the last state's too
     np.testing.assert_array_equal(estimate[:n], off.record.measured[:, 0:3])  # what the offline controller read
     raw = _raw(g.bag_path)
-    aiding = {"mocap": [topics.MOCAP_POSE], "rtk_gps_ins": [topics.GNSS_ODOMETRY, topics.MAGNETIC_FIELD]}[name]
+    aiding = {"mocap": [topics.MOCAP_POSE], "rtk_gps_ins": [topics.GNSS_ODOMETRY, topics.MAGNETIC_FIELD],
+              "gps_ins": [topics.GNSS_ODOMETRY, topics.MAGNETIC_FIELD, topics.PRESSURE]}[name]
     assert set(raw) == set(topics.BAG_TYPES) | set(topics.suite_topics([k for k, t in topics.AIDING_TOPICS.items() if t in aiding]))
     imu_hz = scenario.suite.imu.rate_hz
     assert len(raw[topics.IMU]) == int(SUITE_FLIGHT_S * imu_hz) and len(raw[topics.ODOMETRY]) == n + 1

@@ -1,0 +1,72 @@
+"""What two workers can give on this machine, without Dask: the front's flights flown by one
+process, then the same flights split in two halves flown by two independent processes at once.
+
+``serial / (2 x parallel)`` is the parallel efficiency two Dask workers could reach at best here
+(no scheduler, no transfers, no batching); the bench's front row (benchmarks/bench.py ``_front``)
+is read against it. A pure-Python loop is timed the same way, one copy then two at once: the
+ceiling of the cores themselves, before memory and caches are shared by two flights.
+
+    python -m benchmarks.parallel_ceiling [PLANTS] [SCALES] [DURATION_S]
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+LOOP = "s = 0\nfor i in range(30_000_000):\n    s += i * i\n"
+
+
+def _fly(half: int, plants: int, scales: int, duration: float) -> float:
+    """Fly half ``half`` (0, 1; 2: all) of the front's flights in this process; their wall time."""
+    import numpy as np
+
+    from heli_afsmc import front as fr
+    from heli_afsmc import sweep as sw
+
+    spec, _ = fr.front_spec(plants, [float(2.0 ** e) for e in np.linspace(-5.0, 3.0, scales)], duration_s=duration)
+    tasks = sw.flight_tasks(spec, sw.draw_samples(spec))
+    mine = tasks if half == 2 else tasks[half::2]
+    sw.warm_up()
+    t0 = time.perf_counter()
+    sw.fly_batch(mine)
+    return time.perf_counter() - t0
+
+
+def _together(argvs: list[list[str]]) -> list[float]:
+    """Run each argv as a process at the same time; each one's printed wall time."""
+    procs = [subprocess.Popen(a, stdout=subprocess.PIPE, text=True) for a in argvs]
+    return [float(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
+
+
+def main(argv: list[str]) -> int:
+    if argv and argv[0] == "_fly":
+        print(_fly(int(argv[1]), int(argv[2]), int(argv[3]), float(argv[4])))
+        return 0
+    if argv and argv[0] == "_loop":
+        t0 = time.perf_counter()
+        exec(LOOP)
+        print(time.perf_counter() - t0)
+        return 0
+    plants, scales, duration = (int(argv[0]) if argv else 10), (int(argv[1]) if len(argv) > 1 else 4), \
+        (float(argv[2]) if len(argv) > 2 else 120.0)
+    me = [sys.executable, "-m", "benchmarks.parallel_ceiling"]
+    loop_one = _together([me + ["_loop"]])[0]
+    loop_two = _together([me + ["_loop"], me + ["_loop"]])
+    serial = _together([me + ["_fly", "2", str(plants), str(scales), str(duration)]])[0]
+    halves = _together([me + ["_fly", str(h), str(plants), str(scales), str(duration)] for h in (0, 1)])
+    out = {"plants": plants, "scales": scales, "duration_s": duration,
+           "loop_one_s": loop_one, "loop_two_s": loop_two, "loop_efficiency": loop_one / max(loop_two),
+           "serial_s": serial, "halves_s": halves, "flight_efficiency": serial / (2 * max(halves))}
+    print(json.dumps(out, indent=1))
+    print(f"pure-Python loop: one {loop_one:.2f} s, two at once {loop_two[0]:.2f} / {loop_two[1]:.2f} s: "
+          f"efficiency {100 * out['loop_efficiency']:.0f} %")
+    print(f"front flights ({plants} plants x {scales} scales x every law, {duration:g} s): one process {serial:.2f} s, "
+          f"two halves at once {halves[0]:.2f} / {halves[1]:.2f} s: efficiency {100 * out['flight_efficiency']:.0f} %")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

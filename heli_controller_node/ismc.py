@@ -36,7 +36,7 @@ class ISMC(SlidingController):
     """Integral sliding-mode control (module doc)."""
 
     name = "ismc"
-    SPECS = switching_specs("ismc", "ISMC", [7.2, 9.6, 13.2], [17.2, 10.6, 8.1]) + (
+    SPECS = switching_specs("ismc", "ISMC", [11.3, 13.5, 11.7], [17.7, 12.8, 8.4]) + (
         vector_spec("ismc.c_i_position", [0.5625, 0.5625, 0.5625], "Integral weight c_i of S = e_dot + c e + c_i int(e), per axis, 1/s^2"),
         vector_spec("ismc.c_i_attitude", [56.25, 56.25, 25.0], "Integral weight c_i per Euler angle, 1/s^2"),
     )

@@ -133,7 +133,7 @@ def test_residual_is_exact_for_a_constant_input_over_the_period():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("controller", ["smc", "afsmc"])
+@pytest.mark.parametrize("controller", ["smc", "afsmc", "ismc"])
 def test_configured_switching_gains_meet_their_condition_over_the_design_class(controller):
     # The procedure itself (module doc of heli_afsmc.analysis.bounds: max LP(-sign(S) rho), rho
     # from the sliding dynamics), full 120 s flights of all 9 plants: the bound is a maximum over

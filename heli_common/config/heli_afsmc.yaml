@@ -71,10 +71,8 @@ heli_controller_node:
       # its fuzzy domain, max|e_dot centre| + c max|e centre| (sliding.AFSMC). On in config/servo.yaml.
       freeze_outside_domain: false
     ismc:                              # integral SMC: S = e_dot + c e + c_i int(e), int(e) started so that S(0) = 0
-      eta_position: [7.2, 9.6, 13.2]   # m/s^2: >= 1.1 (B + D), B the instantaneous bound of r = f - f_nominal: the fixed
-      eta_attitude: [17.2, 10.6, 8.1]  # rad/s^2: point (7 rounds from eta = D) of the bound procedure BEFORE its rewrite
-      # (the averaged bound of the sliding dynamics above, which sets SMC's and AFSMC's); not yet re-run with it
-      # (`heli-afsmc bounds --design --controller ismc`).
+      eta_position: [11.3, 13.5, 11.7]  # m/s^2: the rule above, as for SMC and AFSMC (`heli-afsmc bounds --design`,
+      eta_attitude: [17.7, 12.8, 8.4]   # rad/s^2: make gains): its last round of 11, every channel at eta >= bound + D
       boundary_layer: 0.0              # as SMC's: 0: sign(S); > 0: sat(S / boundary_layer)
       c_i_position: [0.5625, 0.5625, 0.5625]  # 1/s^2, rule c_i = c^2 / 4 (c = shared.c_position 1.5): on S = 0,
                                        # e_dd + c e_dot + c_i e = 0 is critically damped, double pole at -c/2

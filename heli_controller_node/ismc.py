@@ -10,7 +10,10 @@ steady error (the integral absorbs it), which SMC's surface cannot do.
 
 Its section ``ismc.*``: eta per channel (the bound procedure of
 :mod:`heli_afsmc.analysis.bounds`, as for the others), the boundary layer (as SMC's), and
-``c_i``. One loop (control); the integral advances once per control period.
+``c_i``. One loop (control); the integral advances once per control period, clamped: not along
+a force the tilt limiter cuts (x, y) or the thrust floor raises (z), and on otherwise (the
+switching term keeps the limiter engaged on most ticks, and an integral frozen there would hold
+``z(0)``, i.e. the initial error, as the target).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ class ISMC(SlidingController):
     """Integral sliding-mode control (module doc)."""
 
     name = "ismc"
-    SPECS = switching_specs("ismc", "ISMC", [11.3, 13.5, 11.7], [17.7, 12.8, 8.4]) + (
+    SPECS = switching_specs("ismc", "ISMC", [10.8, 13.5, 11.4], [18.2, 12.3, 8.0]) + (
         vector_spec("ismc.c_i_position", [0.5625, 0.5625, 0.5625], "Integral weight c_i of S = e_dot + c e + c_i int(e), per axis, 1/s^2"),
         vector_spec("ismc.c_i_attitude", [56.25, 56.25, 25.0], "Integral weight c_i per Euler angle, 1/s^2"),
     )

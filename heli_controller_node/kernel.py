@@ -192,7 +192,7 @@ def step(meas, ref, loops, params, state, outputs):
     (ERRATA 6); the approximation is ``f_hat = theta^T xi`` per channel (3.40). Both only run
     when ``params[FUZZY]`` is 1 (AFSMC); otherwise ``f_hat`` stays zero. With ``params[INTEGRAL]``
     1 (ISMC) the integral of e advances by one control period after the control loop, except on
-    x, y while the tilt limit cuts the desired force and on z while it is at its floor (anti-windup).
+    x, y while the tilt limit cuts the desired force and e points along it, and on z while it is at its floor and e < 0 (anti-windup by clamping).
 
     Robust modifications of the adaptive law, each off at 0 (then the update is the paper's
     law above, operation for operation):
@@ -256,8 +256,13 @@ def step(meas, ref, loops, params, state, outputs):
         if params[INTEGRAL] != 0.0:
             dt = params[DT_CONTROL]
             for i in range(6):
-                if (i < 2 and limited) or (i == 2 and floored):
-                    continue  # anti-windup: no integration into a force the tilt limit or the floor cuts
+                # Anti-windup by clamping: no integration that pushes the demanded force further
+                # into the tilt limit (x, y: e along the demanded force) or the floor (z: e < 0).
+                # Integration that leads back out goes on: the switching term keeps the limiter
+                # engaged on most ticks, and a frozen integral would hold the surface's start,
+                # z(0), as if the initial error were the target.
+                if (i < 2 and limited and outputs[E + i] * outputs[FORCE + i] > 0.0) or (i == 2 and floored and outputs[E + 2] < 0.0):
+                    continue
                 z[i] = z[i] + dt * outputs[E + i]
     for i in range(6):
         outputs[F_HAT + i] = f_hat[i]

@@ -119,3 +119,21 @@ def test_scenario_file_round_trip(tmp_path):
     bad.write_text("wind: [unclosed\n")
     with pytest.raises(ScenarioError, match="not valid YAML"):
         load_scenario(bad)
+
+
+def test_ismc_closes_the_initial_error_while_the_switching_term_rides_the_tilt_limit():
+    """ISMC's surface starts at S(0) = 0 (z(0) = -(e_dot(0) + c e(0)) / c_i), so until z
+    integrates the initial error looks like the target. At the parameter file's eta the switching
+    term keeps the tilt limiter engaged on most ticks (bounds warns of it): an integral frozen
+    whenever the limiter cuts the force would hold the paper's 3.6 m start for the whole flight;
+    clamping (no integration along the cut force only) lets it close. On S = 0 the error obeys
+    e_dd + c e_dot + c_i e = 0, a double pole at -c/2 = -0.75 1/s, which from 3.6 m leaves
+    (1 + 0.75 t) e^(-0.75 t) x 3.6 m < 1 mm at t = 20 s; the wind and the limiter slow it, so the
+    bound here is loose: under 10 % of the start's error at 20 s (a frozen integral: about 90 %)."""
+    from heli_afsmc.engines.offline import fly_scenario
+    from heli_common.scenario import Scenario
+
+    record = fly_scenario(Scenario(duration_s=20.0), ControllerConfig.from_file(), "ismc").record
+    e = record.position - record.reference
+    horizontal = np.hypot(e[:, 0], e[:, 1])
+    assert horizontal[-1] < 0.1 * horizontal[0]

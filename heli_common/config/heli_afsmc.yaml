@@ -71,8 +71,8 @@ heli_controller_node:
       # its fuzzy domain, max|e_dot centre| + c max|e centre| (sliding.AFSMC). On in config/servo.yaml.
       freeze_outside_domain: false
     ismc:                              # integral SMC: S = e_dot + c e + c_i int(e), int(e) started so that S(0) = 0
-      eta_position: [11.3, 13.5, 11.7]  # m/s^2: the rule above, as for SMC and AFSMC (`heli-afsmc bounds --design`,
-      eta_attitude: [17.7, 12.8, 8.4]   # rad/s^2: make gains): its last round of 11, every channel at eta >= bound + D
+      eta_position: [10.8, 13.5, 11.4]  # m/s^2: the rule above, as for SMC and AFSMC (`heli-afsmc bounds --design`,
+      eta_attitude: [18.2, 12.3, 8.0]   # rad/s^2: make gains): its fixed point (10 rounds), every channel at eta >= bound + D
       boundary_layer: 0.0              # as SMC's: 0: sign(S); > 0: sat(S / boundary_layer)
       c_i_position: [0.5625, 0.5625, 0.5625]  # 1/s^2, rule c_i = c^2 / 4 (c = shared.c_position 1.5): on S = 0,
                                        # e_dd + c e_dot + c_i e = 0 is critically damped, double pole at -c/2

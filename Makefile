@@ -76,9 +76,10 @@ gains: venv
 	$(VENV)/bin/heli-afsmc bounds --design --json out/gains/bounds.json
 
 # After make demo, sweep, bench, gains or study: copy the outputs the README cites from each of their
-# directories that exists into docs/results and regenerate its sections.
+# directories that exists into docs/results and regenerate its sections (out/bench only with make bench's
+# bench.json: make bench-graph and bench-realtime write their own files there, which the README does not cite).
 readme: venv
-	$(PY) -m heli_afsmc.readme_tables --update $(foreach d,$(wildcard out/paper out/sweep out/bench out/gains out/study),--from $(d))
+	$(PY) -m heli_afsmc.readme_tables --update $(foreach d,$(wildcard out/paper out/sweep out/gains out/study) $(if $(wildcard out/bench/bench.json),out/bench),--from $(d))
 
 clean:
 	rm -rf out build install log .pytest_cache

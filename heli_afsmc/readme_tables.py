@@ -278,7 +278,7 @@ def study_front(results: Path) -> str:
     return re.sub(r"\n{3,}", "\n\n", text) + "\n"
 
 
-STUDY_DOCS = "docs/results/" + TRACKED_UNDER["make study"]
+STUDY_DOCS = str((RESULTS / TRACKED_UNDER["make study"]).relative_to(ROOT))
 """Where make study's tracked copies (front.md and its figure) live, as the README links them."""
 
 TRACKED_FIGURES: dict[str, tuple[str, ...]] = {"make study": ("fig12_front.png",)}

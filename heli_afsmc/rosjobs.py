@@ -37,7 +37,8 @@ def _pump(name: str, stream, out) -> None:
 
 
 def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, fifo_priority: int = 0) -> int:
-    """Start the graph; return the plant's exit status (130 on Ctrl-C; a KeyboardInterrupt subclass, SIGTERM's, propagates).
+    """Start the graph; return the plant's exit status. Ctrl-C (and the CLI's SIGTERM, a
+    KeyboardInterrupt) propagates once every node is stopped: the caller says which it was.
 
     ``overrides`` maps node names to parameters layered over ``params`` (a flight's own params
     file is written for them, as a user would pass ``-p``); ``fifo_priority``: the SCHED_FIFO
@@ -91,10 +92,6 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
             watch.plant_stalled()
         time.sleep(0.5)  # the recorder takes the last messages
         return code
-    except KeyboardInterrupt as exc:
-        if type(exc) is not KeyboardInterrupt:  # SIGTERM's subclass (the CLI's): the caller says "terminated", 143
-            raise
-        return 130
     except FlightStalledError as exc:
         raise RosJobError(str(exc)) from None
     except RuntimeError as exc:  # a console script that is not installed

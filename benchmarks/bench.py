@@ -493,18 +493,27 @@ def _sweep(samples: int, duration: float, workers: int, noop_tasks: int = 400) -
             "rows_identical": drop(serial) == drop(parallel)}
 
 
-def _front(plants: int, scales: int, duration: float, workers: int) -> dict:
-    """Front throughput: the flights of a front (every controller, ``scales`` scales on a log grid from 1/32 to 8,
-    ``plants`` plants, ``duration`` s) one after another in this process, then in the batches
-    ``run_sweep`` submits (:func:`heli_afsmc.sweep.batches`) on a LocalCluster of ``workers``."""
+def front_tasks(plants: int, scales: int, duration: float) -> list:
+    """The flights of a front: every controller at ``scales`` scales on a log grid from 1/32 to 8,
+    over ``plants`` plants, ``duration`` s each (heli_afsmc.front's spec, the sweep's tasks)."""
     import numpy as np
-    from distributed import as_completed
 
     from heli_afsmc import front as fr
     from heli_afsmc import sweep as sw
 
     spec, _ = fr.front_spec(plants, [float(2.0 ** e) for e in np.linspace(-5.0, 3.0, scales)], duration_s=duration)
-    tasks = sw.flight_tasks(spec, sw.draw_samples(spec))
+    return sw.flight_tasks(spec, sw.draw_samples(spec))
+
+
+def _front(plants: int, scales: int, duration: float, workers: int) -> dict:
+    """Front throughput: the flights of a front (every controller, ``scales`` scales on a log grid from 1/32 to 8,
+    ``plants`` plants, ``duration`` s) one after another in this process, then in the batches
+    ``run_sweep`` submits (:func:`heli_afsmc.sweep.batches`) on a LocalCluster of ``workers``."""
+    from distributed import as_completed
+
+    from heli_afsmc import sweep as sw
+
+    tasks = front_tasks(plants, scales, duration)
     sw.warm_up()
     t0 = time.perf_counter()
     serial = sw.fly_batch(tasks)

@@ -16,18 +16,21 @@ import subprocess
 import sys
 import time
 
-LOOP = "s = 0\nfor i in range(30_000_000):\n    s += i * i\n"
+
+def _loop() -> None:
+    """30 million multiply-adds in pure Python: the cores' own ceiling, with no memory to share."""
+    s = 0
+    for i in range(30_000_000):
+        s += i * i
 
 
 def _fly(half: int, plants: int, scales: int, duration: float) -> float:
-    """Fly half ``half`` (0, 1; 2: all) of the front's flights in this process; their wall time."""
-    import numpy as np
-
-    from heli_afsmc import front as fr
+    """Fly half ``half`` (0, 1; 2: all) of the front's flights (bench.front_tasks, as the bench's
+    front row) in this process; their wall time."""
+    from benchmarks.bench import front_tasks
     from heli_afsmc import sweep as sw
 
-    spec, _ = fr.front_spec(plants, [float(2.0 ** e) for e in np.linspace(-5.0, 3.0, scales)], duration_s=duration)
-    tasks = sw.flight_tasks(spec, sw.draw_samples(spec))
+    tasks = front_tasks(plants, scales, duration)
     mine = tasks if half == 2 else tasks[half::2]
     sw.warm_up()
     t0 = time.perf_counter()
@@ -47,7 +50,7 @@ def main(argv: list[str]) -> int:
         return 0
     if argv and argv[0] == "_loop":
         t0 = time.perf_counter()
-        exec(LOOP)
+        _loop()
         print(time.perf_counter() - t0)
         return 0
     plants, scales, duration = (int(argv[0]) if argv else 10), (int(argv[1]) if len(argv) > 1 else 4), \

@@ -53,8 +53,14 @@ def main(argv: list[str]) -> int:
         _loop()
         print(time.perf_counter() - t0)
         return 0
-    plants, scales, duration = (int(argv[0]) if argv else 10), (int(argv[1]) if len(argv) > 1 else 4), \
-        (float(argv[2]) if len(argv) > 2 else 120.0)
+    try:
+        plants, scales, duration = (int(argv[0]) if argv else 10), (int(argv[1]) if len(argv) > 1 else 4), \
+            (float(argv[2]) if len(argv) > 2 else 120.0)
+        if len(argv) > 3 or plants < 1 or scales < 1 or not duration > 0:
+            raise ValueError
+    except ValueError:
+        print("usage: python -m benchmarks.parallel_ceiling [PLANTS >= 1] [SCALES >= 1] [DURATION_S > 0]", file=sys.stderr)
+        return 2
     me = [sys.executable, "-m", "benchmarks.parallel_ceiling"]
     loop_one = _together([me + ["_loop"]])[0]
     loop_two = _together([me + ["_loop"], me + ["_loop"]])

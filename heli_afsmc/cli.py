@@ -217,12 +217,12 @@ def fly(args) -> dict:
     progress = Progress(f"{args.controller}/{args.engine}", scenario.duration_s, file=args.progress_file, pace=args.pace)
     if args.engine == "offline":
         from heli_afsmc.engines.offline import fly_scenario
-        from heli_inverter_node.config import load_limits
+        from heli_inverter_node.config import load_lead, load_limits
 
         with _as_cli_error(ValueError):
-            limits = load_limits(args.params)
+            limits, lead = load_limits(args.params), load_lead(args.params)
         with _as_cli_error(ValueError, ArithmeticError):  # a plant the scenario's checks let through that cannot be built
-            res = fly_scenario(scenario, config, args.controller, progress=progress.update, limits=limits)
+            res = fly_scenario(scenario, config, args.controller, progress=progress.update, limits=limits, lead=lead)
         record, wall = res.record, res.wall_time_s
         if res.refusal:
             print(f"heli-afsmc: {res.refusal}", file=sys.stderr)
@@ -349,11 +349,11 @@ def _offline_adaptation(scenario_dict: dict | None, params) -> dict:
     from heli_afsmc.engines.offline import fly_scenario
     from heli_common.scenario import scenario_from_dict
     from heli_controller_node.config import ControllerConfig
-    from heli_inverter_node.config import load_limits
+    from heli_inverter_node.config import load_lead, load_limits
 
     config = ControllerConfig.from_file(params)
     scenario = scenario_from_dict(scenario_dict or {}, config.rates)
-    record = fly_scenario(scenario, config, "afsmc", limits=load_limits(params)).record
+    record = fly_scenario(scenario, config, "afsmc", limits=load_limits(params), lead=load_lead(params)).record
     return _adaptation(record, config, scenario, compute_metrics(record)["rise_time_s"])
 
 
@@ -367,10 +367,11 @@ def compare(args) -> dict:
     _, scenario = _load(args)  # refuse bad input before starting anything (the two flights would each say it)
     _check_engine_options(args)
     _fifo_priority(args)
-    from heli_inverter_node.config import load_limits
+    from heli_inverter_node.config import load_lead, load_limits
 
     with _as_cli_error(ValueError):
         load_limits(args.params)
+        load_lead(args.params)
     final = _prepare_out(Path(args.out))
     _check_resources(scenario, args.engine, final)
     laws = law_names()
@@ -640,12 +641,12 @@ def bounds(args) -> dict:
 
     from heli_afsmc.analysis.bounds import CHANNELS, DESIGN_MARGIN, DESIGN_STEP, TILT_LIMITED_WARN, design, design_corners, evaluate
     from heli_afsmc.analysis.metrics import HIGHPASS_HZ
-    from heli_inverter_node.config import load_limits
+    from heli_inverter_node.config import load_lead, load_limits
 
     _after_the_transient(args, "bounds")
     config, scenario = _load(args)
     with _as_cli_error(ValueError):
-        limits = load_limits(args.params)
+        limits, lead = load_limits(args.params), load_lead(args.params)
     corners = design_corners(config.design_uncertainty)
     from heli_controller_node.config import SwitchingGains
 
@@ -659,11 +660,11 @@ def bounds(args) -> dict:
     failed = []
     for name in names:
         if args.design:
-            rounds = design(scenario, config, name, corners, limits=limits, progress=say)
+            rounds = design(scenario, config, name, corners, limits=limits, progress=say, lead=lead)
             b = rounds[-1]
             result[name] = b.to_dict() | {"design_rounds": [r.eta.round(4).tolist() for r in rounds]}
         else:
-            b = evaluate(scenario, config, name, corners, limits=limits, progress=say)
+            b = evaluate(scenario, config, name, corners, limits=limits, progress=say, lead=lead)
             result[name] = b.to_dict()
         plain, with_clip = b.over_class("plain"), b.over_class("with_clip")
         print(f"\n{name.upper()}, {result[name]['rho']}\n  bound = max LP(-sign(S) (rho - clip)), LP {HIGHPASS_HZ:g} Hz over the whole record, "

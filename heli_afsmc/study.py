@@ -578,12 +578,13 @@ def _fig11(scenario: Scenario | None, entries: list[Entry], out: Path) -> Path |
     from heli_afsmc.engines.offline import fly_scenario
     from heli_afsmc.figures import control_figure, default_zoom
     from heli_afsmc.palette import series_styles
-    from heli_inverter_node.config import load_limits
+    from heli_inverter_node.config import load_lead, load_limits
 
     records = {}
     for e in entries:
         config = ControllerConfig.from_file(e.params)
-        records[e.controller] = fly_scenario(scenario, config, e.controller, limits=load_limits(e.params)).record
+        records[e.controller] = fly_scenario(scenario, config, e.controller, limits=load_limits(e.params),
+                                              lead=load_lead(e.params)).record
     # Smooth laws: a 1 s zoom shows their commands as lines and the servos' lag behind them.
     return control_figure(records, series_styles((c, c) for c in records), default_zoom(records.values(), FIG11_ZOOM_S),
                           "Fig. 11 - control efforts on the servo profile (smooth laws; PID: no switching term), nominal plant: "

@@ -122,6 +122,7 @@ class ControllerEntry:
     name: str
     config: Any  # heli_controller_node.config.ControllerConfig
     limits: Any  # heli_inverter_node.inverter.ActuatorLimits
+    lead: Any = None  # heli_inverter_node.lead.LeadConfig
 
 
 @dataclass(frozen=True)
@@ -191,7 +192,7 @@ def _dimension(path: Any, d: Any) -> Dimension:
 def _controllers(raw: Any, where: Path) -> tuple[tuple[ControllerEntry, ...], list]:
     from heli_controller_node import law_names
     from heli_controller_node.config import ControllerConfig
-    from heli_inverter_node.config import load_limits
+    from heli_inverter_node.config import load_lead, load_limits
 
     laws = law_names()
 
@@ -226,9 +227,10 @@ def _controllers(raw: Any, where: Path) -> tuple[tuple[ControllerEntry, ...], li
         try:
             config = ControllerConfig.from_file(path, dict(overrides))
             limits = load_limits(path)
+            lead = load_lead(path)
         except ValueError as exc:
             raise SpecError(f"SPEC key '{key}': {exc}") from exc
-        entries.append(ControllerEntry(label, name, config, limits))
+        entries.append(ControllerEntry(label, name, config, limits, lead))
         fingerprint.append([label, name, dict(overrides), None if path is None else hashlib.sha256(path.read_bytes()).hexdigest()])
     return tuple(entries), fingerprint
 
@@ -414,11 +416,12 @@ class FlightTask:
     config: Any
     limits: Any
     success: Mapping[str, float]
+    lead: Any = None
 
 
 def flight_tasks(spec: SweepSpec, samples: list[Sample]) -> list[FlightTask]:
     """The paired design: every sample with every controller, in (sample, controller) order."""
-    return [FlightTask(s.index, s.seed, dict(s.values), s.scenario, c.label, c.name, c.config, c.limits, dict(spec.success))
+    return [FlightTask(s.index, s.seed, dict(s.values), s.scenario, c.label, c.name, c.config, c.limits, dict(spec.success), c.lead)
             for s in samples for c in spec.controllers]
 
 
@@ -478,7 +481,7 @@ def fly_task(task: FlightTask) -> dict[str, Any]:
 
     row = _row_head(task)
     try:
-        res = fly_scenario(task.scenario, task.config, task.controller, limits=task.limits)
+        res = fly_scenario(task.scenario, task.config, task.controller, limits=task.limits, lead=task.lead)
         metrics = compute_metrics(res.record)
     except Exception as exc:  # noqa: BLE001 - any failure of one flight is that row's result
         last = traceback.extract_tb(exc.__traceback__)[-1]

@@ -38,6 +38,14 @@ SHARED_SPECS: tuple[ParamSpec, ...] = (
 )
 """The gains every law that has them shares (README "Comparing laws": laws share every gain they have in common)."""
 
+COMPENSATION_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("compensation.delay_s", "float", 0.0, "Actuator transport delay the predictor looks ahead over, s, rounded to "
+              "whole control periods (heli_controller_node/predictor.py); 0: off, the paper", 0.0, 1.0, read_only=True),
+    ParamSpec("compensation.flapping_tau_s", "float", 0.0, "Flapping lag whose rate damping (the tip-path plane lagging the body "
+              "rate) the command adds back, s (heli_controller_node/predictor.py); 0: off, the paper", 0.0, 10.0, read_only=True),
+)
+"""Delay compensation, in front of every law (the actuators' model, not a gain: the same for every law)."""
+
 
 def controller_specs() -> tuple[ParamSpec, ...]:
     """Every parameter of the controller node: rates, the law's name, the shared gains, then
@@ -46,7 +54,7 @@ def controller_specs() -> tuple[ParamSpec, ...]:
 
     names = law_names()
     choice = ParamSpec("controller", "str", "afsmc", "Control law, one of the registered laws: " + ", ".join(names), choices=names)
-    return RATE_SPECS + (choice, STATE_INPUT_SPEC) + SHARED_SPECS + law_specs()
+    return RATE_SPECS + (choice, STATE_INPUT_SPEC) + SHARED_SPECS + COMPENSATION_SPECS + law_specs()
 
 
 STATE_INPUTS = ("plant", "estimate")
@@ -86,6 +94,8 @@ class ControllerConfig:
     design_uncertainty: float
     disturbance_bound: np.ndarray
     sections: Mapping[str, Any] = field(default_factory=dict)
+    compensation_delay_s: float = 0.0
+    compensation_flapping_tau_s: float = 0.0
 
     def __getattr__(self, name: str) -> Any:
         sections = self.__dict__.get("sections")
@@ -120,6 +130,8 @@ class ControllerConfig:
             design_uncertainty=v["shared.design_uncertainty"],
             disturbance_bound=a("shared.disturbance_bound"),
             sections={name: law.parse(v) for name, law in law_classes().items()},
+            compensation_delay_s=v["compensation.delay_s"],
+            compensation_flapping_tau_s=v["compensation.flapping_tau_s"],
         )
 
     @classmethod

@@ -22,6 +22,11 @@ laws, and third-party ones under the entry point group ``heli_afsmc.controllers`
 * its state and reset (:meth:`ControlLaw.reset`), run-time retuning (:meth:`ControlLaw.retune`);
 * which loops it runs (:attr:`ControlLaw.LOOPS`), at the rates of :class:`heli_common.rates.Rates`.
 
+Around every law sits the actuator compensation (:mod:`.predictor`, off unless
+``compensation.*`` is set): the step reads the state and the reference predicted over the
+actuators' delay, each ``U`` it gives joins the commands in flight, and the torques the
+flapping's rate damping takes away are added to it.
+
 Every engine calls the same compiled step: the node in Python through
 :meth:`ControlLaw.step_vector`, the offline engine's compiled tick loop through a function
 pointer of that one signature (:meth:`ControlLaw.compiled`), so graph == offline holds for any law.
@@ -41,6 +46,7 @@ from numba.core.types.function_type import CompileResultWAP
 from heli_common.params import NOMINAL, HeliParams
 from heli_common.paramspec import ParamSpec
 from heli_common.signals import REFERENCE_SIZE, STATE_SIZE, Reference, VehicleState
+from heli_controller_node import predictor
 
 # Bits of ``loops``.
 ADAPT, APPROX, CONTROL, RESTART = 1, 2, 4, 8
@@ -129,6 +135,11 @@ class ControlLaw:
         self._check_arrays()
         self._meas = np.empty(STATE_SIZE)
         self._ref = np.empty(REFERENCE_SIZE)
+        self.predictor_params = predictor.pack_predictor(config.compensation_delay_s, config.rates.control_hz, params,
+                                                          config.compensation_flapping_tau_s)
+        self.predictor_state = predictor.predictor_state(self.predictor_params, params)
+        self._predicted_meas = np.empty(STATE_SIZE)
+        self._predicted_ref = np.empty(REFERENCE_SIZE)
         self._restart = True
         self._compiled = None
         self._load_kernel()
@@ -156,6 +167,7 @@ class ControlLaw:
         _, state, _ = self.setup(self.config)
         self.law_state[:] = state
         self.outputs[:] = 0.0
+        self.predictor_state[:] = predictor.predictor_state(self.predictor_params, self.params)
         self._restart = True
 
     # -- what every law has -------------------------------------------------------------------
@@ -217,7 +229,12 @@ class ControlLaw:
         if self._restart:
             loops |= RESTART
             self._restart = False
-        type(self).kernel(meas, ref, loops, self.law_params, self.law_state, self.outputs)
+        p, s = self.predictor_params, self.predictor_state
+        predictor.predict(p, s, meas, ref, self._predicted_meas, self._predicted_ref)
+        type(self).kernel(self._predicted_meas, self._predicted_ref, loops, self.law_params, self.law_state, self.outputs)
+        if loops & CONTROL:
+            predictor.remember(p, s, self.outputs[OUT_U])
+            predictor.cancel_rate_damping(p, self._predicted_meas, self.outputs[OUT_U])
         return self.outputs
 
     def step(self, x: VehicleState, ref: Reference, loops: Loops = ALL_LOOPS) -> ControlOutput | None:

@@ -82,7 +82,9 @@ def reconfigured(controller: ControlLaw, config) -> ControlLaw:
     """``controller`` under ``config``, changed at run time (the node's parameters): new gains keep
     the law's state (:meth:`ControlLaw.retune`); another law, or a change the law can only take
     fresh (:meth:`ControlLaw.needs_fresh`), gives a new law object, which is returned instead."""
-    if config.controller != controller.name or controller.needs_fresh(config):
+    if (config.controller != controller.name or controller.needs_fresh(config)
+            or (config.compensation_delay_s, config.compensation_flapping_tau_s)
+            != (controller.config.compensation_delay_s, controller.config.compensation_flapping_tau_s)):
         return make_controller(config)
     controller.retune(config)
     return controller

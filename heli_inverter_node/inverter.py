@@ -27,6 +27,8 @@ from numba import njit
 from heli_common.params import NOMINAL, HeliParams
 from heli_common.rotor import pitch_of_thrust, rotor_thrust, rotor_torque
 from heli_common.signals import ACTUATOR_NAMES
+from heli_inverter_node.lead import STATE_SIZE as LEAD_STATE_SIZE
+from heli_inverter_node.lead import LeadConfig, lead_into, pack_lead
 
 REFUSED = -1
 """What :func:`invert_clamp` returns for a non-finite U or a singular QA (:class:`Inverter` says which)."""
@@ -151,15 +153,23 @@ class Inverter:
         The model inverted (always the nominal Table 2 in the graph).
     limits : ActuatorLimits or None
         The clamp; None inverts without one.
+    lead : LeadConfig or None
+        The lead through the modelled servo and flapping lags (:mod:`heli_inverter_node.lead`),
+        clamped to ``limits``; None or disabled: the command is the inverse itself.
     """
 
-    def __init__(self, params: HeliParams = NOMINAL, limits: ActuatorLimits | None = None) -> None:
+    def __init__(self, params: HeliParams = NOMINAL, limits: ActuatorLimits | None = None, lead: LeadConfig | None = None) -> None:
         self.params = params
         self._packed = pack(params)
         self.limits = limits
         self._limits = NO_LIMITS if limits is None else limits.packed()
+        self.lead = lead if lead is not None and lead.enabled else None
+        self._lead = pack_lead(self.lead, self._limits)
+        self.lead_state = np.zeros(LEAD_STATE_SIZE)
+        self._last_ns: int | None = None
         self.ua = np.empty(4)
         self(np.array([params.m * params.g, 0.0, 0.0, 0.0]))  # load the compiled code now, not at the first command
+        lead_into(self._lead, self.lead_state.copy(), self.ua.copy(), 0.0)
 
     def into(self, u: np.ndarray, ua: np.ndarray) -> int:
         """The fast path: ``ua`` (4,) <- Ua for ``u`` (4,) float array; the clamped bit mask, or REFUSED (``ua`` untouched)."""
@@ -168,6 +178,30 @@ class Inverter:
     def kernel_arguments(self) -> tuple[np.ndarray, np.ndarray]:
         """:func:`invert_clamp`'s ``p`` (the packed model) and ``limits`` (4, 2): for a compiled caller."""
         return self._packed, self._limits
+
+    def lead_arguments(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`heli_inverter_node.lead.lead_into`'s ``p`` and ``s`` (updated in place): for a compiled caller."""
+        return self._lead, self.lead_state
+
+    def carry_lead(self, other: Inverter) -> None:
+        """Take ``other``'s lead model (the same actuators under new limits)."""
+        self.lead_state[:] = other.lead_state
+        self._last_ns = other._last_ns
+
+    def command(self, u, stamp_ns: int) -> tuple[np.ndarray, int]:
+        """The node's path: :meth:`__call__`, then the lead (if any) with the time since the last
+        command's stamp (stamps in ns of sim time; the first command starts the model).
+
+        Raises
+        ------
+        InverterError
+            As :meth:`__call__` (the lead's model is left as it was)."""
+        ua, mask = self(u)
+        if self.lead is not None:
+            dt = 0.0 if self._last_ns is None else max(0, stamp_ns - self._last_ns) / 1e9
+            mask |= lead_into(self._lead, self.lead_state, ua, dt)
+            self._last_ns = stamp_ns
+        return ua, mask
 
     def __call__(self, u) -> tuple[np.ndarray, int]:
         """``(Ua (4,) rad, clamped bit mask)`` for ``u`` (4,). ``Ua`` is this object's buffer,

@@ -1,6 +1,8 @@
 """heli_inverter_node: the Dynamic Inverter, ``/heli/virtual_control`` (U) -> ``/heli/actuators`` (Ua).
 
-Bad input (non-finite or absurd U, or a U the inverter cannot map) is dropped, counted on
+With ``lead.enabled`` the command leads through the modelled servo and flapping lags
+(:mod:`heli_inverter_node.lead`, its model from ``lead.*``, its range the limits). Bad input
+(non-finite or absurd U, or a U the inverter cannot map) is dropped, counted on
 ``/diagnostics`` and warned about; no Ua is sent for it. Commands beyond the actuator limits
 (``limits.*``) are clamped and counted on ``/diagnostics``; when the node stops it logs one line
 per clamped actuator (how many commands, from when to when).
@@ -24,15 +26,16 @@ from heli_common.ros.messages import joint, wrench_values
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
 from heli_common.validation import BadMessageError
-from heli_inverter_node.config import INVERTER_SPECS, NODE_NAME, limits_from_parameters
+from heli_inverter_node.config import INVERTER_SPECS, NODE_NAME, check_parameters, lead_from_parameters, limits_from_parameters
 from heli_inverter_node.inverter import ClampTally, Inverter, InverterError, clamped_names
 
 
 class HeliInverterNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.params = declare(self, INVERTER_SPECS, on_change=self._set_limits, check=limits_from_parameters)
-        self.inverter = Inverter(NOMINAL, limits_from_parameters(self.params))
+        self.params = declare(self, INVERTER_SPECS, on_change=self._set_limits, check=check_parameters)
+        self.lead = lead_from_parameters(self.params)  # read-only: the actuators' model does not change in flight
+        self.inverter = Inverter(NOMINAL, limits_from_parameters(self.params), self.lead)
         self.guard = InputGuard(self)
         self.pub = self.create_publisher(JointState, topics.ACTUATORS, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.create_subscription(WrenchStamped, topics.VIRTUAL_CONTROL, self._on_u, qos.FLIGHT_DATA, raw=True,
@@ -42,12 +45,14 @@ class HeliInverterNode(Node):
         self.domain_guard = DomainGuard(self)
 
     def _set_limits(self, values: dict) -> None:
-        self.inverter = Inverter(NOMINAL, limits_from_parameters(values))
+        inverter = Inverter(NOMINAL, limits_from_parameters(values), self.lead)
+        inverter.carry_lead(self.inverter)  # the servos did not move because their limits did
+        self.inverter = inverter
 
     def _on_u(self, data: bytes) -> None:
         try:
             ns, u = wrench_values(data)
-            ua, clamped = self.inverter(u)
+            ua, clamped = self.inverter.command(u, ns)
         except BadMessageError as exc:
             self.guard.refused(topics.VIRTUAL_CONTROL, exc)
             return

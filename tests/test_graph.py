@@ -211,6 +211,30 @@ def test_graph_equals_offline_on_a_servo_flight(tmp_path, domain_id, profile):
     assert not np.array_equal(off.record.actuators_applied, off.record.actuators)
 
 
+def test_graph_equals_offline_with_the_actuator_compensation(tmp_path, domain_id):
+    """The controller's predictor and rate-damping term and the inverter's lead, from the nodes'
+    parameters, fly the graph as the offline engine flies them (their model's state is the nodes'
+    own, from their own commands and stamps)."""
+    from heli_common.scenario import ARDUPILOT_SITL
+    from heli_inverter_node.config import load_lead, load_limits
+
+    params = tmp_path / "compensated.yaml"
+    params.write_text(f"""heli_controller_node:
+  ros__parameters:
+    compensation: {{delay_s: {ARDUPILOT_SITL.delay_s}, flapping_tau_s: {ARDUPILOT_SITL.flapping_tau_s}}}
+heli_inverter_node:
+  ros__parameters:
+    lead: {{enabled: true, tau_s: [0.0, 0.0, 0.0, 0.0], flapping_tau_s: {ARDUPILOT_SITL.flapping_tau_s}}}
+""")
+    flight = Scenario(duration_s=2.0, actuators=ARDUPILOT_SITL)
+    g = fly_graph(flight, "afsmc", tmp_path / "g", params_file=params, domain_id=domain_id)
+    off = fly_scenario(flight, ControllerConfig.from_file(params), "afsmc", limits=load_limits(params), lead=load_lead(params))
+    plain = fly_scenario(flight, ControllerConfig.from_file(), "afsmc")
+    np.testing.assert_array_equal(g.record.position, off.record.position[::flight.rates.substeps])
+    np.testing.assert_array_equal(g.record.actuators, off.record.actuators)
+    assert not np.array_equal(off.record.actuators, plain.record.actuators)  # the compensation is on
+
+
 def test_graph_equals_offline_on_waypoints_and_a_scripted_setpoint(tmp_path, domain_id):
     """The waypoint spline and a setpoint's transition are computed by the same code in
     trajectory_node (one tick at a time) and offline (every tick at once): the same flight."""

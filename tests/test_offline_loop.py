@@ -22,17 +22,19 @@ from heli_controller_node import BUILTIN_LAWS
 from heli_controller_node.config import ControllerConfig
 from heli_controller_node.law import ADAPT, APPROX, CONTROL, OUT_U
 from heli_controller_node.registry import make_controller
-from heli_inverter_node.inverter import REFUSED, ActuatorLimits, Inverter
+from heli_inverter_node.inverter import ActuatorLimits, Inverter, InverterError
+from heli_inverter_node.lead import LeadConfig
 from heli_sim_node.simulator import Simulator
 from trajectory_node.reference import make_trajectory
 
 
-def python_ticks(scenario: Scenario, name: str, limits: ActuatorLimits | None):
-    """(states, actuators, virtual control, f_hat, status, clamps) of the tick loop in Python."""
-    config = ControllerConfig.from_file(None)
+def python_ticks(scenario: Scenario, name: str, limits: ActuatorLimits | None, overrides: dict | None = None, lead: LeadConfig | None = None):
+    """(states, actuators, virtual control, f_hat, status, clamps) of the tick loop in Python;
+    the inverter through the node's path (:meth:`Inverter.command` on the tick's stamp)."""
+    config = ControllerConfig.from_file(None, overrides)
     rates = scenario.rates
     sim, controller = Simulator(scenario, NOMINAL), make_controller(config, name, NOMINAL)
-    inverter, trajectory = Inverter(NOMINAL, limits or ActuatorLimits()), make_trajectory(scenario.trajectory)
+    inverter, trajectory = Inverter(NOMINAL, limits or ActuatorLimits(), lead), make_trajectory(scenario.trajectory)
     n_ctrl, substeps = int(round(scenario.duration_s * rates.control_hz)), rates.substeps
     states = np.empty((n_ctrl * substeps + 1, STATE_SIZE))
     states[0] = sim.state
@@ -43,8 +45,9 @@ def python_ticks(scenario: Scenario, name: str, limits: ActuatorLimits | None):
         measure(states[k * substeps], meas)
         loops = CONTROL | (APPROX if k % rates.approximation_every == 0 else 0) | (ADAPT if k % rates.adaptation_every == 0 else 0)
         u = controller.step_vector(meas, ref_rows[k], loops)[OUT_U]
-        clamped = inverter.into(u, ua_log[k])
-        if clamped == REFUSED:
+        try:
+            ua_log[k], clamped = inverter.command(u, k * rates.control_period_ns)
+        except InverterError:
             status = ExitStatus.INVERTER_REFUSED
             break
         clamps += bin(clamped).count("1")
@@ -95,6 +98,30 @@ def test_compiled_loop_is_the_python_tick_bit_for_bit(scenario, limits, ends, na
         assert seconds[-1] == scenario.duration_s
 
 
+def test_compiled_loop_is_the_python_tick_with_the_actuator_compensation():
+    """The predictor, the rate-damping term and the lead (each off in the cases above) run in the
+    compiled loop exactly as in the node's Python path, on the ArduPilot SITL profile with a servo
+    lag and rate limit added so that every branch of the lead's model runs."""
+    from dataclasses import replace
+
+    from heli_common.scenario import ARDUPILOT_SITL
+
+    act = replace(ARDUPILOT_SITL, tau_s=(0.02,) * 4, rate_limit=(5.0,) * 4)
+    scenario = Scenario(duration_s=3.0, actuators=act)
+    overrides = {"compensation.delay_s": act.delay_s, "compensation.flapping_tau_s": act.flapping_tau_s}
+    lead = LeadConfig(True, act.tau_s, act.rate_limit, act.flapping_tau_s, 0.5)
+    for name in BUILTIN_LAWS:
+        states, ua, u, f_hat, status, _ = python_ticks(scenario, name, None, overrides, lead)
+        config = ControllerConfig.from_file(None, overrides)
+        res = fly_offline(Simulator(scenario, NOMINAL), make_controller(config, name, NOMINAL), Inverter(NOMINAL, ActuatorLimits(), lead),
+                          make_trajectory(scenario.trajectory), scenario.duration_s)
+        assert status is ExitStatus.COMPLETE and res.status is status, name
+        np.testing.assert_array_equal(res.record.states, states)
+        np.testing.assert_array_equal(res.record.actuators, ua)
+        np.testing.assert_array_equal(res.record.virtual_control, u)
+        np.testing.assert_array_equal(res.record.f_hat, f_hat)
+
+
 def test_simulator_step_index_follows_the_compiled_loop():
     scenario = Scenario(duration_s=2.5)
     sim = Simulator(scenario, NOMINAL)
@@ -112,3 +139,21 @@ def test_compiled_loop_stops_where_the_inverter_refuses():
     res = fly_offline(Simulator(Scenario(duration_s=1.0), NOMINAL), controller, Inverter(NOMINAL), make_trajectory("figure8"), 1.0)
     assert res.status is ExitStatus.INVERTER_REFUSED and len(res.record.t_command) == 0 and len(res.record.t) == 1
     assert re.fullmatch(r"controller afsmc: non-finite U \[nan, .*\] at tick 0 \(t = 0 s\)", res.refusal)
+
+
+@pytest.mark.parametrize("extra", [{"wind": {"model": "dryden", "intensity": "light", "seed": 3}, "sensors": {"suite": "rtk_gps_ins", "seed": 5}},
+                                   {"sensors": {"position_sigma_m": 0.05, "rate_sigma_radps": 0.02, "seed": 2}}])
+def test_chunking_of_the_compiled_calls_changes_no_bit(extra):
+    """A flight without a progress callback runs in CHUNK_S-second compiled calls, one with it in
+    one-second calls; the turbulence and the sensors' noise are drawn by index, so both give the
+    same record (over 12 s: a chunk boundary falls inside a long call and at its end)."""
+    from heli_afsmc.engines.offline import CHUNK_S, fly_scenario
+    from heli_common.scenario import scenario_from_dict
+
+    scenario = scenario_from_dict({"duration_s": CHUNK_S + 2.0, **extra})
+    config = ControllerConfig.from_file(None)
+    watched = fly_scenario(scenario, config, "afsmc", progress=lambda t, wall: None).record
+    unwatched = fly_scenario(scenario, config, "afsmc").record
+    np.testing.assert_array_equal(watched.states, unwatched.states)
+    np.testing.assert_array_equal(watched.actuators, unwatched.actuators)
+    np.testing.assert_array_equal(watched.measured, unwatched.measured)

@@ -384,7 +384,7 @@ def flight_bound(record, plant: HeliParams, substeps: int, controller: str, conf
 
 
 def evaluate(scenario: Scenario, config: ControllerConfig, controller: str, corners: Mapping[str, Mapping[str, float]] | None = None,
-             eta: np.ndarray | None = None, limits=None, progress: Callable[[str], None] | None = None) -> ControllerBounds:
+             eta: np.ndarray | None = None, limits=None, progress: Callable[[str], None] | None = None, lead=None) -> ControllerBounds:
     """Fly every plant of the class with ``controller`` (at ``eta``, default its configured gains)
     and bound what its sliding variables see along each flight (module doc, steps 2-4)."""
     from heli_afsmc.analysis.metrics import ExitStatus, compute_metrics
@@ -396,7 +396,7 @@ def evaluate(scenario: Scenario, config: ControllerConfig, controller: str, corn
     out = ControllerBounds(controller, eta.copy(), disturbance_vector(config))
     for name, scale in corners.items():
         sc = replace(scenario, plant_scale=dict(scale))
-        res = fly_scenario(sc, cfg, controller, limits=limits)
+        res = fly_scenario(sc, cfg, controller, limits=limits, lead=lead)
         plant = NOMINAL.scaled(scale)
         tilt = None
         if res.status is ExitStatus.COMPLETE:
@@ -413,7 +413,7 @@ def evaluate(scenario: Scenario, config: ControllerConfig, controller: str, corn
 
 def design(scenario: Scenario, config: ControllerConfig, controller: str, corners=None, max_rounds: int = 12,
            margin: float = DESIGN_MARGIN, step: float = DESIGN_STEP, limits=None, figure: str = "averaged",
-           progress: Callable[[str], None] | None = None) -> list[ControllerBounds]:
+           progress: Callable[[str], None] | None = None, lead=None) -> list[ControllerBounds]:
     """The fixed-point iteration that sets ``controller``'s eta (module doc).
 
     Starts from ``eta = design_eta(0, D)`` and flies the class; while the rule fails at the
@@ -426,7 +426,7 @@ def design(scenario: Scenario, config: ControllerConfig, controller: str, corner
     eta = design_eta(np.zeros(6), d, margin, step)
     rounds = []
     for _ in range(max_rounds):
-        b = evaluate(scenario, config, controller, corners, eta, limits, progress)
+        b = evaluate(scenario, config, controller, corners, eta, limits, progress, lead)
         rounds.append(b)
         want = design_eta(np.maximum(b.over_class(figure), 0.0), d, margin, step)
         if np.all(want <= eta + 1e-9) or not np.all(np.isfinite(want)):

@@ -1,10 +1,11 @@
 """The offline engine's tick loop, compiled: the very kernels the nodes call, with no Python between them.
 
 Per control tick, as :func:`heli_afsmc.engines.offline.fly_offline` documents: ``measure`` (the
-state through the quaternion), the law's compiled step (the loops due; any registered law, passed
-as a first-class function of :data:`heli_controller_node.law.STEP_SIGNATURE`, so this loop is
-compiled and cached once for every law),
-``heli_inverter_node.inverter.invert_clamp``, hold the command, ``heli_sim_node.dynamics.rk4_steps``
+state through the quaternion), the controller's predictor (:mod:`heli_controller_node.predictor`),
+the law's compiled step (the loops due; any registered law, passed as a first-class function of
+:data:`heli_controller_node.law.STEP_SIGNATURE`, so this loop is compiled and cached once for
+every law), the rate-damping term, ``heli_inverter_node.inverter.invert_clamp`` and the lead
+(:mod:`heli_inverter_node.lead`), hold the command, ``heli_sim_node.dynamics.rk4_steps``
 over the control period, then the stop checks. The kernels are the ones every engine and node
 uses; only the loop around them is compiled here (it costs most of a tick in Python).
 """
@@ -18,8 +19,10 @@ from numba import njit
 
 from heli_afsmc.engines.sensing import read_estimate, sense_and_fuse
 from heli_common.signals import measure
-from heli_controller_node.law import OUT_F_HAT, OUT_FORCE, OUT_S, OUT_U
+from heli_controller_node.law import CONTROL, OUT_F_HAT, OUT_FORCE, OUT_S, OUT_U
+from heli_controller_node.predictor import cancel_rate_damping, predict, remember
 from heli_inverter_node.inverter import REFUSED, invert_clamp
+from heli_inverter_node.lead import lead_into
 from heli_sim_node.actuators import applied_now
 from heli_sim_node.dynamics import rk4_steps
 from heli_sim_node.sensors import reading_into
@@ -36,7 +39,8 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
               inv_params, limits, ua_log, u_log, fhat_log,
               plant_state, held_ua, step0, physics_hz, plant_params, wind_code, stop_distance, counters,
               extra, act, act_state, delay_buf, applied_log, sliding_log, force_log, measured_log,
-              sensing, normals, bias, sigma, hold_every, delay_ticks, line, held, estimating, est):
+              sensing, normals, bias, sigma, hold_every, delay_ticks, line, held, estimating, est,
+              pred_params, pred_state, lead_params, lead_state, control_dt):
     """Fly control ticks ``k0 .. k1 - 1``.
 
     Parameters
@@ -77,6 +81,11 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         Whether the controller reads the estimator (a sensor suite): then tick k's reading is
         :func:`heli_afsmc.engines.sensing.read_estimate` of ``est``, and the sensors sample each
         tick's physics steps into the filter (:func:`~heli_afsmc.engines.sensing.sense_and_fuse`).
+    pred_params, pred_state
+        The controller's predictor (:mod:`heli_controller_node.predictor`; updated in place).
+    lead_params, lead_state, control_dt
+        The inverter's lead (:mod:`heli_inverter_node.lead`; updated in place) and the time between
+        two commands, s (the stamps' difference, as the inverter node computes it).
 
     Returns
     -------
@@ -85,6 +94,8 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
     """
     meas = np.empty(12)
     sensed = np.empty(12)
+    meas_ahead = np.empty(12)
+    ref_ahead = np.empty(10)
     reading = 0
     no_extra = extra.shape[0] == 0
     for k in range(k0, k1):
@@ -102,13 +113,18 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
             measured_log[k, i] = sensed[i]
         measure(sensed, meas)
         loops = loops_due[k] | (first_loops if k == k0 else 0)
-        law_step(meas, ref_rows[k], loops, law_params, law_state, outputs)
+        predict(pred_params, pred_state, meas, ref_rows[k], meas_ahead, ref_ahead)
+        law_step(meas_ahead, ref_ahead, loops, law_params, law_state, outputs)
         u = outputs[U:U + 4]
         if fault[0] != 0.0:
             return STOP_LAW_FAULT
+        if loops & CONTROL:
+            remember(pred_params, pred_state, u)
+            cancel_rate_damping(pred_params, meas_ahead, u)
         clamped = invert_clamp(u, inv_params, limits, ua_log[k])
         if clamped == REFUSED:
             return STOP_REFUSED
+        clamped |= lead_into(lead_params, lead_state, ua_log[k], control_dt)
         while clamped:
             counters[1] += clamped & 1
             clamped >>= 1

@@ -8,7 +8,7 @@ Per control tick it does what the nodes do per message, with the same objects an
 read the sensors (the simulator's), pass the reading through the quaternion, run the loops due
 (adaptation, approximation, control), invert and clamp, hold the command, integrate (with the
 simulator's actuators and turbulence). The tick loop itself is compiled
-(:func:`heli_afsmc.engines.loop.fly_ticks`, one call per simulated second) around those very
+(:func:`heli_afsmc.engines.loop.fly_ticks`, one call per simulated second, or per :data:`CHUNK_S`) around those very
 kernels, on the objects' own arrays; tests/test_offline_loop.py checks it bit for bit against
 the same tick written in Python.
 """
@@ -32,11 +32,14 @@ from heli_controller_node.law import ADAPT, APPROX, CONTROL, OUT_U, RESTART, Con
 from heli_controller_node.registry import make_controller
 from heli_estimator_node.ekf import Estimator
 from heli_inverter_node.inverter import ActuatorLimits, Inverter
+from heli_inverter_node.lead import LeadConfig
 from heli_sim_node.simulator import Simulator
 from trajectory_node.commanded import commanded_reference
 from trajectory_node.reference import Trajectory
 
 NONE_12 = np.zeros(12)  # the sensor arrays' place when the controller reads the true state
+CHUNK_S = 10
+"""Simulated seconds per compiled call of a flight without a progress callback (a sweep's)."""
 STOP_DISTANCE_M = 10 * DIVERGENCE_M
 """The flight stops once the vehicle is this far from the reference on any axis (long diverged by then)."""
 
@@ -117,9 +120,13 @@ def fly_offline(sim: Simulator, controller: ControlLaw, inverter: Inverter, traj
 
     sys.unraisablehook = law_raised
     try:
-        # One compiled call per simulated second: the progress callback (and Ctrl-C) runs between them.
-        for k0 in range(0, n_ctrl, rates.control_hz):
-            k1 = min(n_ctrl, k0 + rates.control_hz)
+        # One compiled call per simulated second when someone watches (the progress callback, and
+        # Ctrl-C, run between them), per CHUNK_S otherwise: each call pays numba's dispatch on
+        # its ~40 arguments (about 0.35 ms, 7 % of a 120 s flight at one call a second). The
+        # noise and turbulence are drawn by index, so the chunking does not change a bit.
+        chunk = rates.control_hz * (1 if progress is not None else CHUNK_S)
+        for k0 in range(0, n_ctrl, chunk):
+            k1 = min(n_ctrl, k0 + chunk)
             extra = no_rows if sim.turbulence is None else sim.turbulence.acceleration(sim.step_index, (k1 - k0) * substeps)
             if len(extra):
                 turbulence_log[k0:k1] = extra[::substeps]
@@ -131,7 +138,8 @@ def fly_offline(sim: Simulator, controller: ControlLaw, inverter: Inverter, traj
                              inv_params, limits, ua_log, u_log, fhat_log, plant_state, held_ua, sim.step_index, rates.physics_hz,
                              plant_params, wind_code, STOP_DISTANCE_M, counters,
                              extra, act, act_state, delay_buf, applied_log, sliding_log, force_log, measured_log,
-                             sensing, normals, bias, sigma, hold_every, delay_ticks, line, held, estimating, est)
+                             sensing, normals, bias, sigma, hold_every, delay_ticks, line, held, estimating, est,
+                             controller.predictor_params, controller.predictor_state, *inverter.lead_arguments(), period_ns / 1e9)
             sim.step_index += (int(counters[0]) - before) * substeps
             if sensing:
                 sensors.tick = int(counters[0]) - 1
@@ -171,15 +179,17 @@ def fly_offline(sim: Simulator, controller: ControlLaw, inverter: Inverter, traj
 
 
 def fly_scenario(scenario: Scenario, config: ControllerConfig, controller_name: str | None = None, progress=None,
-                 controller: ControlLaw | None = None, limits: ActuatorLimits | None = None) -> OfflineResult:
+                 controller: ControlLaw | None = None, limits: ActuatorLimits | None = None,
+                 lead: LeadConfig | None = None) -> OfflineResult:
     """Build the plant, controller (or take ``controller``), inverter and trajectory of ``scenario`` and fly them.
 
     The controller and the inverter use the nominal Table 2 model; ``limits`` default to the
-    parameter file's defaults. The scenario's rates win over the configuration's."""
+    parameter file's defaults, ``lead`` to none (the inverter's ``lead.*``:
+    :func:`heli_inverter_node.config.load_lead`). The scenario's rates win over the configuration's."""
     if config.rates != scenario.rates:
         config = replace(config, rates=scenario.rates)
     ctrl = controller or make_controller(config, controller_name, NOMINAL)
-    inverter = Inverter(NOMINAL, limits or ActuatorLimits())
+    inverter = Inverter(NOMINAL, limits or ActuatorLimits(), lead)
     reference = commanded_reference(scenario.trajectory, scenario.waypoints, scenario.setpoints, scenario.rates.control_period_ns)
     return fly_offline(Simulator(scenario, NOMINAL), ctrl, inverter, reference, scenario.duration_s, progress)
 

@@ -41,6 +41,9 @@ heli_controller_node:
   ros__parameters:
     controller: afsmc            # a registered law: afsmc | smc | ismc | pid | one a package registers (README "Controllers")
     state_input: plant           # the state the law reads: plant (/heli/pose, /heli/twist) | estimate (/heli/estimate/*; the graph engines set it with a sensor suite)
+    compensation:
+      delay_s: 0.0               # actuator transport delay the predictor looks ahead over, s (0: off, the paper; heli-afsmc design sets it from a profile)
+      flapping_tau_s: 0.0        # flapping lag whose rate damping the command adds back, s (0: off, the paper)
     shared:
       c_position: [1.5, 1.5, 1.5]      # sliding-surface slope c of S = e_dot + c e, 1/s
       k_position: [2.0, 2.0, 2.0]      # linear reaching gain k (k S beside eta sign S), 1/s
@@ -142,3 +145,11 @@ heli_inverter_node:
       theta_t: [-10.0, 10.0]
       a_s: [-1.5, 1.5]
       b_s: [-1.5, 1.5]
+    # The lead through the modelled servo and flapping lags (heli_inverter_node/lead.py): off in the
+    # paper's scenario; heli-afsmc design sets it from an actuator profile, with the limits as its range.
+    lead:
+      enabled: false
+      tau_s: [0.0, 0.0, 0.0, 0.0]      # servo lag per actuator [theta_m, theta_t, a_s, b_s], s
+      rate_limit: [0.0, 0.0, 0.0, 0.0] # servo rate limit per actuator, rad/s (0: none)
+      flapping_tau_s: 0.0              # tip-path plane lag behind the cyclic servos, s
+      tc_fraction: 0.5                 # the led chain follows with this fraction of its time constants

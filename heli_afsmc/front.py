@@ -123,16 +123,18 @@ def label(name: str, scale: float) -> str:
     return f"{name} x{scale:.6g}"
 
 
-def ensemble_spec(base: dict, controllers: list[dict], plants: int, seed: int | None = None, source: str = "front"):
+def ensemble_spec(base: dict, controllers: list[dict], plants: int, seed: int | None = None, source: str = "front",
+                  seed_keys: Sequence[str] = ()):
     """The sweep SPEC that flies every entry of ``controllers`` (the sweep's controller entries)
     over ``plants`` plants and starts of :data:`ENSEMBLE_SPEC`'s class (its dimensions, and its
     seed unless ``seed`` is given), from the scenario mapping ``base``: plant i is the same plant
-    whatever else the SPEC holds (:mod:`heli_afsmc.sweep`'s streams). Raises :class:`FrontError`."""
+    whatever else the SPEC holds (:mod:`heli_afsmc.sweep`'s streams); ``seed_keys`` take each
+    sample's own seed (e.g. ``sensors.seed``: a noise realisation per plant). Raises :class:`FrontError`."""
     from heli_afsmc.sweep import SpecError, spec_from_dict
 
     ensemble = read_yaml(ENSEMBLE_SPEC, "SPEC", FrontError)
     data = {"samples": plants, "seed": ensemble.get("seed", 0) if seed is None else seed, "scenario": base,
-            "dimensions": ensemble.get("dimensions") or {}, "controllers": controllers}
+            "dimensions": ensemble.get("dimensions") or {}, "controllers": controllers, "seed_keys": list(seed_keys)}
     try:
         return spec_from_dict(data, ENSEMBLE_SPEC.parent, f"{source} ({plants} plants of {ENSEMBLE_SPEC.name})")
     except SpecError as exc:

@@ -6,6 +6,10 @@ the parameter file (nothing retuned for this). Two tables:
 * :func:`fly_robustness`: the paper's flight as specified, then with moderate turbulence
   (:data:`TURBULENCE`, added to eq 5.50's wind) and moderate sensor noise (:data:`SENSORS`), for
   every registered law, and AFSMC with the sigma-modification of :data:`ROBUST_OVERRIDES`;
+* :func:`fly_suites`: every law flying on the estimate of each sensor suite (:data:`SUITES`:
+  heli_estimator_node's EKF fusing the suite's sensors, :mod:`heli_common.scenario`), each row an
+  ensemble over the fronts' plants with a noise realisation per plant, and what each suite costs
+  in tracking against the true state (``perfect``) on the same plants;
 * :func:`adaptation_on_soak`: the 30-minute soak flight (``config/scenarios/soak.yaml``) clean,
   with the noise, and with the noise and each robust modification: where the fuzzy weights end
   (the share on the projection bound ``theta_max``, their RMS over ``theta_max``) and the
@@ -16,6 +20,9 @@ the parameter file (nothing retuned for this). Two tables:
 
 from __future__ import annotations
 
+import json
+import math
+import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -29,6 +36,7 @@ from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.scenario import Scenario, load_scenario
 from heli_controller_node.config import ControllerConfig
 from heli_controller_node.registry import law_classes, make_controller
+from trajectory_node.reference import Figure8
 
 TURBULENCE = turbulence_from_dict({"model": "dryden", "intensity": "moderate", "seed": 1})[0]
 """Moderate low-altitude Dryden turbulence at the paper's 10 m (MIL-F-8785C), the default drag."""
@@ -43,6 +51,9 @@ DEAD_ZONE_OVERRIDES = {"afsmc.dead_zone_position": 0.4, "afsmc.dead_zone_attitud
 """The dead zone: about 3 sigma of the noise in S under :data:`SENSORS` (S = e_dot + c e: position
 sqrt(0.1^2 + (1.5 * 0.05)^2) = 0.125 m/s, attitude about sqrt(0.02^2 + (15 * 0.01)^2) = 0.15 rad/s)."""
 SOAK_FILE = DEFAULT_PARAMS_FILE.parent / "scenarios" / "soak.yaml"
+SUITES_JSON = "suites.json"
+PATH_X_AMPLITUDE_M, PATH_Y_AMPLITUDE_M = Figure8().ax, Figure8().ay
+"""The figure-8's half-widths, m (eq 5.49)."""
 
 
 def noisy(scenario: Scenario, turbulence: bool = True) -> Scenario:
@@ -124,6 +135,90 @@ def adaptation_on_soak(duration_s: float | None = None) -> list[FlightRow]:
     return rows
 
 
+SUITES = ("perfect", "mocap", "rtk_gps_ins", "gps_ins")
+"""The sensor suites the suites table flies, ``perfect`` first (the reference of each cost)."""
+SUITE_PLANTS = 8
+"""Plants per suite and law (the ensembles' floor of the issues: at least 8 per row)."""
+SUITE_JOURNALS = "suite_flights"
+"""Where the suites' sweeps keep their journals, under the study's output."""
+
+
+def fly_suites(out: Path, duration_s: float | None = None, plants: int = SUITE_PLANTS, workers: int | None = None,
+               scheduler: str | None = None) -> dict:
+    """Fly every registered law on each suite of :data:`SUITES` over ``plants`` plants and starts of
+    the fronts' class (:func:`heli_afsmc.front.ensemble_spec`; the sensors' seed is each sample's
+    own), and summarise: per (suite, law) the plants held with their Wilson interval and the
+    median MAE after 15 s over the held plants with its bootstrap interval
+    (:func:`heli_afsmc.study.ensemble_row`), and per suite other than ``perfect`` the cost: its
+    median over ``perfect``'s on the same plants, with the paired bootstrap interval."""
+    from heli_afsmc.analysis.fronts import BOOTSTRAP, median_ratio_interval, resamples
+    from heli_afsmc.front import BOOTSTRAP_SEED, ensemble_spec
+    from heli_afsmc.study import Entry, ensemble_row
+    from heli_afsmc.sweep import dask_client, run_sweep
+
+    laws = robustness_laws()
+    controllers = [{"name": n, "label": n} for n in laws]
+    base = {"duration_s": Scenario().with_duration(duration_s).duration_s}
+    specs = {s: ensemble_spec(base | {"sensors": {"suite": s}}, controllers, plants, source=f"study robustness, suite {s}",
+                              seed_keys=() if s == "perfect" else ("sensors.seed",)) for s in SUITES}
+    start = time.perf_counter()
+    with dask_client(scheduler, workers) as client:
+        flown = {s: run_sweep(spec, out / SUITE_JOURNALS / s, client).rows for s, spec in specs.items()}
+        n_workers = len(client.scheduler_info()["workers"])
+    idx = resamples(plants, np.random.default_rng(BOOTSTRAP_SEED), BOOTSTRAP)
+    rows, costs = [], []
+    for s in SUITES:
+        for name in laws:
+            mine = sorted((r for r in flown[s] if r["controller"] == name), key=lambda r: r["sample"])
+            rows.append(ensemble_row(s, Entry(name, "single", DEFAULT_PARAMS_FILE), mine, idx) | {"suite": s})
+    by = {(r["suite"], r["controller"]): r for r in rows}
+    for s in SUITES[1:]:
+        for name in laws:
+            a, b = (np.array([math.nan if v is None else v for v in by[k, name]["mae_after_15s_m_by_plant"]]) for k in (s, "perfect"))
+            ratio = median_ratio_interval(a, b, idx)
+            costs.append({"suite": s, "controller": name, "ratio": None if math.isnan(ratio[0]) else [float(v) for v in ratio]})
+    return {"plants": plants, "suites": list(SUITES), "laws": laws, "rows": rows, "costs": costs,
+            "flights": sum(len(v) for v in flown.values()), "wall_s": round(time.perf_counter() - start, 1), "workers": n_workers,
+            "path_half_width_m": [PATH_X_AMPLITUDE_M, PATH_Y_AMPLITUDE_M]}
+
+
+def _suite_table(suites: dict) -> list[str]:
+    from heli_afsmc.palette import law_label
+    from heli_afsmc.study import _held_cell, _median_cell
+
+    cost = {(c["suite"], c["controller"]): c["ratio"] for c in suites["costs"]}
+    out = [f"| suite | controller | held, of {suites['plants']} plants (95 % Wilson) | median MAE after 15 s over the held plants "
+           "(mm, 95 % bootstrap) | cost: median over perfect's (95 % paired bootstrap) |", "|---|---|---|---|---|"]
+    for r in suites["rows"]:
+        c = cost.get((r["suite"], r["controller"]))
+        cell = "reference" if r["suite"] == "perfect" else "n/a (no held plants)" if c is None else f"{c[0]:.3g}x [{c[1]:.3g}, {c[2]:.3g}]"
+        out.append(f"| {r['suite']} | {law_label(r['controller'])} | {_held_cell(r)} | {_median_cell(r)} | {cell} |")
+    return out
+
+
+def suite_findings(suites: dict) -> list[str]:
+    """What each suite costs each law, and what metre-level GNSS means on this path, from the rows."""
+    from heli_afsmc.palette import law_label
+
+    out = []
+    for s in SUITES[1:]:
+        parts = []
+        for c in (c for c in suites["costs"] if c["suite"] == s):
+            r = next(r for r in suites["rows"] if (r["suite"], r["controller"]) == (s, c["controller"]))
+            held = f"{r['held']}/{r['plants']} held"
+            parts.append(f"{law_label(c['controller'])} " + (f"{c['ratio'][0]:.3g}x ({held})" if c["ratio"] else f"no held plants ({held})"))
+        out.append(f"{s}: the median MAE after 15 s over the true state's on the same plants: " + ", ".join(parts) + ".")
+    gps = [r for r in suites["rows"] if r["suite"] == "gps_ins" and r["mae_after_15s_m"] is not None]
+    if gps:
+        best = min(gps, key=lambda r: r["mae_after_15s_m"][0])
+        hx, hy = suites["path_half_width_m"]
+        out.append(f"gps_ins (metre-level GNSS): the best median, {law_label(best['controller'])}'s "
+                   f"{1000 * best['mae_after_15s_m'][0]:.0f} mm, is {100 * best['mae_after_15s_m'][0] / hy:.2g} % of the figure-8's "
+                   f"{hy:g} m half-width across (and {100 * best['mae_after_15s_m'][0] / hx:.2g} % of its {hx:g} m along): the vehicle "
+                   "flies the shape where the estimate puts it, and the estimate's GNSS error is the tracking error.")
+    return out
+
+
 def _f(v, fmt="{:.3g}"):
     return "n/a" if v is None else fmt.format(v)
 
@@ -153,7 +248,7 @@ def _table(rows: list[FlightRow]) -> list[str]:
     return out
 
 
-def robustness_markdown(flights: list[FlightRow], soak: list[FlightRow] | None = None) -> str:
+def robustness_markdown(flights: list[FlightRow], soak: list[FlightRow] | None = None, suites: dict | None = None) -> str:
     t = TURBULENCE
     lines = ["# Turbulence, sensor noise and the adaptive law", "",
              f"Offline engine; every registered law ({', '.join(robustness_laws())}) with the gains of the parameter file "
@@ -171,6 +266,15 @@ def robustness_markdown(flights: list[FlightRow], soak: list[FlightRow] | None =
              f"{DEAD_ZONE_OVERRIDES['afsmc.dead_zone_attitude']:g} rad/s (attitude). Weight columns: at the end of the flight.",
              "", "## The paper's flight", ""]
     lines += _table(flights)
+    if suites:
+        lines += ["", "## Sensor suites: every law flying on the estimate", "",
+                  f"Each law reads heli_estimator_node's estimate (the EKF fusing the suite's sensors; heli_common/scenario.py cites "
+                  f"every figure) on the paper's flight, over the same {suites['plants']} plants and starts of the fronts' +-20 % class, "
+                  "a noise realisation per plant (the sample's seed); metrics on the true state. The cost is a suite's median over "
+                  f"the perfect suite's (the true state) on the same plants. {suites['flights']} flights, {suites['wall_s']:g} s on "
+                  f"{suites['workers']} Dask worker(s).", ""]
+        lines += _suite_table(suites)
+        lines += [""] + [f"- {s}" for s in suite_findings(suites)]
     if soak:
         lines += ["", "## The adaptive law under noise: the soak flight (30 min, AFSMC)", ""]
         lines += _table(soak)
@@ -178,9 +282,12 @@ def robustness_markdown(flights: list[FlightRow], soak: list[FlightRow] | None =
     return "\n".join(lines)
 
 
-def write_robustness(out: Path, soak: bool = False, duration_s: float | None = None) -> Path:
-    """Fly the tables and write ``out/robustness.md``."""
+def write_robustness(out: Path, soak: bool = False, duration_s: float | None = None, suite_plants: int = SUITE_PLANTS,
+                     workers: int | None = None, scheduler: str | None = None) -> Path:
+    """Fly the tables and write ``out/robustness.md`` (and the suites' summary, ``out/suites.json``)."""
     out.mkdir(parents=True, exist_ok=True)
+    suites = fly_suites(out, duration_s, suite_plants, workers, scheduler)
+    (out / SUITES_JSON).write_text(json.dumps(suites, indent=2) + "\n")
     path = out / ROBUSTNESS_MD
-    path.write_text(robustness_markdown(fly_robustness(duration_s=duration_s), adaptation_on_soak() if soak else None))
+    path.write_text(robustness_markdown(fly_robustness(duration_s=duration_s), adaptation_on_soak() if soak else None, suites))
     return path

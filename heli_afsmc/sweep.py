@@ -371,13 +371,18 @@ def sample_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index]).generate_state(1)[0]) & SEED_MAX
 
 
-def draw_sample(spec: SweepSpec, index: int) -> Sample:
-    """Sample ``index`` of ``spec``; the same whatever else is drawn, in whatever order."""
-    grid = [d for d in spec.dimensions if d.kind == "grid"]
+def grid_cell(spec: SweepSpec, index: int) -> dict[str, Any]:
+    """The grid dimensions' values of sample ``index`` (path -> value; empty without a grid)."""
     cell, values = index % spec.grid_cells, {}
-    for d in reversed(grid):  # the last grid dimension varies fastest
+    for d in reversed([d for d in spec.dimensions if d.kind == "grid"]):  # the last grid dimension varies fastest
         values[d.path] = deepcopy(d.values[cell % len(d.values)])
         cell //= len(d.values)
+    return values
+
+
+def draw_sample(spec: SweepSpec, index: int) -> Sample:
+    """Sample ``index`` of ``spec``; the same whatever else is drawn, in whatever order."""
+    values = grid_cell(spec, index)
     for d in spec.dimensions:
         if d.kind != "grid":
             values[d.path] = d.draw(np.random.default_rng([spec.seed, index, zlib.crc32(d.path.encode())]))

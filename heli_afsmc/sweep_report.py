@@ -20,6 +20,7 @@ Definitions (also written into the report):
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -145,6 +146,33 @@ def ranked_dimensions(rho: Mapping[str, Mapping[str, float]]) -> list[str]:
     return sorted(dims, key=lambda d: -dims[d])
 
 
+def _cell_text(values: Mapping[str, Any]) -> str:
+    return ", ".join(f"{path} = {json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) else v}" for path, v in values.items())
+
+
+def _grid_table(rows: Sequence[Mapping[str, Any]], spec, labels: Sequence[str]) -> list[str]:
+    """With grid dimensions: the success table again per grid cell (the rows of a cell are its
+    samples; cells do not share plants, the controllers within a cell do)."""
+    from heli_afsmc.sweep import grid_cell
+
+    if spec.grid_cells <= 1:
+        return []
+    cells: dict[str, list] = {}
+    for r in rows:
+        cells.setdefault(_cell_text(grid_cell(spec, r["sample"])), []).append(r)
+    out = ["", "## Per grid cell", "", "| cell | controller | flights | succeeded | success rate (Wilson 95 %) | diverged | "
+           "mae_after_15s_m median | p90 | max |", "|---|---|---|---|---|---|---|---|---|"]
+    for text, mine in cells.items():
+        summary = controller_summary(mine, labels)
+        for label in labels:
+            s = summary[label]
+            lo, hi = s["wilson"]
+            med, p90, mx = s["mae"]
+            out.append(f"| {text} | {label} | {s['n']} | {s['succeeded']} | {_pct(s['rate'])} [{_pct(lo)}, {_pct(hi)}] | "
+                       f"{s['diverged']} | {_g(med)} | {_g(p90)} | {_g(mx)} |")
+    return out
+
+
 def sweep_markdown(rows: Sequence[Mapping[str, Any]], spec, run=None) -> str:
     labels = [c.label for c in spec.controllers]
     summary = controller_summary(rows, labels)
@@ -170,6 +198,7 @@ def sweep_markdown(rows: Sequence[Mapping[str, Any]], spec, run=None) -> str:
         med, p90, mx = s["mae"]
         lines.append(f"| {label} | {s['n']} | {s['succeeded']} | {_pct(s['rate'])} [{_pct(lo)}, {_pct(hi)}] | {s['diverged']} | "
                      f"{s['errors']} | {_g(med)} | {_g(p90)} | {_g(mx)} |")
+    lines += _grid_table(rows, spec, labels)
     keys = chattering_keys(rows)
     if keys:
         group = keys[0].rsplit(".", 1)[0]

@@ -274,6 +274,22 @@ def test_grid_dimensions_cycle_through_their_product():
     assert cells[6:] == cells[:6]
 
 
+def test_the_report_breaks_a_grid_down_per_cell():
+    """config/sweeps/suites.yaml's shape: a grid over the sensor suites; the report's per-cell table
+    counts each cell's own samples (made-up rows: no flights)."""
+    from heli_afsmc.sweep_report import sweep_markdown
+
+    spec = sw.load_spec(ROOT / "config" / "sweeps" / "suites.yaml")
+    assert spec.grid_cells == 3 and spec.seed_keys == ("sensors.seed",)
+    rows = [{"sample": i, "controller": c.label, "status": "diverged" if (i % 3 == 2 and c.label == "pid") else "ok",
+             "success": not (i % 3 == 2 and c.label == "pid"), "mae_after_15s_m": 0.001 * (1 + i % 3)}
+            for i in range(spec.samples) for c in spec.controllers]
+    md = sweep_markdown(rows, spec)
+    per = spec.samples // 3
+    assert f'| sensors = {{"suite": "gps_ins"}} | pid | {per} | 0 |' in md
+    assert f'| sensors = {{"suite": "mocap"}} | afsmc | {per} | {per} |' in md and "| 0.001 |" in md
+
+
 def test_seed_keys_take_the_sample_seed():
     spec = sw.spec_from_dict(dict(SPEC, seed_keys=["initial_yaw"]))
     s = sw.draw_sample(spec, 1)

@@ -6,7 +6,8 @@ study on Dask), ``metrics BAG`` (metrics.json from a bag alone), ``plot BAG...``
 (Figs 6-9 from bags), ``export BAG`` (one CSV or Parquet table per topic), ``recover BAG``,
 ``study actuators|robustness|front`` (servo actuators; turbulence and noise; each controller over
 switching-gain scales and an ensemble of plants),
-``bounds`` (the model-mismatch bounds behind the switching gains), and the ros2-CLI jobs: ``up``
+``bounds`` (the model-mismatch bounds behind the switching gains), ``design`` (the sliding laws' loop
+gains from the actuators, as a parameter file), and the ros2-CLI jobs: ``up``
 (start the graph), ``param get|set|describe|list|dump|load``, ``graph``, ``bag info|echo|hz|play``.
 Run ``heli-afsmc COMMAND --help`` for each one's options.
 """
@@ -688,6 +689,108 @@ def bounds(args) -> dict:
     return result
 
 
+def _design_command(args) -> str:
+    """The command line that makes ``args``' file, as the file's header states it."""
+    parts = ["heli-afsmc design"]
+    for flag, value in (("--scenario", args.scenario), ("--params", args.params), ("--controller", args.controller)):
+        if value is not None:
+            parts.append(f"{flag} {value}")
+    if args.no_compensation:
+        parts.append("--no-compensation")
+    if args.compensation_keys:
+        parts.append("--compensation-keys")
+    if args.switching != "configured":
+        parts.append(f"--switching {args.switching}")
+        if args.duration is not None:
+            parts.append(f"--duration {args.duration:g}")
+        if args.rounds != DESIGN_ROUNDS:
+            parts.append(f"--rounds {args.rounds}")
+    return " ".join(parts + [f"--out {args.out}"])
+
+
+DESIGN_ROUNDS = 12
+"""``design --switching bound``'s default number of rounds of the bound procedure (bounds.design's)."""
+
+
+def design_cmd(args) -> dict:
+    """Design the sliding laws' loop gains from the scenario's actuators and write them as a parameter file.
+
+    The design is :mod:`heli_afsmc.analysis.loop_design` (no flights); ``--switching bound`` then
+    flies the bound procedure (:func:`heli_afsmc.analysis.bounds.design`) at the designed gains for
+    the switching gains, and designs again with them."""
+    from heli_afsmc.analysis.loop_design import (
+        SLIDING_LAWS,
+        DesignError,
+        compensation_keys_exist,
+        controller_values,
+        design_loops,
+        design_table,
+        parameter_file,
+    )
+
+    if args.controller is not None and args.controller not in SLIDING_LAWS:
+        raise CliError(f"design: {args.controller} has no sliding loop; the design sets {', '.join(SLIDING_LAWS)}")
+    if args.switching == "bound":
+        _after_the_transient(args, "design --switching bound")
+    elif args.duration is not None or args.rounds != DESIGN_ROUNDS:
+        raise CliError("--duration and --rounds apply to --switching bound (the configured design flies nothing)")
+    config, scenario = _load(args)
+    written = (args.controller,) if args.controller else SLIDING_LAWS
+    compensation = not args.no_compensation
+    if compensation and scenario.actuators.profile != "ideal" and not args.compensation_keys and not compensation_keys_exist():
+        print("heli-afsmc: design: this tree's nodes declare no compensation.delay_s / lead.* parameters "
+              "(loop_design.COMPENSATION_KEYS): designed without compensation (--compensation-keys writes them anyway)", file=sys.stderr)
+        compensation = False
+    with _as_cli_error(DesignError):
+        d = design_loops(scenario.actuators, scenario.rates, config, compensation)
+    if args.switching == "bound":
+        d = _bound_switching(args, scenario, config, d, written, controller_values)
+    print(f"{scenario.actuators.profile} actuators, compensation {'on' if compensation else 'off'}, control {scenario.rates.control_hz} Hz; "
+          f"every loop of {', '.join(d.laws)}: stable, phase margin >= 45 deg, gain margin >= 2 at every operating point")
+    print(design_table(d))
+    out = Path(args.out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(parameter_file(d, _design_command(args), written))
+        tmp.replace(out)
+    except OSError as exc:
+        raise CliError(f"cannot write {out}: {exc.strerror or exc}") from exc
+    print(f"wrote {out}")
+    return {"out": str(out), "separation": d.separation}
+
+
+def _bound_switching(args, scenario, config, d, written, controller_values):
+    """The bound procedure's switching gains for the laws ``written``, flown at the gains of ``d``;
+    then the design again with them (the boundary layers follow the new etas, rule 3)."""
+    from heli_afsmc.analysis.bounds import design, design_corners
+    from heli_afsmc.analysis.loop_design import DesignError, design_loops
+    from heli_controller_node.config import ControllerConfig
+    from heli_inverter_node.config import load_limits
+
+    values = {k: v for k, v in controller_values(d).items() if not k.startswith("compensation.")}
+    with _as_cli_error(ValueError):
+        cfg = ControllerConfig.from_file(args.params, overrides=values)
+        limits = load_limits(args.params)
+    corners = design_corners(cfg.design_uncertainty)
+    say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
+    etas, rules = {}, {}
+    for law in written:
+        rounds = design(scenario, cfg, law, corners, max_rounds=args.rounds, limits=limits, progress=say)
+        b = rounds[-1]
+        lost = [c.name for c in b.corners if c.status != "complete"]
+        if lost:
+            raise CliError(f"design --switching bound: {law}'s flights did not complete on {len(lost)} of {len(b.corners)} plants "
+                           f"({', '.join(lost)}) at the designed gains: no bound; keep --switching configured")
+        held = bool(b.passed.all())
+        etas[law] = b.eta.tolist()
+        rules[law] = (f"the bound procedure's ({len(rounds)} rounds over the +-{cfg.design_uncertainty:g} class, "
+                      f"{scenario.duration_s:g} s flights at these gains): eta >= bound + D "
+                      + ("on every channel" if held else "NOT on " + ", ".join(ch for ch, ok in zip("x y z phi theta psi".split(), b.passed) if not ok)))
+    with _as_cli_error(DesignError):
+        return design_loops(scenario.actuators, scenario.rates, config, d.model.compensation, etas=etas, eta_rule=rules)
+
+
 def up_cmd(args) -> int:
     """Start the whole graph as processes (a launch file), logs prefixed by node name, until the flight ends or Ctrl-C."""
     from heli_afsmc.engines.graph import paced_fifo_priority
@@ -1009,6 +1112,21 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", default=None, help="front, actuators: an existing Dask scheduler, tcp://HOST:PORT (default: an embedded LocalCluster)")
     where.add_argument("--workers", type=_positive_int, default=None, help="front, actuators: LocalCluster worker processes (default: one per core)")
     p.set_defaults(func=study_cmd)
+
+    p = sub.add_parser("design", help="the sliding laws' loop gains from the scenario's actuators (margins, separation) as a parameter file")
+    p.add_argument("--controller", choices=laws, default=None,
+                   help="write only this law's section (default: every sliding law; the shared gains keep every law's margins)")
+    p.add_argument("--out", type=_path, required=True, help="the parameter file to write (ROS params YAML)")
+    p.add_argument("--no-compensation", action="store_true",
+                   help="design for the actuators as they are (default: with the delay predictor and the inverter's lead, where the nodes have them)")
+    p.add_argument("--compensation-keys", action="store_true",
+                   help="design with compensation and write its keys even where this tree's nodes do not declare them")
+    p.add_argument("--switching", choices=("configured", "bound"), default="configured",
+                   help="switching gains: the --params file's (default) or the bound procedure's, flown at the designed gains (slow)")
+    p.add_argument("--rounds", type=_positive_int, default=DESIGN_ROUNDS, help="--switching bound: at most this many rounds of the bound procedure")
+    p.add_argument("--verbose", action="store_true", help="--switching bound: print each flight's bound to stderr")
+    common(p)
+    p.set_defaults(func=design_cmd)
 
     p = sub.add_parser("bounds", help="check each switching gain against its mismatch bound over the design class")
     p.add_argument("--json", type=_path, default=None, help="write bound, D, eta, margin and pass per controller and channel here")

@@ -16,7 +16,7 @@ What a scale does (:func:`scaled_overrides`), for controller ``c`` of the parame
 
 * sign laws (``c.boundary_layer`` 0): every eta of ``c`` (position and attitude) times s;
 * smooth laws (``c.boundary_layer`` > 0, e.g. ``config/servo.yaml``): every eta and the boundary
-  layer times s. config/servo.yaml's rule 2 sets the layer in proportion to eta (phi = max eta /
+  layer times s. config/servo.yaml's rule 3 sets the layer in proportion to eta (phi = max eta /
   k), so the scaled layer is what that rule gives for the scaled etas: the linear gain eta / phi
   inside the layer stays as it is and s scales what the law applies once outside it.
 

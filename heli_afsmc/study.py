@@ -589,37 +589,3 @@ def _fig11(scenario: Scenario | None, entries: list[Entry], out: Path) -> Path |
                           "Fig. 11 - control efforts on the servo profile (smooth laws; PID: no switching term), nominal plant: "
                           "commanded Ua (range shaded, ticks in the zoom) and applied Ua (line)", out / "fig11_control_servo.png",
                           applied=True)
-
-
-def _sig2(x: float) -> float:
-    return float(f"{x:.2g}")
-
-
-SERVO_SLIDING_LAWS = ("smc", "afsmc", "ismc")
-"""The built-in laws with switching gains: config/servo.yaml gives each one boundary layer (its rule 2)."""
-
-
-def servo_law_parameters(actuators: Actuators, config: ControllerConfig) -> dict[str, object]:
-    """The smooth laws' parameters for ``actuators`` by the rules of ``config/servo.yaml`` (each
-    rounded to 2 significant digits, in this order), from ``config``'s position gains and SMC etas.
-
-    1. ``tau_sum`` = delay + servo tau + flapping tau on roll and pitch, delay + tail servo tau on
-       yaw; attitude ``c = k = 1 / (4 tau_sum)``.
-    2. Boundary layer ``phi = max over channels of eta_SMC / k`` (Slotine's balance), one for
-       every law of :data:`SERVO_SLIDING_LAWS` (ISMC's as SMC's).
-    3. Adaptation gain ``1/rho = k^2 / 4`` (position: the smallest position k; attitude: the smallest attitude k).
-    4. AFSMC's windup guard on.
-    5. ISMC's attitude integral weights by the parameter file's rule ``c_i = c^2 / 4`` on the new
-       attitude ``c`` (its position ``c``, and so ``c_i_position``, stay the parameter file's).
-    """
-    a = actuators
-    tau_cyclic = a.delay_s + max(a.tau_s[2], a.tau_s[3]) + a.flapping_tau_s
-    tau_yaw = a.delay_s + a.tau_s[1]
-    lam = [_sig2(1.0 / (4.0 * tau_cyclic))] * 2 + [_sig2(1.0 / (4.0 * tau_yaw))]
-    k_all = np.concatenate([config.k_position, lam])
-    eta_all = np.concatenate([config.smc.eta_position, config.smc.eta_attitude])
-    phi = _sig2(float(np.max(eta_all / k_all)))
-    return ({"shared.c_attitude": lam, "shared.k_attitude": lam} | {f"{law}.boundary_layer": phi for law in SERVO_SLIDING_LAWS}
-            | {"afsmc.gain_position": _sig2(float(np.min(config.k_position)) ** 2 / 4.0),
-               "afsmc.gain_attitude": _sig2(min(lam) ** 2 / 4.0), "afsmc.freeze_outside_domain": True,
-               "ismc.c_i_attitude": [_sig2(c * c / 4.0) for c in lam]})

@@ -6,8 +6,11 @@ the actuator cannot remove, until the flight diverges. The flights use a smooth 
 paper's adaptation gains (boundary layer 0.5, attitude c = k = [8, 8, 5]; issue 12's experiment) on a
 50 ms servo lag with a 10 rad/s rate limit on every actuator. Measured beyond what is tested: with
 5 rad/s limits the guard does not save this law (the attitude adaptation destabilises the loop
-inside the fuzzy domain too); the config/servo.yaml law flies it (AFSMC 65 mm after 15 s in a
-60 s flight).
+inside the fuzzy domain too); config/servo.yaml's earlier hand rules (attitude c = k = 1 / (4 tau_sum))
+flew it (AFSMC 57 mm after 15 s in a 60 s flight), and the file `heli-afsmc design` writes for the
+servo profile does not (65 m after 15 s: its x, y loops, kept to a third of that profile's attitude
+crossover, leave the 0.59 m/s^2 lateral force of the hover trim that the nominal model omits to a
+static error of about 110 m, 0.59 of the 188 m the design reports for D = 1 m/s^2).
 """
 
 import math

@@ -23,12 +23,11 @@ from heli_afsmc.study import (
     afsmc_over_smc,
     ensemble_row,
     lag_actuators,
-    servo_law_parameters,
     study_cases,
     study_entries,
     study_specs,
 )
-from heli_common.paramspec import DEFAULT_PARAMS_FILE, load_node_parameters
+from heli_common.paramspec import DEFAULT_PARAMS_FILE
 from heli_common.scenario import SERVO_DEFAULTS, Scenario
 from heli_controller_node import law_names
 from heli_controller_node.config import ControllerConfig, SwitchingGains
@@ -42,22 +41,20 @@ def entries(files=FILES):
     return study_entries(files, {k: ControllerConfig.from_file(v) for k, v in files.items()})
 
 
-def test_servo_yaml_is_what_its_rules_give():
-    """config/servo.yaml's comments state rules; the file holds exactly what they compute."""
-    want = servo_law_parameters(SERVO_DEFAULTS, ControllerConfig.from_file())
-    have = load_node_parameters("heli_controller_node", SERVO_PARAMS_FILE)
-    assert have == want
-
-
-def test_servo_yaml_gives_every_sliding_law_the_layer_and_keeps_todays_etas():
+def test_servo_yaml_gives_every_sliding_law_its_layer_and_keeps_todays_etas():
     base, servo = ControllerConfig.from_file(), ControllerConfig.from_file(SERVO_PARAMS_FILE)
-    assert servo.smc.boundary_layer == servo.afsmc.boundary_layer == servo.ismc.boundary_layer > 0.0
+    k = np.concatenate([servo.k_position, servo.k_attitude])
+    for law in ("smc", "afsmc", "ismc"):
+        g = getattr(servo, law)
+        # Slotine's balance (config/servo.yaml's rule 3): eta / phi <= k on every channel, met with equality on one
+        ratio = np.concatenate([g.eta_position, g.eta_attitude]) / g.boundary_layer / k
+        assert g.boundary_layer > 0.0 and ratio.max() <= 1.0 and ratio.max() > 0.9
     for law in ("smc", "afsmc", "ismc"):
         np.testing.assert_array_equal(getattr(servo, law).eta_position, getattr(base, law).eta_position)
         np.testing.assert_array_equal(getattr(servo, law).eta_attitude, getattr(base, law).eta_attitude)
-    # ISMC's integral keeps its rule c_i = c^2 / 4 on the servo attitude c (to the file's 2 significant digits)
-    np.testing.assert_allclose(servo.ismc.c_i_attitude, servo.c_attitude ** 2 / 4.0, rtol=0.02)
-    np.testing.assert_array_equal(servo.ismc.c_i_position, base.ismc.c_i_position)
+    # ISMC's integral keeps its rule c_i = c^2 / 4 on the designed c (tests/test_design.py checks the file is the design's)
+    np.testing.assert_allclose(servo.ismc.c_i_attitude, servo.c_attitude ** 2 / 4.0, rtol=1e-9)
+    np.testing.assert_allclose(servo.ismc.c_i_position, servo.c_position ** 2 / 4.0, rtol=1e-9)
     # the file sets nothing the PID flies with (its packed parameters are the same): it has no smooth variant
     from heli_controller_node.registry import make_controller
 

@@ -313,6 +313,8 @@ SECTIONS: dict[str, Section] = {
     "saturation": Section(comparison_part("Saturation", 3), ("comparison.md",), DEMO, "make demo"),
     "robustness": Section(file_part("robustness.md", "The paper's flight"), ("robustness.md",),
                           "heli-afsmc study robustness --out out/paper (make demo)", "make demo"),
+    "suites": Section(file_part("robustness.md", "Sensor suites"), ("robustness.md",),
+                      "heli-afsmc study robustness --out out/paper (make demo)", "make demo"),
     "sweep": Section(sweep_summary, ("sweep.md",), "heli-afsmc sweep config/sweeps/robustness.yaml --out out/sweep (make sweep)", "make sweep"),
     "speed": Section(speed_table, ("bench.json",), "python -m benchmarks.bench (make bench)", "make bench"),
     "study-front": Section(study_front, ("front.md",), "heli-afsmc study front --out out/study (make study)", "make study"),

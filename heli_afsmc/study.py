@@ -46,7 +46,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -65,9 +65,12 @@ PROFILE_CASES = ("servo", "ardupilot_sitl", "digital_servo")
 """The whole-profile cases, each flown on :data:`heli_common.scenario.PROFILE_DEFAULTS`'s entry."""
 CASES = ("ideal",) + tuple(f"lag_{ms}" for ms in LAGS_MS) + PROFILE_CASES
 """Every case, in the order of the tables and the figure."""
-LAWS = ("sign", "smooth", "single")
-"""A row's law: the sign(S) law of the parameter file, the smooth law of the smooth file, or the one
-law of a row that has no smooth variant (:func:`study_entries`)."""
+LAWS = ("sign", "smooth", "compensated", "single")
+"""A row's law: the sign(S) law of the parameter file, the smooth law of the smooth file, the law
+``heli-afsmc design`` gives each case's actuators with the actuator compensation on, or the one law
+of a row that has no smooth variant (:func:`study_entries`)."""
+COMPENSATED_DIR = "compensated"
+"""Where the study writes each case's compensated parameter file (``OUT/compensated/CASE.yaml``)."""
 DEFAULT_PLANTS = 8
 """Plants per row in ``make demo`` (at least 8: the actuator issue's floor for an ensemble row)."""
 ROWS_PARQUET = "actuators.parquet"
@@ -97,27 +100,36 @@ def study_cases(base: Scenario, names: Sequence[str] = CASES) -> list[tuple[str,
 
 @dataclass(frozen=True)
 class Entry:
-    """A row of the study: law ``controller`` flying its ``law`` (:data:`LAWS`) with parameter file ``params``."""
+    """A row of the study: law ``controller`` flying its ``law`` (:data:`LAWS`) with parameter file
+    ``params``, or in each case the file ``per_case`` names for it (the compensated rows)."""
 
     controller: str
     law: str
     params: Path
     note: str = ""  # a single row: why it has no smooth variant
+    per_case: tuple[tuple[str, str], ...] = ()
 
     @property
     def label(self) -> str:
         """The row's label in the sweeps' rows (their ``controller`` column)."""
         return f"{self.controller}:{self.law}"
 
+    def params_for(self, case: str) -> Path:
+        """The parameter file this row flies in ``case``."""
+        return Path(dict(self.per_case).get(case, self.params))
+
     def to_dict(self) -> dict:
-        return {"controller": self.controller, "law": self.law, "params": str(self.params), "note": self.note}
+        out = {"controller": self.controller, "law": self.law, "params": str(self.params), "note": self.note}
+        return out | ({"params_by_case": dict(self.per_case)} if self.per_case else {})
 
 
-def study_entries(files: dict[str, Path], configs: dict[str, ControllerConfig]) -> list[Entry]:
+def study_entries(files: dict[str, Path], configs: dict[str, ControllerConfig], compensated: dict[str, Path] | None = None) -> list[Entry]:
     """The rows, in registry order: a law whose section has switching gains in both files and a
     boundary layer in the smooth one flies both (``sign`` on ``files["sign"]``, ``smooth`` on
     ``files["smooth"]``); any other flies once (``single``, on ``files["sign"]``): the smooth
-    file's rules change nothing such a law has (module doc)."""
+    file's rules change nothing such a law has (module doc). With ``compensated`` (case -> the
+    file :func:`write_compensated_files` wrote for it) every law also flies a ``compensated`` row:
+    the compensation is in front of and behind any law, so every law has one."""
     out = []
     for name, section in configs["sign"].sections.items():
         smooth = configs["smooth"].sections.get(name)
@@ -126,7 +138,27 @@ def study_entries(files: dict[str, Path], configs: dict[str, ControllerConfig]) 
         else:
             why = "no switching term" if not isinstance(section, SwitchingGains) else f"no boundary layer in {files['smooth'].name}"
             out.append(Entry(name, "single", files["sign"], f"{why}: one row, flown on {files['sign'].name}"))
+        if compensated:
+            out.append(Entry(name, "compensated", next(iter(compensated.values())),
+                             per_case=tuple((case, str(path)) for case, path in compensated.items())))
     return out
+
+
+def write_compensated_files(out: Path, cases: list[tuple[str, Scenario]], base_file: Path) -> dict[str, Path]:
+    """Per case, ``out/CASE.yaml``: what ``heli-afsmc design --scenario <the case> --params
+    base_file --out ...`` writes (the loop gains for the case's actuators with the compensation
+    on, the switching gains kept from ``base_file``; :mod:`heli_afsmc.analysis.loop_design`)."""
+    from heli_afsmc.analysis.loop_design import design_loops, parameter_file
+
+    out.mkdir(parents=True, exist_ok=True)
+    base = ControllerConfig.from_file(base_file)
+    files = {}
+    for case, sc in cases:
+        design = design_loops(sc.actuators, sc.rates, base, compensation=True)
+        path = out / f"{case}.yaml"
+        path.write_text(parameter_file(design, f"heli-afsmc study actuators, case {case} (heli_afsmc/study.py write_compensated_files)"))
+        files[case] = path
+    return files
 
 
 def case_floors(cases: list[tuple[str, Scenario]]) -> dict[str, float]:
@@ -136,35 +168,51 @@ def case_floors(cases: list[tuple[str, Scenario]]) -> dict[str, float]:
 
 # -- the sweeps ------------------------------------------------------------------------------------
 
-def _controllers(entries: list[Entry]) -> list[dict]:
-    return [{"name": e.controller, "label": e.label, "params": str(Path(e.params).resolve())} for e in entries]
+def _controllers(entries: list[Entry], case: str) -> list[dict]:
+    return [{"name": e.controller, "label": e.label, "params": str(e.params_for(case).resolve())} for e in entries]
 
 
-def study_specs(cases: list[tuple[str, Scenario]], entries: list[Entry], plants: int, seed: int | None = None):
-    """The sweep SPECs of the study: ``{case: its ensemble}`` (:func:`heli_afsmc.front.ensemble_spec`)
-    and the nominal one (Table 2's plant from the case scenario's own start, a grid over the cases:
-    sample i flies case i)."""
+@dataclass(frozen=True)
+class StudySpecs:
+    """The sweep SPECs of the study, each keyed by case: ``ensembles`` (the plants of the class),
+    ``nominal`` (Table 2's plant from the case scenario's own start, one sample) and ``references``
+    (per actuator profile, its compensated rows flown on ideal actuators over the same plants: the
+    ideal-actuator figure of the same law)."""
+
+    ensembles: dict
+    nominal: dict
+    references: dict
+
+
+def study_specs(cases: list[tuple[str, Scenario]], entries: list[Entry], plants: int, seed: int | None = None) -> StudySpecs:
+    """The study's sweeps (:class:`StudySpecs`; :func:`heli_afsmc.front.ensemble_spec` for the ensembles)."""
     from heli_afsmc.front import ensemble_spec
     from heli_afsmc.sweep import spec_from_dict
 
-    controllers = _controllers(entries)
-    ensembles = {case: ensemble_spec(sc.to_dict(), controllers, plants, seed, f"study actuators, {case}") for case, sc in cases}
-    base = cases[0][1].to_dict()
-    base.pop("actuators")
-    nominal = spec_from_dict({"samples": len(cases), "scenario": base, "controllers": controllers,
-                              "dimensions": {"actuators": {"grid": [sc.actuators.to_dict() for _, sc in cases]}}},
-                             source="study actuators, the nominal plant")
-    return ensembles, nominal
+    ensembles = {case: ensemble_spec(sc.to_dict(), _controllers(entries, case), plants, seed, f"study actuators, {case}")
+                 for case, sc in cases}
+    nominal = {case: spec_from_dict({"samples": 1, "scenario": sc.to_dict(), "controllers": _controllers(entries, case)},
+                                    source=f"study actuators, {case}, the nominal plant") for case, sc in cases}
+    ideal = replace(cases[0][1], actuators=Actuators()).to_dict()
+    compensated = [e for e in entries if e.law == "compensated"]
+    references = {case: ensemble_spec(ideal, _controllers(compensated, case), plants, seed, f"study actuators, {case}'s laws on ideal actuators")
+                  for case, _ in cases if case in PROFILE_CASES and compensated}
+    return StudySpecs(ensembles, nominal, references)
 
 
 @dataclass
 class StudyFlights:
-    """The rows of every sweep of the study: ``ensembles[case]`` and ``nominal`` (the sweeps' rows, sorted)."""
+    """The rows of every sweep of the study by case: ``ensembles``, ``nominal`` and ``references``
+    (:class:`StudySpecs`; the sweeps' rows, sorted)."""
 
     ensembles: dict[str, list[dict]]
-    nominal: list[dict]
+    nominal: dict[str, list[dict]]
     wall_s: float
     workers: int
+    references: dict[str, list[dict]] = field(default_factory=dict)
+
+    def count(self) -> int:
+        return sum(len(rows) for group in (self.ensembles, self.nominal, self.references) for rows in group.values())
 
 
 def fly_study(out: Path, cases: list[tuple[str, Scenario]], entries: list[Entry], plants: int, seed: int | None = None,
@@ -172,20 +220,23 @@ def fly_study(out: Path, cases: list[tuple[str, Scenario]], entries: list[Entry]
     """Fly the nominal sweep and one ensemble sweep per case on one Dask cluster; journals in ``out/JOURNAL_DIR``."""
     from heli_afsmc.sweep import dask_client, draw_samples, run_sweep
 
-    ensembles, nominal = study_specs(cases, entries, plants, seed)
-    for spec in (nominal, *ensembles.values()):
-        draw_samples(spec)  # every scenario is valid before a cluster starts
+    specs = study_specs(cases, entries, plants, seed)
+    for group in (specs.nominal, specs.ensembles, specs.references):
+        for spec in group.values():
+            draw_samples(spec)  # every scenario is valid before a cluster starts
     start = time.perf_counter()
     with dask_client(scheduler, workers) as client:
-        nominal_rows = run_sweep(nominal, out / JOURNAL_DIR / NOMINAL, client).rows
+        nominal_rows = {case: run_sweep(spec, out / JOURNAL_DIR / NOMINAL / case, client).rows for case, spec in specs.nominal.items()}
         rows = {}
-        for case, spec in ensembles.items():
+        for case, spec in specs.ensembles.items():
             run = run_sweep(spec, out / JOURNAL_DIR / case, client)
             rows[case] = run.rows
             if progress:
                 progress(f"study actuators: {case:14s} {len(run.rows)} flights, {run.wall_s:.1f} s on {run.workers} worker(s)")
+        references = {case: run_sweep(spec, out / JOURNAL_DIR / f"{case}_laws_on_ideal", client).rows
+                      for case, spec in specs.references.items()}
         n = len(client.scheduler_info()["workers"])
-    return StudyFlights(rows, nominal_rows, time.perf_counter() - start, n)
+    return StudyFlights(rows, nominal_rows, time.perf_counter() - start, n, references)
 
 
 # -- the summary -----------------------------------------------------------------------------------
@@ -238,7 +289,7 @@ def afsmc_over_smc(rows: list[dict], idx: np.ndarray) -> list[dict]:
 
     by = {(r["controller"], r["law"], r["case"]): r for r in rows}
     out = []
-    for law in ("sign", "smooth"):
+    for law in ("sign", "smooth", "compensated"):
         for case in dict.fromkeys(r["case"] for r in rows):
             a, b = by.get(("afsmc", law, case)), by.get(("smc", law, case))
             if a is None or b is None:
@@ -256,12 +307,15 @@ def summarize(cases: list[tuple[str, Scenario]], entries: list[Entry], flights: 
 
     plants = len(next(iter(flights.ensembles.values()))) // len(entries)
     idx = resamples(plants, np.random.default_rng(BOOTSTRAP_SEED), BOOTSTRAP)
-    rows, nominal = [], []
-    for i, (case, _sc) in enumerate(cases):
+    rows, nominal, references = [], [], []
+    for case, _sc in cases:
         for e in entries:
             mine = sorted((r for r in flights.ensembles[case] if r["controller"] == e.label), key=lambda r: r["sample"])
             rows.append(ensemble_row(case, e, mine, idx))
-            nominal.append(nominal_flight(case, e, next(r for r in flights.nominal if r["controller"] == e.label and r["sample"] == i)))
+            nominal.append(nominal_flight(case, e, next(r for r in flights.nominal[case] if r["controller"] == e.label)))
+            if case in flights.references and e.law == "compensated":
+                mine = sorted((r for r in flights.references[case] if r["controller"] == e.label), key=lambda r: r["sample"])
+                references.append(ensemble_row(case, e, mine, idx))
     duration = cases[0][1].duration_s
     return {"params": {law: str(p) for law, p in files.items()}, "duration_s": duration, "lags_ms": list(LAGS_MS),
             "cases": [c for c, _ in cases], "servo_profile": SERVO_DEFAULTS.to_dict(),
@@ -269,9 +323,10 @@ def summarize(cases: list[tuple[str, Scenario]], entries: list[Entry], flights: 
             "floor_mae_after_15s_m": floors, "entries": [e.to_dict() for e in entries],
             "ensemble": {"plants": plants, "seed": seed, "class": str(ENSEMBLE_SPEC.relative_to(ENSEMBLE_SPEC.parents[2])),
                          "bootstrap": BOOTSTRAP, "bootstrap_seed": BOOTSTRAP_SEED, "confidence": CONFIDENCE,
-                         "divergence_m": DIVERGENCE_M, "flights": sum(len(v) for v in flights.ensembles.values()) + len(flights.nominal),
+                         "divergence_m": DIVERGENCE_M, "flights": flights.count(),
                          "wall_s": round(flights.wall_s, 1), "workers": flights.workers},
-            "rows": rows, "flights": nominal, "afsmc_over_smc": afsmc_over_smc(rows, idx)}
+            "rows": rows, "flights": nominal, "afsmc_over_smc": afsmc_over_smc(rows, idx),
+            "ideal_references": references}
 
 
 def run_actuator_study(out: Path, sign_params: Path | None = None, smooth_params: Path | None = None,
@@ -288,8 +343,8 @@ def run_actuator_study(out: Path, sign_params: Path | None = None, smooth_params
     out.mkdir(parents=True, exist_ok=True)
     files = {"sign": Path(sign_params) if sign_params else DEFAULT_PARAMS_FILE, "smooth": Path(smooth_params) if smooth_params else SERVO_PARAMS_FILE}
     configs = {law: ControllerConfig.from_file(path) for law, path in files.items()}
-    entries = study_entries(files, configs)
     flown = study_cases(Scenario(rates=configs["sign"].rates).with_duration(duration_s), cases)
+    entries = study_entries(files, configs, write_compensated_files(out / COMPENSATED_DIR, flown, files["sign"]))
     floors = case_floors(flown)
     if progress:
         for case, _ in flown:
@@ -300,7 +355,8 @@ def run_actuator_study(out: Path, sign_params: Path | None = None, smooth_params
     import pyarrow.parquet as pq
 
     table = [r | {"case": case, "ensemble": True} for case, rs in flights.ensembles.items() for r in rs]
-    table += [r | {"case": flown[r["sample"]][0], "ensemble": False} for r in flights.nominal]
+    table += [r | {"case": case, "ensemble": False} for case, rs in flights.nominal.items() for r in rs]
+    table += [r | {"case": f"{case}_laws_on_ideal", "ensemble": True} for case, rs in flights.references.items() for r in rs]
     pq.write_table(rows_table(table), out / ROWS_PARQUET)
     (out / "actuators.json").write_text(json.dumps(summary, indent=2) + "\n")
     if progress:
@@ -328,6 +384,8 @@ def law_text(entry: dict, summary: dict) -> str:
     """How the tables name a row's law: ``sign(S), heli_afsmc.yaml``, ``smooth, servo.yaml``, or a single row's note."""
     if entry["law"] == "single":
         return entry["note"]
+    if entry["law"] == "compensated":
+        return f"compensated, heli-afsmc design per case ({COMPENSATED_DIR}/CASE.yaml)"
     return ("sign(S), " if entry["law"] == "sign" else "smooth, ") + Path(entry["params"]).name
 
 
@@ -385,8 +443,11 @@ def study_markdown(summary: dict) -> str:
              "pitch rates; the servo case is the legacy `servo` profile (50 ms delay, 20 ms lag, rate limits and ranges, "
              "flapping), the ardupilot_sitl and digital_servo cases the profiles named by their source (heli_common/scenario.py). "
              "Sign laws use the parameter file's gains (the paper gives none: the file states the rule of each); the smooth laws "
-             "config/servo.yaml (its rules are in the file); the sliding laws share every gain except their own (eta, AFSMC's "
-             "adaptation, ISMC's integral). Inside the boundary layer (|S| < phi) a smooth law is linear: eta sat(S / phi) = "
+             "config/servo.yaml (its rules are in the file); the compensated rows, for every law, the file `heli-afsmc design` "
+             "writes for each case's actuators with the actuator compensation on (the controller's predictor over the delay and "
+             "the rotor's rate damping, the inverter's lead through the servo and flapping lags; OUT/compensated/CASE.yaml); "
+             "the sliding laws share every gain except their own (eta, AFSMC's adaptation, ISMC's integral). "
+             "Inside the boundary layer (|S| < phi) a smooth law is linear: eta sat(S / phi) = "
              "(eta / phi) S, a proportional gain beside k, so there the smooth laws are linear sliding-surface controllers with "
              "no switching, and AFSMC's eta acts like SMC's. A law with no switching term (PID) has no smooth variant: it is one "
              "row, flown on the parameter file.", "",
@@ -451,7 +512,7 @@ def findings(summary: dict) -> list[str]:
     n = summary["ensemble"]["plants"]
     out = [f"Plants held (of {n}; a plant is lost when its flight diverges, 50 m criterion) per row:"]
     out = [out[0] + " " + " ".join(_held_sentence(summary, e) for e in summary["entries"])]
-    for law in ("sign", "smooth"):
+    for law in ("sign", "smooth", "compensated"):
         comps = [c for c in summary["afsmc_over_smc"] if c["law"] == law]
         if comps:
             parts = [f"{case_name(c['case'])}: " + _ratio_words(c, _find(summary, "afsmc", law, c["case"], "rows"),
@@ -492,12 +553,48 @@ def _targets(summary: dict) -> list[str]:
         ratio = _max_ratio(a["u_hf_rms"], s["u_hf_rms"])
         out.append("Target, smooth AFSMC's > 5 Hz RMS of U below 2 % of sign-SMC's on every channel (ideal actuators, nominal plant): "
                    + ("n/a" if ratio is None else f"largest ratio {100 * ratio:.2g} %" + (": met." if ratio < 0.02 else ": not met.")))
+    out += _compensated_targets(summary)
+    return out
+
+
+COMPENSATED_MAE_M = 0.040
+"""Target: compensated AFSMC's median MAE after 15 s on each realistic profile (issue 24)."""
+COMPENSATED_OVER_IDEAL = 1.5
+"""Target: that median over the same law's on ideal actuators, at most."""
+COMPENSATED_HF = 0.01
+"""Target: compensated AFSMC's > 5 Hz RMS of U over sign-SMC's on ideal actuators, every channel, below."""
+
+
+def _compensated_targets(summary: dict) -> list[str]:
+    """Per actuator profile: the compensated AFSMC row against the targets, with what misses and by how much."""
+    out = []
+    ref_smc = _find(summary, "smc", "sign", "ideal")
+    for case in (c for c in summary["cases"] if c in PROFILE_CASES):
+        r = _find(summary, "afsmc", "compensated", case, "rows")
+        if r is None:
+            continue
+        ideal = next((x for x in summary.get("ideal_references", []) if x["controller"] == "afsmc" and x["case"] == case), None)
+        m, mi = r["mae_after_15s_m"], None if ideal is None else ideal["mae_after_15s_m"]
+        parts = [f"held {r['held']}/{r['plants']}" + ("" if r["held"] == r["plants"] else " (target: no divergence, not met)")]
+        if m is not None:
+            parts.append(f"median {1000 * m[0]:.1f} mm (target <= {1000 * COMPENSATED_MAE_M:.0f} mm: {'met' if m[0] <= COMPENSATED_MAE_M else 'not met'})")
+        if m is not None and mi is not None:
+            ratio = m[0] / mi[0]
+            parts.append(f"{ratio:.2f}x the same law on ideal actuators ({1000 * mi[0]:.1f} mm; target <= {COMPENSATED_OVER_IDEAL:g}x: "
+                         f"{'met' if ratio <= COMPENSATED_OVER_IDEAL else 'not met'})")
+        f = _find(summary, "afsmc", "compensated", case)
+        ratio = None if f is None or ref_smc is None else _max_ratio(f["u_hf_rms"], ref_smc["u_hf_rms"])
+        parts.append("> 5 Hz RMS of U " + ("n/a (nominal plant diverged)" if ratio is None else
+                                           f"at most {100 * ratio:.2g} % of sign-SMC's on ideal actuators (target < {100 * COMPENSATED_HF:g} %: "
+                                           f"{'met' if ratio < COMPENSATED_HF else 'not met'})"))
+        out.append(f"Target, compensated AFSMC on the {case} profile (heli-afsmc design, floor {1000 * summary['floor_mae_after_15s_m'][case]:.1f} mm): "
+                   + "; ".join(parts) + ".")
     return out
 
 
 # -- figures ---------------------------------------------------------------------------------------
 
-FIG10_LAW_STYLE = {"sign": ("--", "o"), "smooth": ("-", "s"), "single": ("-.", "^")}
+FIG10_LAW_STYLE = {"sign": ("--", "o"), "smooth": ("-", "s"), "compensated": ((0, (5, 1, 1, 1)), "D"), "single": ("-.", "^")}
 """Fig. 10's line style and marker of each law (the colour is the controller's, :mod:`heli_afsmc.palette`)."""
 
 

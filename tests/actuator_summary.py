@@ -31,5 +31,5 @@ def synthetic_summary(diverged: Callable[[str, str, str], bool], cases=CASES, pl
                 **{f"chattering.hf_rms_u.{k}": 1.0 if e.law == "sign" else 1e-4 for k in U_CHANNELS}}
 
     ensembles = {case: [row(e, case, p) for p in range(plants) for e in entries] for case, _ in flown}
-    nominal = [row(e, case, i) for i, (case, _) in enumerate(flown) for e in entries]
+    nominal = {case: [row(e, case, 0) for e in entries] for case, _ in flown}
     return summarize(flown, entries, StudyFlights(ensembles, nominal, 1.0, 1), files, dict.fromkeys(cases, 0.001), 7)

@@ -23,6 +23,7 @@ from heli_afsmc.analysis.loop_design import (
     LoopModel,
     actuator_path,
     compensation_keys_exist,
+    crossover_max,
     design_loops,
     flap_authority,
     parameter_file,
@@ -38,7 +39,7 @@ from heli_inverter_node.config import INVERTER_SPECS, load_limits
 
 PROFILES = {"ideal": Actuators(), **PROFILE_DEFAULTS}
 CASES = [(name, comp) for name in PROFILES for comp in (False, True)]
-SERVO_COMMAND = ["design", "--scenario", "config/scenarios/servo.yaml", "--out", "config/servo.yaml"]
+SERVO_COMMAND = ["design", "--scenario", "config/scenarios/servo.yaml", "--no-compensation", "--out", "config/servo.yaml"]
 W = np.logspace(-4.0, 4.0, 8 * 3000 + 1)
 """rad/s: the test's own grid, 3000 points per decade, ten times the design's."""
 PM_TOL_DEG = 0.1
@@ -61,7 +62,8 @@ def written(profile: str, compensation: bool) -> dict:
 
 def path(a: Actuators, ch: str, w, comp: bool, hz: float):
     """The model of loop_design's doc: hold, delay (none with the predictor), servo lag (f tau behind
-    the lead), and on roll and pitch the flapping with the rotor's rate damping (behind its lead)."""
+    the lead), and on roll and pitch the flapping with the rotor's rate damping, or with the
+    compensation its damping added back and its lag behind the lead (f tau_f)."""
     s = 1j * w
     g = np.exp(-s * (0.5 / hz + (0.0 if comp else a.delay_s)))
     tau = a.tau_s[{"phi": 3, "theta": 2, "psi": 1, "z": 0}[ch]]
@@ -72,7 +74,7 @@ def path(a: Actuators, ch: str, w, comp: bool, hz: float):
         p = NOMINAL
         stiff = ((p.m * p.g * p.hm + p.Lb) * p.Izz / (p.Ixx * p.Izz - p.Ixz ** 2) if ch == "phi"
                  else (p.m * p.g * p.hm + p.Ma) / p.Iyy)
-        g = g * (s / tf) / (s * s + s / tf + stiff) * ((1 + s * tf) / (1 + s * TC_FRACTION * tf) if comp else 1.0)
+        g = g / (1 + s * TC_FRACTION * tf) if comp else g * (s / tf) / (s * s + s / tf + stiff)
     return g
 
 
@@ -180,9 +182,11 @@ def test_ideal_actuators_leave_the_attitude_loop_to_the_hold_alone():
         w = np.array([r.crossover_max])
         # the actuator path is the half-period hold and nothing else
         np.testing.assert_allclose(actuator_path(model, ch, w), np.exp(-1j * w * 0.5 / model.rates.control_hz), rtol=1e-12)
-        assert "margin" in r.limited_by  # the next grid value loses a margin; the grid's top did not stop it
-    # ... so the bandwidth scales with the control rate: every rate doubled doubles lambda (within the
-    # two-digit grid's steps, 6 % at 170 and 3 % at 340, so 10 % on the ratio)
+        # the next grid value crosses over above a tenth of the adaptation's sampling frequency: the
+        # sampled loops, not the actuators, set this bandwidth
+        assert "sampling" in r.limited_by and r.crossover_max <= crossover_max(model.rates)
+    # ... so the bandwidth scales with the rates: every rate doubled doubles lambda (within the
+    # two-digit grid's steps, 5 % at 20 and 2.5 % at 40, so 10 % on the ratio)
     fast = designed("ideal", False, Rates(physics_hz=2000, control_hz=1000, approximation_hz=500, adaptation_hz=200))
     ratio = np.asarray(fast.gains.c_attitude) / np.asarray(d.gains.c_attitude)
     assert np.all(np.abs(ratio - 2.0) <= 0.2), ratio
@@ -267,7 +271,7 @@ def test_servo_yaml_is_what_design_writes_for_the_servo_profile():
     args = build_parser().parse_args(SERVO_COMMAND)
     base = ControllerConfig.from_file()
     scenario = load_scenario(DEFAULT_PARAMS_FILE.parent / "scenarios" / "servo.yaml", base.rates)
-    d = design_loops(scenario.actuators, scenario.rates, base, compensation=compensation_keys_exist())
+    d = design_loops(scenario.actuators, scenario.rates, base, compensation=False)
     assert SERVO_PARAMS_FILE.read_text() == parameter_file(d, _design_command(args))
 
 

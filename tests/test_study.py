@@ -15,6 +15,7 @@ from heli_afsmc.engines.offline import fly_scenario
 from heli_afsmc.report import comparison_markdown, study_section
 from heli_afsmc.study import (
     CASES,
+    COMPENSATED_DIR,
     LAGS_MS,
     PROFILE_CASES,
     ROWS_PARQUET,
@@ -37,8 +38,10 @@ ARGS = ["study", "actuators", "--duration", "16", "--plants", str(PLANTS)]
 FILES = {"sign": DEFAULT_PARAMS_FILE, "smooth": SERVO_PARAMS_FILE}
 
 
-def entries(files=FILES):
-    return study_entries(files, {k: ControllerConfig.from_file(v) for k, v in files.items()})
+def entries(files=FILES, out=None):
+    """The study's rows; with the output ``out`` of a study, its compensated rows too."""
+    compensated = None if out is None else {case: out / COMPENSATED_DIR / f"{case}.yaml" for case in CASES}
+    return study_entries(files, {k: ControllerConfig.from_file(v) for k, v in files.items()}, compensated)
 
 
 def test_servo_yaml_gives_every_sliding_law_its_layer_and_keeps_todays_etas():
@@ -141,8 +144,9 @@ def test_study_writes_every_law_in_every_case_as_an_ensemble(short_study):
     for name in ("fig10_actuator_lag.png", "fig11_control_servo.png", "actuators.md", "actuators.json", ROWS_PARQUET):
         assert (short_study / name).stat().st_size > 0, name
     summary = summary_of(short_study)
-    rows = entries()
+    rows = entries(out=short_study)
     want = [(case, e.controller, e.law) for case in CASES for e in rows]
+    assert {e.law for e in rows} == {"sign", "smooth", "compensated", "single"}
     assert [(r["case"], r["controller"], r["law"]) for r in summary["rows"]] == want
     assert [(f["case"], f["controller"], f["law"]) for f in summary["flights"]] == want
     assert {e["controller"] for e in summary["entries"]} == set(law_names())
@@ -168,7 +172,7 @@ def test_the_rows_are_the_flights_they_name(short_study):
     from heli_afsmc.sweep import draw_sample
 
     cases = study_cases(Scenario(duration_s=16.0), ("lag_20", "servo"))
-    ensembles, _ = study_specs(cases, entries(), PLANTS)
+    ensembles = study_specs(cases, entries(), PLANTS).ensembles
     scenarios = [draw_sample(spec, 1).scenario for spec in ensembles.values()]
     assert scenarios[0].plant_scale == scenarios[1].plant_scale and scenarios[0].initial_position == scenarios[1].initial_position
     flown = compute_metrics(fly_scenario(scenarios[1], ControllerConfig.from_file(), "pid").record)
@@ -178,7 +182,8 @@ def test_the_rows_are_the_flights_they_name(short_study):
     else:
         assert r["mae_after_15s_m_by_plant"][1] == flown["mae_after_15s_m"]
     table = pq.read_table(short_study / ROWS_PARQUET).to_pylist()
-    assert len(table) == (PLANTS + 1) * len(CASES) * len(entries())
+    laws = len(law_names())  # the compensated rows' references: each profile's laws on ideal actuators
+    assert len(table) == (PLANTS + 1) * len(CASES) * len(entries(out=short_study)) + PLANTS * len(PROFILE_CASES) * laws
 
 
 def test_the_held_rate_of_each_row_counts_its_flights(short_study):
@@ -252,5 +257,5 @@ def test_study_prints_tabulates_and_stores_the_floor_of_each_case(short_study):
     full = [mae_floor(wind_lines("paper"), act, hz, 120.0) for act in chain]
     assert 0.0 < full[0] < full[1] < full[2]
     md = (short_study / "actuators.md").read_text()
-    assert md.count(" | 0.00 |") == len(CASES) * len(entries())  # the floor column of every line
+    assert md.count(" | 0.00 |") == len(CASES) * len(entries(out=short_study))  # the floor column of every line
     assert not math.isnan(summary["ensemble"]["wall_s"])

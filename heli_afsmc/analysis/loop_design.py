@@ -25,12 +25,13 @@ into ``U`` and ``Ua``. The actuators then deliver ``x_dd = G(s) x_dd_cmd``, ``G`
   the flaps' 50 N m per rad;
 * rate and range limits are not in it (a linear model: small signals).
 
-Compensation (another part of the project; only its model is here, :data:`COMPENSATION_KEYS` its
-parameters): a predictor in the controller removes the transport delay (taken as exact), and a
-lead ``(1 + s tau) / (1 + s f tau)`` in the inverter on each servo's command (``f`` =
-``lead.tc_fraction``, :data:`TC_FRACTION`) turns each servo lag ``tau`` into ``f tau``; the cyclic
-also gets the lead of the flapping ``tau_f``, which in front of the rate-coupled flapping above
-leaves its rate damping as it is. The half-period hold stays.
+Compensation (:data:`COMPENSATION_KEYS` its parameters; :mod:`heli_controller_node.predictor`,
+:mod:`heli_inverter_node.lead`): the controller's predictor removes the transport delay (taken as
+exact) and its rate-damping term adds back the torque the flap's lag behind the body rate takes
+(``tau_f p`` on the flap: ``b_f' = (x_b - b_f) / tau_f``, a pure lag ``1 / (1 + s tau_f)``), and
+a lead ``(1 + s tau) / (1 + s f tau)`` in the inverter on each servo's command (``f`` =
+``lead.tc_fraction``, :data:`TC_FRACTION`) turns each servo lag ``tau`` into ``f tau``, the
+flapping's ``tau_f`` into ``f tau_f``. The half-period hold stays.
 
 The loops
 ---------
@@ -89,9 +90,11 @@ must not change along ``s = i w``, ``w`` from 0 to infinity (a delay leaves the 
 The rules
 ---------
 1. Attitude: ``c = k = lambda`` per angle; lambda is the largest value on the two-significant-digit
-   grid at most ``control_hz`` (the crossover, about 2 to 3 lambda, below the Nyquist frequency
-   ``pi control_hz``) at which every law's loop is stable with phase margin >=
-   :data:`PHASE_MARGIN_MIN_DEG` and gain margin >= :data:`GAIN_MARGIN_MIN` at every operating point.
+   grid at most ``control_hz`` at which every law's loop is stable with phase margin >=
+   :data:`PHASE_MARGIN_MIN_DEG` and gain margin >= :data:`GAIN_MARGIN_MIN` at every operating point,
+   its crossover at most :func:`crossover_max` (a tenth of the adaptation's sampling frequency,
+   62.8 rad/s at 100 Hz: where the actuators leave more, on ideal ones or a yaw without servo lag,
+   the sampled loops set the bandwidth).
 2. Position: the base file's ``c`` and ``k`` (its position loop, the paper's), scaled down together
    by the largest factor (``c`` on the two-significant-digit grid, ``k`` in the base's proportion)
    at which every law's loop keeps the same margins and, on x and y, the separation: its highest
@@ -155,10 +158,12 @@ TILT_OF = {"x": "theta", "y": "phi"}
 """The attitude channel through which each horizontal axis accelerates (at zero yaw)."""
 GRID = np.logspace(-5.0, 5.0, 10 * 300 + 1)
 """rad/s: the frequency grid of every loop (300 points per decade; every crossing is refined within its interval)."""
+CROSSOVER_SAMPLES = 10.0
+"""The slowest loop's sampling frequency over the highest crossover, at least (:func:`crossover_max`)."""
 REFINE_BELOW = 50.0
 """Phase crossings with ``|L|`` below ``1 / REFINE_BELOW`` keep their grid value (gain margin > 50, far from the 2 required)."""
 COMPENSATION_KEYS = {
-    "heli_controller_node": ("compensation.delay_s",),
+    "heli_controller_node": ("compensation.delay_s", "compensation.flapping_tau_s"),
     "heli_inverter_node": ("lead.enabled", "lead.tau_s", "lead.rate_limit", "lead.flapping_tau_s", "lead.tc_fraction"),
 }
 """The compensation's parameters (controller and inverter node). They are written only where this
@@ -274,7 +279,10 @@ def actuator_path(model: LoopModel, channel: str, w: np.ndarray) -> np.ndarray:
         g = g * model.lead(tau, s) / (1.0 + s * tau)
     if channel in TILT_OF.values() and a.flapping_tau_s > 0.0:
         tf = a.flapping_tau_s
-        g = g * model.lead(tf, s) * (s / tf) / (s * s + s / tf + flap_authority(model.params)[channel])
+        if model.compensation:  # the controller adds the rate damping back: the flap is a pure lag, behind its lead
+            g = g * model.lead(tf, s) / (1.0 + s * tf)
+        else:
+            g = g * (s / tf) / (s * s + s / tf + flap_authority(model.params)[channel])
     return g
 
 
@@ -598,13 +606,26 @@ def _largest(candidates: list[float], ok: Callable[[float], str | None]) -> tupl
     raise DesignError(why)
 
 
+def crossover_max(rates: Rates) -> float:
+    """rad/s: the highest crossover a loop may have, a tenth of the sampling frequency of the
+    slowest loop that closes it (AFSMC's adaptation; the laws share the attitude gains): the rule of
+    thumb of sampled control (Franklin, Powell and Workman, Digital Control of Dynamic Systems, 11.3:
+    sample at 10 to 20 times the closed loop's bandwidth) under which the continuous model with a
+    half-period delay per hold holds."""
+    return 2.0 * math.pi * min(rates.control_hz, rates.approximation_hz, rates.adaptation_hz) / CROSSOVER_SAMPLES
+
+
 def _attitude_search(model: LoopModel, laws: Sequence[str], start: Gains, ch: str) -> tuple[float, str]:
+    top = crossover_max(model.rates)
+
     def ok(lam):
         g = _search_gains(start, ch, lam)
         for law, m in channel_margins(model, g, laws, ch):
             why = m.failure()
             if why:
                 return f"{law} {why} at lambda {lam:g}"
+            if m.crossover > top:
+                return f"{law} crossover {m.crossover:.3g} rad/s > {top:.3g} (a tenth of the adaptation's sampling) at lambda {lam:g}"
         return None
 
     try:
@@ -810,6 +831,7 @@ def controller_values(design: LoopDesign, laws: Sequence[str] | None = None) -> 
                 out["afsmc.freeze_outside_domain"] = True
     if writes_compensation(design):
         out["compensation.delay_s"] = float(design.model.actuators.delay_s)
+        out["compensation.flapping_tau_s"] = float(design.model.actuators.flapping_tau_s)
     return out
 
 
@@ -932,7 +954,8 @@ def parameter_file(design: LoopDesign, made_by: str, laws: Sequence[str] | None 
                 lines.append("      freeze_outside_domain: true   # rule 4: the windup guard, for actuators that cannot follow every command")
     if writes_compensation(design):
         lines += ["    compensation:",
-                  f"      delay_s: {_fmt(float(a.delay_s))}   # s, the profile's transport delay, predicted away"]
+                  f"      delay_s: {_fmt(float(a.delay_s))}   # s, the profile's transport delay, predicted away",
+                  f"      flapping_tau_s: {_fmt(float(a.flapping_tau_s))}   # s, the profile's flapping lag, whose rate damping the command adds back"]
         inv = inverter_values(design)
         lines += ["", "heli_inverter_node:", "  ros__parameters:", "    lead:",
                   "      enabled: true   # the lead on every servo's command (the model above counts it)",

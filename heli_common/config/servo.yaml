@@ -1,6 +1,6 @@
 # heli-afsmc: the smooth sliding laws (SMC, AFSMC, ISMC) designed for the `servo` actuator profile
 # (scenario key `actuators: {profile: servo}`, heli_common/scenario.py), written by
-#   heli-afsmc design --scenario config/scenarios/servo.yaml --out config/servo.yaml
+#   heli-afsmc design --scenario config/scenarios/servo.yaml --no-compensation --out config/servo.yaml
 # (heli_afsmc/analysis/loop_design.py). A test checks that this file is what that command writes: change the
 # rules or the base file, then run the command again; do not edit the numbers.
 # Use it as `--params` with that scenario: parameters not set here keep the defaults of config/heli_afsmc.yaml.

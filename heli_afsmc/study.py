@@ -147,7 +147,12 @@ def study_entries(files: dict[str, Path], configs: dict[str, ControllerConfig], 
 def write_compensated_files(out: Path, cases: list[tuple[str, Scenario]], base_file: Path) -> dict[str, Path]:
     """Per case, ``out/CASE.yaml``: what ``heli-afsmc design --scenario <the case> --params
     base_file --out ...`` writes (the loop gains for the case's actuators with the compensation
-    on, the switching gains kept from ``base_file``; :mod:`heli_afsmc.analysis.loop_design`)."""
+    on, the switching gains kept from ``base_file``; :mod:`heli_afsmc.analysis.loop_design`), and
+    ``out/CASE_on_ideal.yaml`` (:func:`on_ideal_file`): the same gains without the compensation,
+    which ideal actuators do not need (a predictor of a delay that is not there, a lead through
+    lags that are not there, would be a different law)."""
+    import yaml
+
     from heli_afsmc.analysis.loop_design import design_loops, parameter_file
 
     out.mkdir(parents=True, exist_ok=True)
@@ -156,9 +161,20 @@ def write_compensated_files(out: Path, cases: list[tuple[str, Scenario]], base_f
     for case, sc in cases:
         design = design_loops(sc.actuators, sc.rates, base, compensation=True)
         path = out / f"{case}.yaml"
-        path.write_text(parameter_file(design, f"heli-afsmc study actuators, case {case} (heli_afsmc/study.py write_compensated_files)"))
+        text = parameter_file(design, f"heli-afsmc study actuators, case {case} (heli_afsmc/study.py write_compensated_files)")
+        path.write_text(text)
+        doc = yaml.safe_load(text)
+        doc["heli_controller_node"]["ros__parameters"].pop("compensation", None)
+        doc.pop("heli_inverter_node", None)
+        on_ideal_file(path).write_text("# " + path.name + "'s gains without the actuator compensation (heli_afsmc/study.py "
+                                       "write_compensated_files)\n" + yaml.safe_dump(doc, sort_keys=False))
         files[case] = path
     return files
+
+
+def on_ideal_file(path: Path) -> Path:
+    """The file beside a case's compensated ``path`` with its gains and no compensation."""
+    return Path(path).with_name(Path(path).stem + "_on_ideal.yaml")
 
 
 def case_floors(cases: list[tuple[str, Scenario]]) -> dict[str, float]:
@@ -176,8 +192,8 @@ def _controllers(entries: list[Entry], case: str) -> list[dict]:
 class StudySpecs:
     """The sweep SPECs of the study, each keyed by case: ``ensembles`` (the plants of the class),
     ``nominal`` (Table 2's plant from the case scenario's own start, one sample) and ``references``
-    (per actuator profile, its compensated rows flown on ideal actuators over the same plants: the
-    ideal-actuator figure of the same law)."""
+    (per actuator profile, its compensated rows' gains flown on ideal actuators without the
+    compensation over the same plants: the ideal-actuator figure of the same law, :func:`on_ideal_file`)."""
 
     ensembles: dict
     nominal: dict
@@ -195,7 +211,8 @@ def study_specs(cases: list[tuple[str, Scenario]], entries: list[Entry], plants:
                                     source=f"study actuators, {case}, the nominal plant") for case, sc in cases}
     ideal = replace(cases[0][1], actuators=Actuators()).to_dict()
     compensated = [e for e in entries if e.law == "compensated"]
-    references = {case: ensemble_spec(ideal, _controllers(compensated, case), plants, seed, f"study actuators, {case}'s laws on ideal actuators")
+    references = {case: ensemble_spec(ideal, [c | {"params": str(on_ideal_file(Path(c["params"])))} for c in _controllers(compensated, case)],
+                                      plants, seed, f"study actuators, {case}'s laws on ideal actuators")
                   for case, _ in cases if case in PROFILE_CASES and compensated}
     return StudySpecs(ensembles, nominal, references)
 

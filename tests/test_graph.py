@@ -211,22 +211,20 @@ def test_graph_equals_offline_on_a_servo_flight(tmp_path, domain_id, profile):
     assert not np.array_equal(off.record.actuators_applied, off.record.actuators)
 
 
-def test_graph_equals_offline_with_the_actuator_compensation(tmp_path, domain_id):
-    """The controller's predictor and rate-damping term and the inverter's lead, from the nodes'
-    parameters, fly the graph as the offline engine flies them (their model's state is the nodes'
-    own, from their own commands and stamps)."""
-    from heli_common.scenario import ARDUPILOT_SITL
+@pytest.mark.parametrize("profile", ["ardupilot_sitl", "digital_servo"])
+def test_graph_equals_offline_with_the_actuator_compensation(tmp_path, domain_id, profile):
+    """The parameter file `heli-afsmc design` writes for a profile (the controller's predictor and
+    rate-damping term, the inverter's lead and limits; digital_servo has servo lags, rate limits and
+    ranges) flies the graph as the offline engine flies it: the models' state is the nodes' own,
+    from their own commands and stamps."""
+    from heli_afsmc.analysis.loop_design import design_loops, parameter_file
+    from heli_common.scenario import PROFILE_DEFAULTS
     from heli_inverter_node.config import load_lead, load_limits
 
+    flight = Scenario(duration_s=2.0, actuators=PROFILE_DEFAULTS[profile])
     params = tmp_path / "compensated.yaml"
-    params.write_text(f"""heli_controller_node:
-  ros__parameters:
-    compensation: {{delay_s: {ARDUPILOT_SITL.delay_s}, flapping_tau_s: {ARDUPILOT_SITL.flapping_tau_s}}}
-heli_inverter_node:
-  ros__parameters:
-    lead: {{enabled: true, tau_s: [0.0, 0.0, 0.0, 0.0], flapping_tau_s: {ARDUPILOT_SITL.flapping_tau_s}}}
-""")
-    flight = Scenario(duration_s=2.0, actuators=ARDUPILOT_SITL)
+    params.write_text(parameter_file(design_loops(flight.actuators, flight.rates, ControllerConfig.from_file(), compensation=True), "test"))
+    assert load_lead(params).enabled and ControllerConfig.from_file(params).compensation_delay_s == flight.actuators.delay_s
     g = fly_graph(flight, "afsmc", tmp_path / "g", params_file=params, domain_id=domain_id)
     off = fly_scenario(flight, ControllerConfig.from_file(params), "afsmc", limits=load_limits(params), lead=load_lead(params))
     plain = fly_scenario(flight, ControllerConfig.from_file(), "afsmc")

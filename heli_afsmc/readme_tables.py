@@ -285,7 +285,7 @@ TRACKED_FIGURES: dict[str, tuple[str, ...]] = {"make study": ("fig12_front.png",
 """Figures tracked beside a target's files (make demo's go into docs/: :data:`DEMO_FIGURES`)."""
 
 DEMO = "make demo (out/paper/comparison.md)"
-DEMO_FIGURES = ("fig8_error.png", "fig9_control.png", "fig12_front.png")
+DEMO_FIGURES = ("fig8_error.png", "fig9_control.png", "fig10_actuator_lag.png", "fig11_control_servo.png", "fig12_front.png")
 """Figures of ``make demo`` the README shows, copied into docs/ by ``--update --from``."""
 
 

@@ -644,7 +644,7 @@ def _fig10(summary: dict, out: Path) -> Path:
             rows = [_find(summary, e["controller"], e["law"], c, "rows") for c in cases]
             nom = [_find(summary, e["controller"], e["law"], c) for c in cases]
             off = i - (n - 1) / 2
-            x = np.array(LAGS_MS, dtype=float) + 1.2 * off if kind == "lag" else np.array([0.1 * off])
+            x = np.array(LAGS_MS, dtype=float) + 1.2 * off if kind == "lag" else np.array([0.8 * off / max(n - 1, 1)])
             style = dict(ls=ls if kind == "lag" else "none", marker=marker, color=color, ms=4)
             rate = np.array([r["held_rate"] for r in rows], dtype=float)
             h.errorbar(x, rate[:, 0], yerr=[rate[:, 0] - rate[:, 1], rate[:, 2] - rate[:, 0]], elinewidth=0.8, capsize=0, **style)

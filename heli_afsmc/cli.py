@@ -1119,7 +1119,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write only this law's section (default: every sliding law; the shared gains keep every law's margins)")
     p.add_argument("--out", type=_path, required=True, help="the parameter file to write (ROS params YAML)")
     p.add_argument("--no-compensation", action="store_true",
-                   help="design for the actuators as they are (default: with the delay predictor and the inverter's lead, where the nodes have them)")
+                   help="design for the actuators as they are (default: with the compensation: the controller's predictor and "
+                   "rate-damping term, the inverter's lead)")
     p.add_argument("--compensation-keys", action="store_true",
                    help="design with compensation and write its keys even where this tree's nodes do not declare them")
     p.add_argument("--switching", choices=("configured", "bound"), default="configured",

@@ -15,7 +15,12 @@ The rows (:func:`study_entries`): a law with switching gains flies its sign(S) l
 file, as the paper) and its smooth law (``config/servo.yaml``, whose rules give SMC, AFSMC and
 ISMC a boundary layer) as two rows; a law with no switching term (the cascaded PID), or one the
 smooth file gives no boundary layer (a plugin's), is one row, flown on the parameter file and
-labelled so: the smooth file changes nothing it has.
+labelled so: the smooth file changes nothing it has. Every law also flies a ``compensated`` row:
+in each case the file ``heli-afsmc design`` writes for that case's actuators with the actuator
+compensation on (:func:`write_compensated_files`: the controller's predictor and rate-damping
+term, the inverter's lead), and, per actuator profile, the same gains without the compensation
+on ideal actuators over the same plants (``ideal_references``: what the compensated law would
+track if the actuators were ideal, the targets' reference).
 
 Every (case, row) is an ensemble: the same N plants and starts of the +-20 % class the fronts fly
 (:func:`heli_afsmc.front.ensemble_spec`: every Table 2 parameter but g uniform in +-20 %, starts

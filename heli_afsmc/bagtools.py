@@ -220,5 +220,6 @@ def _play_ros(path: Path, topics: list[str], known: dict, rate: float, say) -> i
             p.wait_for_all_acked()
         return n
     finally:
+        ex.shutdown(timeout_sec=0)  # releases the entities its wait generator holds (rosjobs._Client.__exit__)
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)

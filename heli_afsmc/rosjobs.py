@@ -149,6 +149,11 @@ class _Client:
         return None
 
     def __exit__(self, *exc):
+        # The executor first: between two spin_once calls its wait generator still holds the
+        # node's entities in use, and destroying the node under it was seen to spin the main thread
+        # at 80 % CPU inside Node.destroy_node for minutes (py-spy: destroy_when_not_in_use;
+        # 11 voluntary context switches in 3.5 min) after the graph it asked had gone.
+        self.executor.shutdown(timeout_sec=0)
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.ctx)
 

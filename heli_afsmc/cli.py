@@ -698,8 +698,6 @@ def _design_command(args) -> str:
             parts.append(f"{flag} {value}")
     if args.no_compensation:
         parts.append("--no-compensation")
-    if args.compensation_keys:
-        parts.append("--compensation-keys")
     if args.switching != "configured":
         parts.append(f"--switching {args.switching}")
         if args.duration is not None:
@@ -722,7 +720,6 @@ def design_cmd(args) -> dict:
     from heli_afsmc.analysis.loop_design import (
         SLIDING_LAWS,
         DesignError,
-        compensation_keys_exist,
         controller_values,
         design_loops,
         design_table,
@@ -738,10 +735,6 @@ def design_cmd(args) -> dict:
     config, scenario = _load(args)
     written = (args.controller,) if args.controller else SLIDING_LAWS
     compensation = not args.no_compensation
-    if compensation and scenario.actuators.profile != "ideal" and not args.compensation_keys and not compensation_keys_exist():
-        print("heli-afsmc: design: this tree's nodes declare no compensation.delay_s / lead.* parameters "
-              "(loop_design.COMPENSATION_KEYS): designed without compensation (--compensation-keys writes them anyway)", file=sys.stderr)
-        compensation = False
     with _as_cli_error(DesignError):
         d = design_loops(scenario.actuators, scenario.rates, config, compensation)
     if args.switching == "bound":
@@ -1121,8 +1114,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-compensation", action="store_true",
                    help="design for the actuators as they are (default: with the compensation: the controller's predictor and "
                    "rate-damping term, the inverter's lead)")
-    p.add_argument("--compensation-keys", action="store_true",
-                   help="design with compensation and write its keys even where this tree's nodes do not declare them")
     p.add_argument("--switching", choices=("configured", "bound"), default="configured",
                    help="switching gains: the --params file's (default) or the bound procedure's, flown at the designed gains (slow)")
     p.add_argument("--rounds", type=_positive_int, default=DESIGN_ROUNDS, help="--switching bound: at most this many rounds of the bound procedure")

@@ -184,7 +184,7 @@ def fly_suites(out: Path, duration_s: float | None = None, plants: int = SUITE_P
 
 def _suite_table(suites: dict) -> list[str]:
     from heli_afsmc.palette import law_label
-    from heli_afsmc.study import _held_cell, _median_cell
+    from heli_afsmc.study import held_cell, median_cell
 
     cost = {(c["suite"], c["controller"]): c["ratio"] for c in suites["costs"]}
     out = [f"| suite | controller | held, of {suites['plants']} plants (95 % Wilson) | median MAE after 15 s over the held plants "
@@ -192,7 +192,7 @@ def _suite_table(suites: dict) -> list[str]:
     for r in suites["rows"]:
         c = cost.get((r["suite"], r["controller"]))
         cell = "reference" if r["suite"] == "perfect" else "n/a (no held plants)" if c is None else f"{c[0]:.3g}x [{c[1]:.3g}, {c[2]:.3g}]"
-        out.append(f"| {r['suite']} | {law_label(r['controller'])} | {_held_cell(r)} | {_median_cell(r)} | {cell} |")
+        out.append(f"| {r['suite']} | {law_label(r['controller'])} | {held_cell(r)} | {median_cell(r)} | {cell} |")
     return out
 
 

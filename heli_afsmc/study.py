@@ -383,7 +383,7 @@ def run_actuator_study(out: Path, sign_params: Path | None = None, smooth_params
     (out / "actuators.json").write_text(json.dumps(summary, indent=2) + "\n")
     if progress:
         for r in summary["rows"]:
-            progress(f"study actuators: {r['case']:14s} {r['law']:6s} {r['controller']:5s} {_held_cell(r)}, median MAE {_median_cell(r)} mm")
+            progress(f"study actuators: {r['case']:14s} {r['law']:6s} {r['controller']:5s} {held_cell(r)}, median MAE {median_cell(r)} mm")
     _fig10(summary, out)
     fig11 = [e for e in entries if e.law != "sign"]
     _fig11(dict(flown).get("servo"), fig11, out)
@@ -422,12 +422,12 @@ def case_name(case: str) -> str:
     return case if case == "ideal" else f"lag {case[4:]} ms" if case.startswith("lag_") else f"{case} profile"
 
 
-def _held_cell(r: dict) -> str:
+def held_cell(r: dict) -> str:
     rate, lo, hi = r["held_rate"]
     return f"{r['held']}/{r['plants']} ({100 * lo:.0f}-{100 * hi:.0f} %)" + (f", {r['errors']} error(s)" if r["errors"] else "")
 
 
-def _median_cell(r: dict) -> str:
+def median_cell(r: dict) -> str:
     m = r["mae_after_15s_m"]
     return "none held" if m is None else f"{1000 * m[0]:.1f} [{1000 * m[1]:.1f}, {1000 * m[2]:.1f}]"
 
@@ -444,8 +444,8 @@ def actuator_table(summary: dict) -> list[str]:
         for e in summary["entries"]:
             r = _find(summary, e["controller"], e["law"], case, "rows")
             f = _find(summary, e["controller"], e["law"], case)
-            lines.append(f"| {case_name(case)} | {e['controller'].upper()} | {law_text(e, summary)} | {_mm(f)} | {_held_cell(r)} | "
-                         f"{_median_cell(r)} | {1000 * floors[case]:.2f} |")
+            lines.append(f"| {case_name(case)} | {e['controller'].upper()} | {law_text(e, summary)} | {_mm(f)} | {held_cell(r)} | "
+                         f"{median_cell(r)} | {1000 * floors[case]:.2f} |")
     return lines
 
 
@@ -562,7 +562,7 @@ def _targets(summary: dict) -> list[str]:
         m = a50["mae_after_15s_m"]
         met = a50["held"] == a50["plants"] and m is not None and m[2] <= 0.005
         out.append("Target, smooth AFSMC within 5 mm after 15 s with a 50 ms lag on every plant: held "
-                   f"{a50['held']}/{a50['plants']}" + ("" if m is None else f", median {_median_cell(a50)} mm")
+                   f"{a50['held']}/{a50['plants']}" + ("" if m is None else f", median {median_cell(a50)} mm")
                    + (": met." if met else ": not met."))
     if full is not None:
         worst = full["worst_max_error_after_15s_m"]

@@ -164,13 +164,16 @@ def _grid_table(rows: Sequence[Mapping[str, Any]], spec, labels: Sequence[str]) 
            "mae_after_15s_m median | p90 | max |", "|---|---|---|---|---|---|---|---|---|"]
     for text, mine in cells.items():
         summary = controller_summary(mine, labels)
-        for label in labels:
-            s = summary[label]
-            lo, hi = s["wilson"]
-            med, p90, mx = s["mae"]
-            out.append(f"| {text} | {label} | {s['n']} | {s['succeeded']} | {_pct(s['rate'])} [{_pct(lo)}, {_pct(hi)}] | "
-                       f"{s['diverged']} | {_g(med)} | {_g(p90)} | {_g(mx)} |")
+        out += [f"| {text} | {label} | " + _success_cells(summary[label], errors=False) for label in labels]
     return out
+
+
+def _success_cells(s: Mapping[str, Any], errors: bool = True) -> str:
+    """The success table's cells after the controller's, from its :func:`controller_summary` entry ``s``."""
+    lo, hi = s["wilson"]
+    med, p90, mx = s["mae"]
+    return (f"{s['n']} | {s['succeeded']} | {_pct(s['rate'])} [{_pct(lo)}, {_pct(hi)}] | {s['diverged']} | "
+            + (f"{s['errors']} | " if errors else "") + f"{_g(med)} | {_g(p90)} | {_g(mx)} |")
 
 
 def sweep_markdown(rows: Sequence[Mapping[str, Any]], spec, run=None) -> str:
@@ -192,12 +195,7 @@ def sweep_markdown(rows: Sequence[Mapping[str, Any]], spec, run=None) -> str:
     lines += ["## Success and tracking error after 15 s", "",
               "| controller | flights | succeeded | success rate (Wilson 95 %) | diverged | errors | mae_after_15s_m median | p90 | max |",
               "|---|---|---|---|---|---|---|---|---|"]
-    for label in labels:
-        s = summary[label]
-        lo, hi = s["wilson"]
-        med, p90, mx = s["mae"]
-        lines.append(f"| {label} | {s['n']} | {s['succeeded']} | {_pct(s['rate'])} [{_pct(lo)}, {_pct(hi)}] | {s['diverged']} | "
-                     f"{s['errors']} | {_g(med)} | {_g(p90)} | {_g(mx)} |")
+    lines += [f"| {label} | " + _success_cells(summary[label]) for label in labels]
     lines += _grid_table(rows, spec, labels)
     keys = chattering_keys(rows)
     if keys:

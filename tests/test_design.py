@@ -22,7 +22,6 @@ from heli_afsmc.analysis.loop_design import (
     TC_FRACTION,
     LoopModel,
     actuator_path,
-    compensation_keys_exist,
     crossover_max,
     design_loops,
     flap_authority,
@@ -241,29 +240,44 @@ def test_the_written_file_loads_and_validates(profile, comp, tmp_path):
     f = tmp_path / "p.yaml"
     f.write_text(parameter_file(d, "heli-afsmc design (test)"))
     doc = yaml.safe_load(f.read_text())
-    names = {s.name for s in controller_specs()} | set(COMPENSATION_KEYS["heli_controller_node"])
     flat = load_node_parameters("heli_controller_node", f)
-    assert set(flat) <= names
-    if not compensation_keys_exist():  # this tree's nodes do not take them yet: the rest must load
-        for key in COMPENSATION_KEYS["heli_controller_node"]:
-            flat.pop(key, None)
+    assert set(flat) <= {s.name for s in controller_specs()}
     cfg = ControllerConfig.from_parameters(flat, strict=True)
     np.testing.assert_array_equal(cfg.c_attitude, d.gains.c_attitude)
     for law_name in ("smc", "afsmc", "ismc"):
         assert getattr(cfg, law_name).boundary_layer == d.gains.boundary_layer[law_name] > 0
     inverter = doc.get("heli_inverter_node")
     has_comp = comp and profile != "ideal"
-    assert (inverter is not None) == has_comp and ("compensation.delay_s" in flat or not has_comp or not compensation_keys_exist())
+    assert (inverter is not None) == has_comp and ("compensation.delay_s" in flat or not has_comp)
     if has_comp:
         assert set(doc["heli_inverter_node"]["ros__parameters"]) == {"lead", "limits"}
-        inv_names = {s.name for s in INVERTER_SPECS} | set(COMPENSATION_KEYS["heli_inverter_node"])
         inv_flat = load_node_parameters("heli_inverter_node", f)
-        assert set(inv_flat) <= inv_names
+        assert set(inv_flat) <= {s.name for s in INVERTER_SPECS}
         limits = load_limits(f)
         assert limits.b_s == PROFILES[profile].range[3] and limits.theta_m == PROFILES[profile].range[0]
         assert inv_flat["lead.tau_s"] == list(PROFILES[profile].tau_s)
     else:
         assert ControllerConfig.from_file(f).smc.boundary_layer == d.gains.boundary_layer["smc"]
+
+
+def test_the_compensation_keys_are_the_nodes_parameters_and_the_file_writes_them():
+    have = {"heli_controller_node": {s.name for s in controller_specs()}, "heli_inverter_node": {s.name for s in INVERTER_SPECS}}
+    assert all(k in have[node] for node, keys in COMPENSATION_KEYS.items() for k in keys)
+    doc = written("ardupilot_sitl", True)
+    flat = {node: set(load_node_parameters_from(doc, node)) for node in COMPENSATION_KEYS}
+    for node, keys in COMPENSATION_KEYS.items():
+        assert set(keys) <= flat[node], node
+
+
+def load_node_parameters_from(doc: dict, node: str) -> dict:
+    """A parsed parameter file's section of ``node`` as flat dotted names."""
+    def flatten(d, prefix=""):
+        out = {}
+        for k, v in d.items():
+            out.update(flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    return flatten(doc.get(node, {}).get("ros__parameters", {}))
 
 
 def test_servo_yaml_is_what_design_writes_for_the_servo_profile():

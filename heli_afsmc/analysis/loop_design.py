@@ -166,8 +166,8 @@ COMPENSATION_KEYS = {
     "heli_controller_node": ("compensation.delay_s", "compensation.flapping_tau_s"),
     "heli_inverter_node": ("lead.enabled", "lead.tau_s", "lead.rate_limit", "lead.flapping_tau_s", "lead.tc_fraction"),
 }
-"""The compensation's parameters (controller and inverter node). They are written only where this
-tree's nodes declare them (:func:`compensation_keys_exist`) unless asked to anyway."""
+"""The compensation's parameters the file carries (controller and inverter node; a test checks the
+nodes declare every one)."""
 
 
 CONFIGURED = "configured, the base parameter file's"
@@ -796,15 +796,6 @@ def _with_limit(r: ChannelReport, why: str, ch: str, model: LoopModel) -> Channe
 
 # -- the parameter file ------------------------------------------------------------------------
 
-def compensation_keys_exist() -> bool:
-    """Whether this tree's controller and inverter nodes declare every key of :data:`COMPENSATION_KEYS`."""
-    from heli_controller_node.config import controller_specs
-    from heli_inverter_node.config import INVERTER_SPECS
-
-    have = {"heli_controller_node": {s.name for s in controller_specs()}, "heli_inverter_node": {s.name for s in INVERTER_SPECS}}
-    return all(k in have[node] for node, keys in COMPENSATION_KEYS.items() for k in keys)
-
-
 def writes_compensation(design: LoopDesign) -> bool:
     """Whether the file carries the compensation's parameters: it is modelled and the actuators have dynamics."""
     return design.model.compensation and design.model.actuators.profile != "ideal"
@@ -899,8 +890,7 @@ def parameter_file(design: LoopDesign, made_by: str, laws: Sequence[str] | None 
     ``made_by`` is the command line that writes it; ``laws`` the law sections written (default
     the design's; the shared gains serve every law the design held to its margins). The compensation's keys
     (:data:`COMPENSATION_KEYS`) are written when the design models compensation on actuators with
-    dynamics (:func:`writes_compensation`); whether this tree's nodes take them is the caller's
-    decision (:func:`compensation_keys_exist`)."""
+    dynamics (:func:`writes_compensation`)."""
     a, m, g, rep = design.model.actuators, design.model, design.gains, design.report
     laws = tuple(design.laws if laws is None else laws)
     head = [f"# heli-afsmc: the smooth sliding laws ({', '.join(law.upper() for law in laws)}) designed for the `{a.profile}` "

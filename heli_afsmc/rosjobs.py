@@ -210,7 +210,7 @@ def check_domain_free(domain: int) -> None:
         shown = ", ".join(nodes[:5]) + (f" and {len(nodes) - 5} more" if len(nodes) > 5 else "")
         raise RosJobError(f"ROS_DOMAIN_ID {domain} is in use ({shown}): one graph per domain; stop it, or choose "
                           "another with --domain N or --domain free (the first free one from it on). A node killed "
-                          "with SIGKILL stays listed for about 20 s")
+                          "with SIGKILL stays listed for about 3 s")
 
 
 def _unavailable(node: str) -> RosJobError:

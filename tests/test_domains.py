@@ -19,7 +19,7 @@ CLI = str(Path(sys.executable).parent / "heli-afsmc")
 def test_foreign_publishers_are_those_of_other_node_names():
     own = "/heli_sim_node"
     assert foreign_publishers(own, {"/clock": [own], "/heli/pose": [own]}) == []
-    # A node of the same name is the heartbeat's to find (the graph also lists a killed node's ghost for 20 s).
+    # A node of the same name is the heartbeat's to find (the graph also lists a killed node's ghost until its lease ends, 2.8 s here).
     assert foreign_publishers(own, {"/heli/pose": [own, own]}) == []
     assert foreign_publishers(own, {"/heli/pose": [own, "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"]}) == []  # named later
     assert foreign_publishers(own, {"/heli/pose": [own, "/intruder", "/intruder"], "/clock": ["/ns/bag_play", own]}) == [

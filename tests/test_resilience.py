@@ -1,5 +1,6 @@
 """Faults during flights: dead nodes, stale commands, a controller restart (a foreign publisher: tests/test_domains.py)."""
 
+import re
 import signal
 
 import numpy as np
@@ -79,19 +80,24 @@ def test_controller_restart_in_a_paced_processes_flight(tmp_path, domain_id):
 
     # Pace 0.5: within what five Python processes sustain on 2 cores (see BENCHMARKS.md).
     # Hovering when the controller dies: the failsafe trim is open loop and holds a vehicle near hover.
-    hover = Scenario(duration_s=20.0, trajectory="hover", initial_position=(0.0, 0.0, 9.0))
+    hover = Scenario(duration_s=24.0, trajectory="hover", initial_position=(0.0, 0.0, 9.0))
     res = fly_graph(hover, "afsmc", tmp_path, pace=0.5, processes=True, domain_id=domain_id, fault=restart)
     assert "killed" in plan
     rec = res.record
-    assert len(rec.t) == 20 * 500 + 1  # the bag is complete across the restart
+    assert len(rec.t) == 24 * 500 + 1  # the bag is complete across the restart
     e = error_norm(rec)
     log = (tmp_path / "heli_sim_node.log").read_text()
-    assert "failsafe" in log or "no actuator command" in log
+    assert "failsafe trim" in log or "applying hover trim" in log
     assert np.all(np.isfinite(rec.position))
-    # Never lost: the outage lasts as long as a new Python process takes to start (0.2-1.5 s of sim
-    # time here, load-dependent), open loop on the trim, so its transient is not a property of the
-    # code; but the flight must never diverge (metrics' 50 m criterion)...
+    # The new process's commands end the last trim: when, in sim time, is the plant's own word.
+    back = float(re.findall(r"actuator commands are back at t = ([0-9.]+) s: failsafe trim ends", log)[-1])
+    # The outage lasts as long as a new Python process takes to start beside the flight: 1.5 s of sim
+    # time here with the DDS lease of heli_common/config/fastdds.xml, 6.7 s with Fast DDS's 20 s one
+    # (the writers to the dead reader load the machine until it expires). Under 7 s: the kill is at 3 s.
+    assert back < 10.0, f"the restarted controller took until t = {back} s"
+    # Never lost: the flight must never diverge (metrics' 50 m criterion)...
     assert e.max() < 50.0 and not compute_metrics(rec)["diverged"]
-    # ...and it recovers: the last 2 s back within 0.2 m of the hover point. It settles to mm; the
-    # worst case seen (a 1.2 s outage that tumbled it, 13 m away) was back within 5 cm 8 s later.
-    assert e[rec.t >= 18.0].max() < 0.2
+    # ...and it recovers from wherever the open-loop trim took it: within 0.2 m of the hover point from
+    # 10 s after the commands are back. It settles to mm; the worst case seen (a 1.2 s outage that
+    # tumbled it, 13 m away) was back within 5 cm 8 s later.
+    assert e[rec.t >= back + 10.0].max() < 0.2

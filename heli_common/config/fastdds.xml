@@ -8,8 +8,16 @@
      that thread at once. See heli_common/scheduling.py.
      Participants announce themselves every 0.5 s (Fast DDS's default: 3 s): a busy participant
      answers a newcomer by its next announcement, so a new process lists a running graph within
-     about a second (the domain probe of fly and up, heli_afsmc/rosjobs.py DOMAIN_PROBE_S). The
-     lease stays at its default 20 s. -->
+     about a second (the domain probe of fly and up, heli_afsmc/rosjobs.py DOMAIN_PROBE_S).
+     The lease is 3 s (Fast DDS's default: 20 s). Until a dead participant's lease runs out, every
+     write to one of its readers goes through the shared-memory transport's find_port ->
+     open_port_internal (re-opening the dead reader's port under a named mutex, py-spy --native),
+     and a killed node costs its writers dearly: with the controller killed in a paced
+     (0.5) processes flight, heli_sim_node's and trajectory_node's main threads went from 31 % and
+     19 % of a core to 52 % each, on SCHED_FIFO, and the controller's new process took 6.7 s of sim
+     time to start beside them; with this lease, 1.5 s. A SIGKILLed node leaves the graph after
+     2.8 s here (20 s at the default). Liveliness is asserted by the Fast DDS event thread every
+     0.5 s: a participant is dropped only if that thread gets no CPU for 3 s. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <participant profile_name="heli_afsmc" is_default_profile="true">
@@ -20,6 +28,10 @@
         </builtin_controllers_sender_thread>
         <builtin>
           <discovery_config>
+            <leaseDuration>
+              <sec>3</sec>
+              <nanosec>0</nanosec>
+            </leaseDuration>
             <leaseAnnouncement>
               <sec>0</sec>
               <nanosec>500000000</nanosec>

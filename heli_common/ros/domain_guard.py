@@ -8,7 +8,7 @@ line naming the domain and the foreign node) when it finds
 - another node of its own name: every guard announces its node's name and a random instance
   id on :data:`~heli_common.ros.topics.INSTANCES` twice a second, and a guard hearing its own
   name with another id knows a second node of that name is alive. (The ROS graph alone cannot
-  tell: a node killed with SIGKILL stays listed until its DDS lease runs out, 20 s here, and a
+  tell: a node killed with SIGKILL stays listed until its DDS lease runs out, 2.8 s here (heli_common/config/fastdds.xml), and a
   restarted node would then see its own ghost.)
 - a publisher of a topic it owns (one of the flight's topics it publishes) on a node of another
   name: an intruder, a ``bag play``, a node of someone else's graph.
@@ -31,7 +31,8 @@ PERIOD_S = 0.5  # steady seconds between announcements and looks at the graph
 # running graph's nodes were discovered 0.15-3.4 s after a newcomer started here (six tries).
 LINGER_S = 5.0
 # A node of our name that the graph lists but that never announces itself (an older version, another
-# tool) is foreign once listed this long: a node killed with SIGKILL stayed listed 19.9 s here.
+# tool) is foreign once listed this long: a node killed with SIGKILL stays listed 2.8 s here (lease 3 s), and
+# the margin is for a loaded machine, whose lease checks run late.
 GHOST_S = 25.0
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # what the graph calls the node of an endpoint discovered before its node
 

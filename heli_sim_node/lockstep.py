@@ -246,6 +246,7 @@ class CommandOutcome(Enum):
     """What an actuator command does to the flight (:meth:`PlantFlight.command`)."""
 
     STEP = "step"  # lockstep: the command of the current tick: integrate the tick now
+    PRIMED = "primed"  # paced: the first tick's command: the timer steps the plant from now on
     HELD = "held"  # paced: applied from the next timer step on
     RESUMED = "resumed"  # paced: applied, and it ends the failsafe that was on (:attr:`PlantFlight.ended_failsafe`)
     STALE = "stale"  # paced: out of order, or older than max_command_age_s: dropped
@@ -278,7 +279,10 @@ class PlantFlight:
     :attr:`tick` whenever a method says a step happened.
 
     ``pace`` 0 is lockstep: tick k is integrated once the command stamped ``t_k`` arrives. ``pace``
-    > 0: a timer steps the plant with the newest command (:meth:`paced_failsafe`, then :meth:`advance`)."""
+    > 0: a timer steps the plant with the newest command (:meth:`paced_failsafe`, then :meth:`advance`),
+    from the first command on: the first tick is lockstep (:attr:`primed`), so a chain whose first
+    answer is slow (a controller's first call, a loaded machine) does not begin the flight in the
+    failsafe, and the real-time figures count from the first paced step."""
 
     def __init__(self, sim, duration_s: float, pace: float, timing: FlightTiming, now_wall: float) -> None:
         rates = sim.rates
@@ -287,6 +291,7 @@ class PlantFlight:
         self.n_ticks = int(round(duration_s * rates.control_hz))
         self.tick = 0
         self.started = self.finished = False
+        self.primed = pace <= 0.0  # paced: the first command (for tick 0) has come, the timer steps from now on
         self.error: str | None = None
         self.ended_failsafe: FailsafeMode | None = None  # the failsafe the last RESUMED command ended
         self.gate = StartGate(timing.start_settle_s, timing.start_timeout_s, now_wall)
@@ -321,10 +326,10 @@ class PlantFlight:
         return decision
 
     def check_lockstep(self, now_wall: float) -> WatchdogDecision:
-        """Lockstep, under way: RETRY (publish the same state again) or DEAD (ended, :attr:`error`)."""
+        """Lockstep (or paced, not yet :attr:`primed`), under way: RETRY (publish the same state again) or DEAD (ended, :attr:`error`)."""
         decision = self.watchdog.poll(now_wall)
         if decision is WatchdogDecision.DEAD:
-            self.fail(f"lockstep: no actuator command for t = {self.stamp_ns() / 1e9:.3f} s within "
+            self.fail(f"{'first step' if self.pace > 0.0 else 'lockstep'}: no actuator command for t = {self.stamp_ns() / 1e9:.3f} s within "
                       f"{self.timing.lockstep_timeout_s} s; a node of the graph is missing or dead")
         return decision
 
@@ -346,6 +351,15 @@ class PlantFlight:
         """An actuator command ``ua`` (4,) stamped ``ns`` arrived at ``wall_ns``."""
         if ns % self.period_ns == 0:
             self.latency.received(ns // self.period_ns, wall_ns)
+        if self.pace > 0.0 and not self.primed:
+            if self.finished or not self.started or ns != self.stamp_ns():
+                return CommandOutcome.IGNORED
+            self.primed = True
+            self._wall_span = [wall_ns / 1e9]
+            self._last_step_wall = wall_ns / 1e9
+            self.failsafe.accept(ns, ns, self.tick)
+            self.sim.set_command(ua)
+            return CommandOutcome.PRIMED
         if self.pace > 0.0:
             was = self.failsafe.mode
             if not self.failsafe.accept(ns, self.stamp_ns(), self.tick):

@@ -146,7 +146,7 @@ class HeliSimNode(Node):
 
     def _post_progress(self) -> None:
         """The tick and step times on the progress board (the supervisor's stall watch reads them)."""
-        if self.board is not None and self.flight.started:
+        if self.board is not None and self.flight.started and self.flight.primed:
             first, last = self.flight.wall_span_ns()
             stalled = int(self.flight.stalled["for_s"] * 1e9) if self.flight.stalled else 0
             self.board.write(self.flight.tick, first, last, self.flight.finished, stalled)
@@ -217,8 +217,8 @@ class HeliSimNode(Node):
     def _paced_step(self) -> None:
         if self.flight.finished:
             return
-        if not self.flight.started:
-            self._start()
+        if not self.flight.primed:  # the first tick is lockstep: its state again until the first command comes
+            self._lockstep_watch()
             return
         if self.flight.check_stall(self._wall()):
             self._post_progress()

@@ -167,3 +167,58 @@ def test_a_silent_node_of_the_same_name_is_foreign_once_listed_longer_than_a_gho
         silent.destroy_node()
         for c in ctxs:
             rclpy.try_shutdown(context=c)
+
+
+def test_the_fast_dds_profile_is_well_formed_and_sets_the_lease_and_the_sender_thread():
+    """What heli_common/config/fastdds.xml's comment says it sets (Fast DDS's own parser is more lenient than XML)."""
+    import xml.etree.ElementTree as ET
+
+    from heli_common.ros.rosenv import FASTDDS_PROFILE
+
+    ns = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    rtps = ET.parse(FASTDDS_PROFILE).getroot().find("d:profiles/d:participant/d:rtps", ns)
+    discovery = rtps.find("d:builtin/d:discovery_config", ns)
+    assert discovery.find("d:leaseDuration/d:sec", ns).text == "3"
+    assert discovery.find("d:leaseAnnouncement/d:nanosec", ns).text == "500000000"
+    assert rtps.find("d:builtin_controllers_sender_thread/d:scheduling_policy", ns).text == "0"
+
+
+def test_a_killed_node_leaves_the_graph_within_its_lease(domain_id):
+    """A SIGKILLed node's readers cost their writers a shared-memory port per write until its lease ends
+    (heli_common/config/fastdds.xml), so the lease is short: the graph drops the node 2.8 s after the kill here."""
+    import signal
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from heli_common.ros.rosenv import apply_network_defaults
+
+    apply_network_defaults()
+    env = apply_network_defaults(dict(os.environ)) | {"ROS_DOMAIN_ID": str(domain_id)}
+    probe = subprocess.Popen([sys.executable, "-c", "import rclpy; rclpy.init(); n = rclpy.create_node('lease_probe')\n"
+                              "while True: rclpy.spin_once(n, timeout_sec=0.1)"], env=env)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node("lease_watcher", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        deadline = time.monotonic() + 60.0
+        while "lease_probe" not in node.get_node_names() and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        assert "lease_probe" in node.get_node_names()
+        probe.send_signal(signal.SIGKILL)
+        probe.wait()
+        killed = time.monotonic()
+        while "lease_probe" in node.get_node_names() and time.monotonic() < killed + 30.0:
+            ex.spin_once(timeout_sec=0.05)
+        gone_s = time.monotonic() - killed
+        # The 3 s lease, plus the lease check's own period, late on a loaded machine; Fast DDS's default 20 s fails this.
+        assert gone_s < 6.0, f"a killed node stayed listed {gone_s:.1f} s"
+    finally:
+        if probe.poll() is None:
+            probe.kill()
+        ex.shutdown(timeout_sec=0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -125,7 +125,7 @@ def test_a_flight_that_never_sees_its_graph_fails_at_the_start_timeout():
 
 def test_paced_commands_are_held_stale_ones_dropped_and_missing_ones_replaced_by_hold_then_trim():
     flight = plant_flight(pace=1.0, duration_s=1.0)
-    assert flight.command(0, UA, 0) is CommandOutcome.HELD
+    assert flight.command(0, UA, 0) is CommandOutcome.PRIMED
     for _ in range(10):  # 20 ms without a command: hold
         assert flight.paced_failsafe() is None
         flight.advance()
@@ -140,6 +140,25 @@ def test_paced_commands_are_held_stale_ones_dropped_and_missing_ones_replaced_by
     assert flight.command(now, UA, 0) is CommandOutcome.RESUMED and flight.ended_failsafe is FailsafeMode.TRIM
     assert flight.command(now - 2_000_000, UA, 0) is CommandOutcome.STALE  # out of order
     assert flight.command(now, UA, 0) is CommandOutcome.HELD
+
+
+def test_a_paced_flight_steps_from_its_first_command_on():
+    flight = plant_flight(pace=1.0, duration_s=1.0)  # started at 0.4 s of wall time
+    assert not flight.primed
+    assert flight.command(flight.period_ns, UA, 0) is CommandOutcome.IGNORED  # not tick 0's
+    assert flight.check_lockstep(1.5) is WatchdogDecision.RETRY  # tick 0's state again, as in lockstep
+    assert flight.command(0, UA, 2_000_000_000) is CommandOutcome.PRIMED and flight.primed
+    np.testing.assert_array_equal(flight.sim.applied(), UA)
+    assert flight.paced_failsafe() is None  # the failsafe's clock starts at the first command, not at the start
+    flight.advance()
+    assert flight.command(flight.stamp_ns(), UA, 0) is CommandOutcome.HELD
+    assert flight.timekeeping(3.0)["wall_time_s"] == pytest.approx(1.0)  # from the first command (2 s), not the start
+
+
+def test_a_paced_flight_whose_first_command_never_comes_fails():
+    flight = plant_flight(pace=1.0, duration_s=1.0)
+    assert flight.check_lockstep(10.5) is WatchdogDecision.DEAD
+    assert flight.finished and "first step: no actuator command for t = 0.000 s within 10.0 s" in flight.error
 
 
 def test_a_non_finite_plant_state_ends_the_flight_with_an_error():
@@ -180,7 +199,7 @@ def test_behind_only_when_a_timekeeping_target_is_missed(changed, missed):
 
 def test_a_paced_flight_that_stops_stepping_ends_as_stalled_on_its_failsafe():
     flight = plant_flight(pace=1.0, duration_s=30.0)  # started at 0.4 s
-    assert flight.command(0, UA, 0) is CommandOutcome.HELD
+    assert flight.command(0, UA, 400_000_000) is CommandOutcome.PRIMED  # the first command, at the start
     for k in range(1, 101):  # steps every 2 ms of wall time
         assert not flight.check_stall(0.4 + k * 0.002)
         flight.advance()

@@ -114,9 +114,9 @@ def write_offline_bag(path: Path, record: FlightRecord, scenario: Scenario, cont
             for scene_topic, data, scene_ns in scene.from_pose(pose):
                 writer.write(scene_topic, data, scene_ns)
             writer.write(topics.REF_POSE, messages.pose(ns, ref.position[:, k], (0.0, 0.0, ref_yaw[k])), ns)
-            if k < n_cmd:
-                writer.write(topics.REF_TWIST, messages.twist(ns, ref.velocity[:, k], zero), ns)
-                writer.write(topics.REF_ACCEL, messages.accel(ns, ref.acceleration[:, k]), ns)
+            writer.write(topics.REF_TWIST, messages.twist(ns, ref.velocity[:, k], zero), ns)
+            writer.write(topics.REF_ACCEL, messages.accel(ns, ref.acceleration[:, k]), ns)
+            if k < n_cmd:  # topics.COMMANDS: the final state is answered by the reference, not stepped
                 writer.write(topics.VIRTUAL_CONTROL, messages.wrench(ns, record.virtual_control[k]), ns)
                 writer.write(topics.ACTUATORS, messages.joint(ns, record.actuators[k]), ns)
                 if record.demanded_force is not None:

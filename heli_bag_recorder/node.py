@@ -49,6 +49,9 @@ RECORDER_SPECS = [
               "sets it: its executor thread carries the whole flight)", read_only=True),
     ParamSpec("flight_info", "str", "", "YAML describing the flight (controller, scenario), stored in the bag's heli_afsmc metadata",
               read_only=True),
+    ParamSpec("end_s", "float", 0.0, "Sim time of the flight's final state: commands stamped at or after it (the chain's answer to a "
+              "state the plant no longer steps) are not recorded, so the bag holds the same ticks however the flight's end races; "
+              "0: record every command (a graph started by hand)", 0.0, 1e9, read_only=True),
     ParamSpec("sensor_topics", "str", "", "A sensor suite's topics to record too, comma-separated (the sensors' and the estimator's: "
               + ", ".join(topics.SUITE_TYPES) + ")", read_only=True),
 ]
@@ -66,10 +69,11 @@ def sensor_topics(values: dict) -> tuple[str, ...]:
 class _Recorded:
     """One recorded topic: what its callback needs without a lookup by topic name."""
 
-    __slots__ = ("topic", "stamped", "last_data", "last_stamp")
+    __slots__ = ("topic", "stamped", "end_ns", "last_data", "last_stamp")
 
-    def __init__(self, topic: str) -> None:
+    def __init__(self, topic: str, end_ns: int | None) -> None:
         self.topic, self.stamped = topic, topic not in topics.UNSTAMPED
+        self.end_ns = end_ns if topic in topics.COMMANDS else None  # commands from this stamp on are not recorded
         self.last_data: bytes | None = None
         self.last_stamp: int | None = None
 
@@ -120,9 +124,10 @@ class HeliBagRecorder(Node):
             self._ready_timer.cancel()
 
     def _receiver(self, topic: str):
-        """The raw callback of ``topic``: a repeat of its last message byte for byte is dropped,
-        anything else queued with its stamp (None for an unstamped topic: the writer's newest)."""
-        rec = self.recorded[topic] = _Recorded(topic)
+        """The raw callback of ``topic``: a repeat of its last message byte for byte is dropped, and a
+        command stamped at or after ``end_s``; anything else queued with its stamp (None for an unstamped topic: the writer's newest)."""
+        end_ns = int(round(self.params["end_s"] * 1e9)) or None
+        rec = self.recorded[topic] = _Recorded(topic, end_ns)
         recording = self.recording
 
         def on_raw(data: bytes) -> None:
@@ -139,6 +144,8 @@ class HeliBagRecorder(Node):
                 ns = None
             if data == rec.last_data:
                 return  # a retried step (the same bytes again): already recorded
+            if rec.end_ns is not None and ns >= rec.end_ns:
+                return  # the answer to the final state: no tick of the flight
             rec.last_data, rec.last_stamp = data, ns
             recording.put(topic, data, ns)
 

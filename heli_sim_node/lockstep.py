@@ -349,7 +349,7 @@ class PlantFlight:
 
     def command(self, ns: int, ua, wall_ns: int) -> CommandOutcome:
         """An actuator command ``ua`` (4,) stamped ``ns`` arrived at ``wall_ns``."""
-        if ns % self.period_ns == 0:
+        if ns % self.period_ns == 0 and ns // self.period_ns < self.n_ticks:  # the final state's answer steps nothing
             self.latency.received(ns // self.period_ns, wall_ns)
         if self.pace > 0.0 and not self.primed:
             if self.finished or not self.started or ns != self.stamp_ns():

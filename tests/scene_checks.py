@@ -14,7 +14,8 @@ from heli_common.ros.scene import MARKER_PERIOD_NS, path_stamps_ns
 
 def check_scene_bag(bag: Path, duration_s: float, control_hz: int, exact_counts: bool = True) -> None:
     """Every topic present with its count (``exact_counts``: the in-process graph's and the offline
-    bag's, where the last tick's references and commands are not recorded; else only the scene's); chunks zstd; /tf equals /heli/pose message by message;
+    bag's: the final state and its reference, no command for it (topics.COMMANDS); else only the
+    scene's); chunks zstd; /tf equals /heli/pose message by message;
     the path spans the flight; every message decodes with mcap_ros2 and rosbags (each parses the
     bag's own schema texts)."""
     n = int(round(duration_s * control_hz))
@@ -26,7 +27,8 @@ def check_scene_bag(bag: Path, duration_s: float, control_hz: int, exact_counts:
     expected_markers = (n * (1_000_000_000 // control_hz)) // MARKER_PERIOD_NS + 1
     expected = {**{t: n for t in topics.FLIGHT_TOPICS}, topics.CLOCK: n + 1, topics.POSE: n + 1, topics.TWIST: n + 1,
                 topics.GROUND_TRUTH_POSE: n + 1, topics.GROUND_TRUTH_TWIST: n + 1,
-                topics.WIND: n + 1, topics.REF_POSE: n + 1, topics.TF: n + 1, topics.MARKERS: expected_markers, topics.PATH: 1}
+                topics.WIND: n + 1, topics.REF_POSE: n + 1, topics.REF_TWIST: n + 1, topics.REF_ACCEL: n + 1, topics.TF: n + 1,
+                topics.MARKERS: expected_markers, topics.PATH: 1}
     # The nodes' own reports (graph bags only) come as the nodes publish them, not once per tick.
     counts = {t: k for t, k in counts.items() if t not in (topics.DIAGNOSTICS, topics.NODE_CONFIG)}
     if exact_counts:

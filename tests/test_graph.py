@@ -67,7 +67,7 @@ def test_two_graph_runs_give_identical_payloads(graph_flights):
     for topic in topics.FLIGHT_TOPICS + tuple(topics.SCENE_TYPES):
         assert a[topic] == b[topic], topic
     n = int(SHORT.duration_s * SHORT.rates.control_hz)
-    assert len(a[topics.POSE]) == n + 1 and len(a[topics.ACTUATORS]) == n
+    assert len(a[topics.POSE]) == len(a[topics.REF_TWIST]) == n + 1 and len(a[topics.ACTUATORS]) == n  # topics.COMMANDS
 
 
 def test_every_graph_flight_reports_how_it_kept_time(graph_flights):

@@ -107,3 +107,30 @@ def test_a_listener_that_raises_stops_the_writing_as_a_failed_write_does(tmp_pat
     rec._thread.join(timeout=10)
     assert not rec._thread.is_alive() and rec.error.startswith("writing bag") and "KeyError" in rec.error
     rec.close()
+
+
+def test_the_recorder_keeps_no_command_for_the_final_state(tmp_path, domain_id):
+    """A flight of n ticks: its commands are those of ticks 0..n-1, however the end races (the chain
+    may or may not answer the final state before the flight stops); the final state itself is kept."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from heli_bag_recorder.node import HeliBagRecorder
+    from heli_common.ros import messages
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    end_ns = 3_000_000_000
+    node = HeliBagRecorder(context=ctx, parameter_overrides=[Parameter("output", value=str(tmp_path / "b.mcap")),
+                                                             Parameter("end_s", value=end_ns / 1e9)])
+    try:
+        command, state = node._receiver(topics.ACTUATORS), node._receiver(topics.POSE)
+        for ns in (end_ns - 2_000_000, end_ns, end_ns + 2_000_000):
+            command(messages.joint(ns, (0.9, 2.9, 0.0, 0.0)))
+            state(messages.pose(ns, (0.0, 0.0, 9.0), (0.0, 0.0, 0.0)))
+        assert node.last_stamp[topics.ACTUATORS] == end_ns - 2_000_000
+        assert node.last_stamp[topics.POSE] == end_ns + 2_000_000  # only commands are cut
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

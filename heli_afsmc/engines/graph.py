@@ -205,7 +205,8 @@ def flight_params(scenario: Scenario, controller: str, pace: float, bag: Path | 
         "trajectory_node": {"ros__parameters": {k: common[k] for k in ("scenario.trajectory", "scenario.duration_s", "scenario.waypoints",
                                                                        "scenario.setpoints")}},
         "heli_controller_node": {"ros__parameters": {"controller": controller} | ({"state_input": "estimate"} if suite else {})},
-        "heli_bag_recorder": {"ros__parameters": {"output": str(bag or ""), "writer_thread": not processes, "flight_info": yaml.safe_dump(
+        "heli_bag_recorder": {"ros__parameters": {"output": str(bag or ""), "writer_thread": not processes,
+                                                "end_s": float(scenario.duration_s), "flight_info": yaml.safe_dump(
             {"controller": controller, "engine": engine or ("processes" if processes else "graph"), "pace": float(pace),
              "scenario": scenario.to_dict()}, sort_keys=False)}},
     }
@@ -397,7 +398,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             rss = [proc.memory_info().rss]
             by_name = dict(zip(names, nodes))
             milestone = None  # one pending future at a time (a paced second takes several 0.1 s spins)
-            last_topics = (topics.POSE, topics.GROUND_TRUTH_POSE, topics.REF_POSE, topics.DIAGNOSTICS) \
+            last_topics = (topics.POSE, topics.GROUND_TRUTH_POSE, topics.REF_POSE, topics.REF_TWIST, topics.REF_ACCEL, topics.DIAGNOSTICS) \
                 + (topics.ESTIMATE_TOPICS if scenario.suite is not None else ())
             while ctx.ok():
                 if plant_flight.finished:

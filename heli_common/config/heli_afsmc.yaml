@@ -134,6 +134,7 @@ heli_bag_recorder:
     flush_interval_s: 1.0        # sim seconds between chunk flushes (crash safety: at most this much is lost on SIGKILL)
     writer_thread: false         # write on a thread of its own (the in-process graph sets it: off its executor thread)
     flight_info: ""              # YAML describing the flight (controller, scenario), stored in the bag (engines fill it in)
+    end_s: 0.0                   # sim time of the final state: commands stamped from it on are not recorded (engines fill it in; 0: all)
 
 heli_inverter_node:
   ros__parameters:

@@ -1160,8 +1160,17 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, turned into an exception so that a flight ends like on Ctrl-C: nodes destroyed, bag finalised."""
 
 
+_signalled: list[int] = []  # the stop signals that arrived during this main()
+
+
 def _on_sigterm(signum, frame) -> None:
+    _signalled.append(signal.SIGTERM)
     raise Terminated
+
+
+def _on_sigint(signum, frame) -> None:
+    _signalled.append(signal.SIGINT)
+    raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -1170,11 +1179,13 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "duration", None) is not None and not args.duration > 0:
         print("heli-afsmc: error: --duration must be positive", file=sys.stderr)
         return 2
+    _signalled.clear()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() else None
-    if previous is not None and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    previous_int = None
+    if previous is not None and signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, signal.default_int_handler):
         # A shell starts a background job (`heli-afsmc up &` in a script) with SIGINT ignored:
         # SIGINT stops a flight there as it does in the foreground, and as SIGTERM does.
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        previous_int = signal.signal(signal.SIGINT, _on_sigint)
     try:
         args.func(args)
     except CliError as exc:
@@ -1189,9 +1200,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("heli-afsmc: interrupted", file=sys.stderr)
         return 130
+    except Exception:
+        if not _signalled:
+            raise
+        # The signal arrived inside a library's import or set-up, which re-raised it as an error of its
+        # own (rclpy's import: an ImportError with its troubleshooting text): a stop all the same.
+        terminated = _signalled[-1] == signal.SIGTERM
+        print("heli-afsmc: terminated" if terminated else "heli-afsmc: interrupted", file=sys.stderr)
+        return 143 if terminated else 130
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if previous_int is not None:
+            signal.signal(signal.SIGINT, previous_int)
     return 0
 
 

@@ -101,3 +101,34 @@ def test_a_background_job_stops_on_sigint_and_sigterm_with_its_nodes(tmp_path, d
     while _left(tag) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not _left(tag)
+
+
+@pytest.mark.parametrize("handler, rc, word", [("_on_sigterm", 143, "terminated"), ("_on_sigint", 130, "interrupted")])
+def test_a_stop_signal_that_a_library_re_raises_as_its_own_error_is_still_a_stop(monkeypatch, capsys, handler, rc, word):
+    """A signal landing inside rclpy's import comes back as an ImportError (seen: SIGTERM to a `fly`
+    still importing on a loaded machine exited 1 with a traceback); it is a stop, said in one line."""
+    import argparse
+    import signal
+
+    from heli_afsmc import cli
+
+    def importing(args):
+        try:
+            getattr(cli, handler)(signal.SIGTERM, None)
+        except KeyboardInterrupt as exc:
+            raise ImportError("the library's own words") from exc
+
+    class Parser:
+        def parse_args(self, argv):
+            return argparse.Namespace(func=importing)
+
+    monkeypatch.setattr(cli, "build_parser", Parser)
+    assert main([]) == rc
+    assert capsys.readouterr().err == f"heli-afsmc: {word}\n"
+
+    def failing(args):
+        raise ImportError("not a stop")
+
+    monkeypatch.setattr(Parser, "parse_args", lambda self, argv: argparse.Namespace(func=failing))
+    with pytest.raises(ImportError):  # without a signal, an error stays an error
+        main([])

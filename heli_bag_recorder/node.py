@@ -90,6 +90,7 @@ class HeliBagRecorder(Node):
         self.error: str | None = None
         self.listeners: list = []
         self.recorded: dict[str, _Recorded] = {}
+        self.end_ns = int(round(self.params["end_s"] * 1e9)) or None  # commands from this stamp on are not recorded
         for topic, type_name in self.topics.items():
             self.bag.add_topic(topic, type_name)
         self.bag.add_scene_topics()
@@ -126,8 +127,7 @@ class HeliBagRecorder(Node):
     def _receiver(self, topic: str):
         """The raw callback of ``topic``: a repeat of its last message byte for byte is dropped, and a
         command stamped at or after ``end_s``; anything else queued with its stamp (None for an unstamped topic: the writer's newest)."""
-        end_ns = int(round(self.params["end_s"] * 1e9)) or None
-        rec = self.recorded[topic] = _Recorded(topic, end_ns)
+        rec = self.recorded[topic] = _Recorded(topic, self.end_ns)
         recording = self.recording
 
         def on_raw(data: bytes) -> None:

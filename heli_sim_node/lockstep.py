@@ -351,27 +351,24 @@ class PlantFlight:
         """An actuator command ``ua`` (4,) stamped ``ns`` arrived at ``wall_ns``."""
         if ns % self.period_ns == 0 and ns // self.period_ns < self.n_ticks:  # the final state's answer steps nothing
             self.latency.received(ns // self.period_ns, wall_ns)
-        if self.pace > 0.0 and not self.primed:
-            if self.finished or not self.started or ns != self.stamp_ns():
-                return CommandOutcome.IGNORED
-            self.primed = True
-            self._wall_span = [wall_ns / 1e9]
-            self._last_step_wall = wall_ns / 1e9
-            self.failsafe.accept(ns, ns, self.tick)
-            self.sim.set_command(ua)
-            return CommandOutcome.PRIMED
-        if self.pace > 0.0:
+        if self.pace > 0.0 and self.primed:
             was = self.failsafe.mode
             if not self.failsafe.accept(ns, self.stamp_ns(), self.tick):
                 return CommandOutcome.STALE
             self.sim.set_command(ua)
             self.ended_failsafe = None if was is FailsafeMode.NONE else was
             return CommandOutcome.HELD if was is FailsafeMode.NONE else CommandOutcome.RESUMED
+        # Lockstep, and a paced flight's first tick: only the current tick's command counts.
         if self.finished or not self.started or ns != self.stamp_ns():
             return CommandOutcome.IGNORED
         self.sim.set_command(ua)
-        self.watchdog.progressed(wall_ns / 1e9)
         self._last_step_wall = wall_ns / 1e9
+        if self.pace > 0.0:  # the timer steps the plant from now on, and its figures count from here
+            self.primed = True
+            self._wall_span = [wall_ns / 1e9]
+            self.failsafe.accept(ns, ns, self.tick)
+            return CommandOutcome.PRIMED
+        self.watchdog.progressed(wall_ns / 1e9)
         return CommandOutcome.STEP
 
     def paced_failsafe(self) -> FailsafeMode | None:

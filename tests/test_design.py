@@ -260,24 +260,13 @@ def test_the_written_file_loads_and_validates(profile, comp, tmp_path):
         assert ControllerConfig.from_file(f).smc.boundary_layer == d.gains.boundary_layer["smc"]
 
 
-def test_the_compensation_keys_are_the_nodes_parameters_and_the_file_writes_them():
+def test_the_compensation_keys_are_the_nodes_parameters_and_the_file_writes_them(tmp_path):
     have = {"heli_controller_node": {s.name for s in controller_specs()}, "heli_inverter_node": {s.name for s in INVERTER_SPECS}}
     assert all(k in have[node] for node, keys in COMPENSATION_KEYS.items() for k in keys)
-    doc = written("ardupilot_sitl", True)
-    flat = {node: set(load_node_parameters_from(doc, node)) for node in COMPENSATION_KEYS}
+    f = tmp_path / "p.yaml"
+    f.write_text(parameter_file(designed("ardupilot_sitl", True), "heli-afsmc design (test)"))
     for node, keys in COMPENSATION_KEYS.items():
-        assert set(keys) <= flat[node], node
-
-
-def load_node_parameters_from(doc: dict, node: str) -> dict:
-    """A parsed parameter file's section of ``node`` as flat dotted names."""
-    def flatten(d, prefix=""):
-        out = {}
-        for k, v in d.items():
-            out.update(flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-        return out
-
-    return flatten(doc.get(node, {}).get("ros__parameters", {}))
+        assert set(keys) <= set(load_node_parameters(node, f)), node
 
 
 def test_servo_yaml_is_what_design_writes_for_the_servo_profile():

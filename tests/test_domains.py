@@ -194,8 +194,7 @@ def test_a_killed_node_leaves_the_graph_within_its_lease(domain_id):
 
     from heli_common.ros.rosenv import apply_network_defaults
 
-    apply_network_defaults()
-    env = apply_network_defaults(dict(os.environ)) | {"ROS_DOMAIN_ID": str(domain_id)}
+    env = apply_network_defaults() | {"ROS_DOMAIN_ID": str(domain_id)}  # this process's watcher loads the same profile
     probe = subprocess.Popen([sys.executable, "-c", "import rclpy; rclpy.init(); n = rclpy.create_node('lease_probe')\n"
                               "while True: rclpy.spin_once(n, timeout_sec=0.1)"], env=env)
     ctx = Context()

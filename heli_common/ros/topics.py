@@ -69,10 +69,10 @@ FLIGHT_TOPICS = tuple(t for t in RECORDED if t not in (DIAGNOSTICS, NODE_CONFIG)
 """The recorded topics a lockstep flight determines bit for bit (/diagnostics carries wall-clock figures,
 /heli/node_config the flight's own paths and arrives when the nodes start)."""
 UNSTAMPED = (NODE_CONFIG,)
+"""Recorded topics without a header: the recorder logs them at the newest sim time it has seen."""
 COMMANDS = (VIRTUAL_CONTROL, DEMANDED_FORCE, ACTUATORS, ACTUATORS_APPLIED)
 """The command chain's topics, one message per stepped tick: a flight of n ticks records them for
 ticks 0..n-1 (the plant's and the reference's topics for 0..n: the final state is answered, not stepped)."""
-"""Recorded topics without a header: the recorder logs them at the newest sim time it has seen."""
 # The 3D scene (heli_common.ros.scene): /tf and the markers are derived from /heli/pose by whoever
 # records or shows the flight; the path is published once, latched, by trajectory_node.
 TF = "/tf"

@@ -807,7 +807,7 @@ def up_cmd(args) -> int:
         if Path(args.record).is_dir():  # the recorder would fail only once every node is starting
             raise CliError(f"--record: {args.record} is a directory; give the bag's file name (e.g. {Path(args.record) / 'flight.mcap'})")
         record = _prepare_out(Path(args.record).parent) / Path(args.record).name
-        overrides["heli_bag_recorder"] = {"output": str(record)}
+        overrides["heli_bag_recorder"] = {"output": str(record), "end_s": float(scenario.duration_s)}
         sim |= {"min_state_subscribers": 2, "wait_for_recorder": True}
     with _as_cli_error(RosJobError):
         code = up(Path(args.params) if args.params else DEFAULT_PARAMS_FILE, overrides, record,

@@ -46,6 +46,7 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
     from heli_afsmc.engines.graph import (  # here: param and graph need none of it, and start faster without
         NODE_PROCESS_GROUP,
         PROGRESS_FILE,
+        RECORDER_DONE_FILE,
         FlightStalledError,
         PacedWatch,
         console_script,
@@ -53,6 +54,7 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
         node_process_env,
         stall_timeout,
         stop_processes,
+        wait_for_recorder,
     )
     from heli_common.flightwatch import STALLED_EXIT, demote
     from heli_common.scheduling import hasten_start
@@ -63,6 +65,8 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
     flight = Path(tempfile.mkdtemp(prefix="heli-afsmc-up-")) / "up_params.yaml"
     sim_params = overrides.setdefault("heli_sim_node", {})
     sim_params["progress_file"] = str(flight.parent / PROGRESS_FILE)
+    if record is not None:
+        overrides.setdefault("heli_bag_recorder", {})["done_file"] = str(flight.parent / RECORDER_DONE_FILE)
     watch = PacedWatch(flight.parent / PROGRESS_FILE, float(sim_params.get("pace", 0.0)), int(sim_params.get("rates.control_hz", 500)),
                        stall_timeout(params, overrides), fifo_priority)
     flight.write_text(yaml.safe_dump({node: {"ros__parameters": p} for node, p in overrides.items()}, sort_keys=False))
@@ -90,7 +94,8 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
         code = sim.returncode
         if code == STALLED_EXIT:
             watch.plant_stalled()
-        time.sleep(0.5)  # the recorder takes the last messages
+        if code == 0 and record is not None:
+            wait_for_recorder(procs["heli_bag_recorder"], flight.parent / RECORDER_DONE_FILE, None)
         return code
     except FlightStalledError as exc:
         raise RosJobError(str(exc)) from None

@@ -18,6 +18,9 @@ The callbacks only check a message's stamp, drop a repeat and hand it to
 callback, or with ``writer_thread`` (the in-process graph) on a writer thread, off the executor
 thread that carries the whole flight. A write that fails (a full disk) stops the recorder at
 its next message (:class:`FatalNodeError`, one line).
+
+With ``end_s`` and ``done_file`` the recorder says, in that file, once it has taken every topic's
+last message of the flight (:func:`final_stamp_ns`); the processes engine stops it only then.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from std_msgs.msg import Bool
 from heli_bag_recorder.recording import QueuedRecording
 from heli_bag_recorder.writer import BagWriteError, McapBagWriter
 from heli_common.paramspec import ParamSpec
+from heli_common.rates import RATE_SPECS
 from heli_common.ros import qos, topics
 from heli_common.ros.cdr import CdrError, stamp_ns
 from heli_common.ros.diagnostics import ThrottledLog
@@ -52,6 +56,10 @@ RECORDER_SPECS = [
     ParamSpec("end_s", "float", 0.0, "Sim time of the flight's final state: commands stamped at or after it (the chain's answer to a "
               "state the plant no longer steps) are not recorded, so the bag holds the same ticks however the flight's end races; "
               "0: record every command (a graph started by hand)", 0.0, 1e9, read_only=True),
+    ParamSpec("done_file", "str", "", "With end_s: a file the recorder writes once it has taken the flight's last messages (every "
+              "state topic's final state, every command topic's last tick or its answer to the final state), so that a supervisor "
+              "stops it only then (the processes engine); empty: none", read_only=True),
+    *(s for s in RATE_SPECS if s.name == "rates.control_hz"),  # a command topic's last tick is end_s - 1 / control_hz
     ParamSpec("sensor_topics", "str", "", "A sensor suite's topics to record too, comma-separated (the sensors' and the estimator's: "
               + ", ".join(topics.SUITE_TYPES) + ")", read_only=True),
 ]
@@ -69,13 +77,36 @@ def sensor_topics(values: dict) -> tuple[str, ...]:
 class _Recorded:
     """One recorded topic: what its callback needs without a lookup by topic name."""
 
-    __slots__ = ("topic", "stamped", "end_ns", "last_data", "last_stamp")
+    __slots__ = ("topic", "stamped", "end_ns", "final_ns", "answered_end", "last_data", "last_stamp")
 
-    def __init__(self, topic: str, end_ns: int | None) -> None:
+    def __init__(self, topic: str, end_ns: int | None, period_ns: int) -> None:
         self.topic, self.stamped = topic, topic not in topics.UNSTAMPED
-        self.end_ns = end_ns if topic in topics.COMMANDS else None  # commands from this stamp on are not recorded
+        command = topic in topics.COMMANDS
+        self.end_ns = end_ns if command else None  # commands from this stamp on are not recorded
+        self.final_ns = final_stamp_ns(topic, end_ns, period_ns)
+        self.answered_end = False  # a command stamped at or after end_ns came (and was dropped)
         self.last_data: bytes | None = None
         self.last_stamp: int | None = None
+
+    @property
+    def complete(self) -> bool:
+        """Whether the flight's last message of this topic has been taken (True for a topic not waited for)."""
+        if self.final_ns is None or self.answered_end:
+            return True
+        return self.last_stamp is not None and self.last_stamp >= self.final_ns
+
+
+def final_stamp_ns(topic: str, end_ns: int | None, period_ns: int) -> int | None:
+    """The stamp of a flight's last recorded message on ``topic``, None where no flight end is known
+    or the topic's last stamp is not fixed by it.
+
+    The plant's state topics, the reference's and the estimator's end at the final state
+    (``end_ns``); a command topic at the last stepped tick, ``end_ns - period_ns`` (a paced tick in
+    failsafe has no command, so its answer to the final state, dropped, counts too). A sensor's
+    last reading comes when its own rate and delay say, and /heli/node_config has no stamp."""
+    if end_ns is None or topic in topics.UNSTAMPED or (topic in topics.SUITE_TYPES and topic not in topics.ESTIMATE_TOPICS):
+        return None
+    return end_ns - period_ns if topic in topics.COMMANDS else end_ns
 
 
 class HeliBagRecorder(Node):
@@ -91,6 +122,7 @@ class HeliBagRecorder(Node):
         self.listeners: list = []
         self.recorded: dict[str, _Recorded] = {}
         self.end_ns = int(round(self.params["end_s"] * 1e9)) or None  # commands from this stamp on are not recorded
+        self.period_ns = 1_000_000_000 // self.params["rates.control_hz"]
         for topic, type_name in self.topics.items():
             self.bag.add_topic(topic, type_name)
         self.bag.add_scene_topics()
@@ -104,6 +136,9 @@ class HeliBagRecorder(Node):
                                                  event_callbacks=qos.subscription_events())
         self.pub_ready = self.create_publisher(Bool, topics.RECORDER_READY, qos.LATCHED)
         self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.done_file = Path(self.params["done_file"]) if self.params["done_file"] and self.end_ns else None
+        if self.done_file is not None:  # the flight's end is not on the control path: a steady look every 20 ms
+            self._done_timer = self.create_timer(0.02, self._check_done, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.log = ThrottledLog(self)
         self.matches = MatchReporter(self)
         self.domain_guard = DomainGuard(self)
@@ -124,10 +159,27 @@ class HeliBagRecorder(Node):
             self.pub_ready.publish(Bool(data=True))
             self._ready_timer.cancel()
 
+    @property
+    def complete(self) -> bool:
+        """Whether every recorded topic's last message of the flight (:func:`final_stamp_ns`) has been taken."""
+        return all(t in self.recorded and self.recorded[t].complete for t in self.topics)
+
+    def _check_done(self) -> None:
+        """Once the flight's last messages are taken: say so in ``done_file`` (written whole, then renamed)."""
+        if not self.complete:
+            return
+        self._done_timer.cancel()
+        tmp = self.done_file.with_name(self.done_file.name + ".tmp")
+        try:
+            tmp.write_text("complete\n")
+            tmp.replace(self.done_file)
+        except OSError as exc:  # its supervisor then waits until its own deadline and says so
+            self.get_logger().error(f"cannot write {self.done_file}: {exc}")
+
     def _receiver(self, topic: str):
         """The raw callback of ``topic``: a repeat of its last message byte for byte is dropped, and a
         command stamped at or after ``end_s``; anything else queued with its stamp (None for an unstamped topic: the writer's newest)."""
-        rec = self.recorded[topic] = _Recorded(topic, self.end_ns)
+        rec = self.recorded[topic] = _Recorded(topic, self.end_ns, self.period_ns)
         recording = self.recording
 
         def on_raw(data: bytes) -> None:
@@ -145,6 +197,7 @@ class HeliBagRecorder(Node):
             if data == rec.last_data:
                 return  # a retried step (the same bytes again): already recorded
             if rec.end_ns is not None and ns >= rec.end_ns:
+                rec.answered_end = True
                 return  # the answer to the final state: no tick of the flight
             rec.last_data, rec.last_stamp = data, ns
             recording.put(topic, data, ns)

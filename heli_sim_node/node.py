@@ -43,6 +43,12 @@ from heli_sim_node.config import NODE_NAME, SIM_SPECS
 from heli_sim_node.lockstep import CommandOutcome, FailsafeMode, FlightTiming, PlantFlight, StartDecision, WatchdogDecision
 from heli_sim_node.simulator import Simulator
 
+FLUSH_TIMEOUT_S = 20.0
+"""Wall time the plant's process waits at its end for every subscriber to acknowledge its last
+step; it goes as soon as they have. A reader starved that long (a recorder behind a loaded
+machine) loses the flight's end, and the processes engine, which waits 30 s for the recorder's
+word (heli_afsmc.engines.graph.RECORDER_DONE_TIMEOUT_S), says so."""
+
 
 class HeliSimNode(Node):
     """The full nonlinear plant (:mod:`heli_sim_node.dynamics`) behind ROS topics: the events of
@@ -175,8 +181,9 @@ class HeliSimNode(Node):
         self._ended()
         return f
 
-    def flush_outputs(self, timeout_s: float = 2.0) -> None:
-        """Before exiting: wait until subscribers acknowledged the last step (reliable QoS)."""
+    def flush_outputs(self, timeout_s: float = FLUSH_TIMEOUT_S) -> None:
+        """Before exiting: wait until subscribers acknowledged the last step (reliable QoS): a
+        message a writer's process takes with it is lost to a reader that had not yet taken it."""
         for pub in (self.pub_clock, self.pub_pose, self.pub_twist, self.pub_truth_pose, self.pub_truth_twist, self.pub_wind,
                     self.pub_applied, self.guard.pub, *self.pub_sensors.values()):
             pub.wait_for_all_acked(Duration(seconds=timeout_s))

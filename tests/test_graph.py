@@ -297,6 +297,83 @@ def test_graph_equals_offline_with_a_sensor_suite(name, offset, tmp_path):
     assert not np.array_equal(off.record.measured[:, 0:3], off.record.states[:-1:scenario.rates.substeps, 0:3])  # the estimate, not the truth
 
 
+def test_the_processes_engine_stops_the_recorder_only_once_it_has_the_flights_end(tmp_path, domain_id, monkeypatch):
+    """A recorder that falls behind at the end (stopped for 4 s of wall time from 20 ticks before
+    the end: a process starved of the CPU) still writes the whole flight: the plant waits for its
+    acknowledgements and the supervisor for its word (heli_bag_recorder's done_file), not a fixed time."""
+    import os
+    import signal
+    import threading
+
+    from heli_afsmc.engines.graph import PROGRESS_FILE
+    from heli_common.flightwatch import ProgressBoard
+    from heli_common.ros.rosenv import FASTDDS_PROFILE
+
+    # SIGSTOP stops the recorder's DDS threads too: with the profile's 3 s lease the others would
+    # drop it as dead (what a lease is for), so this flight's participants keep Fast DDS's 20 s.
+    profile = tmp_path / "fastdds_lease20.xml"
+    profile.write_text(Path(FASTDDS_PROFILE).read_text().replace("<sec>3</sec>", "<sec>20</sec>"))
+    monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", str(profile))
+
+    scenario = Scenario(duration_s=1.0)
+    n_ticks = 500
+    held = {}
+
+    def starve_recorder(procs, _respawn):
+        board = tmp_path / PROGRESS_FILE
+        if held or not board.exists() or board.stat().st_size == 0:
+            return
+        reader = ProgressBoard(board)
+        tick = reader.read()[0]
+        reader.close()
+        if tick >= n_ticks - 20:
+            pid = procs["heli_bag_recorder"].pid
+            os.kill(pid, signal.SIGSTOP)
+            held["timer"] = threading.Timer(4.0, os.kill, (pid, signal.SIGCONT))  # longer than the plant's 2 s wait for acks
+            held["timer"].start()
+
+    try:
+        g = fly_graph(scenario, "smc", tmp_path, processes=True, domain_id=domain_id, fault=starve_recorder)
+    finally:
+        if "timer" in held:
+            held["timer"].join()
+    assert held, "the recorder was not stopped before the end"
+    raw = _raw(g.bag_path)
+    for topic in topics.COMMANDS:
+        assert len(raw[topic]) == n_ticks, topic  # ticks 0 .. n-1, none lost at the end
+    for topic in (topics.POSE, topics.REF_ACCEL):
+        assert len(raw[topic]) == n_ticks + 1, topic  # ticks 0 .. n
+
+
+def test_the_supervisor_waits_for_the_recorders_word_and_says_when_it_does_not_come(tmp_path):
+    """wait_for_recorder returns when the done file appears, not before; a recorder that exits
+    first or says nothing within the timeout is one line naming it."""
+    import subprocess
+    import sys
+    import threading
+
+    from heli_afsmc.engines.graph import wait_for_recorder
+
+    done = tmp_path / "recorder.done"
+    alive = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        said = threading.Timer(0.3, done.write_text, ("complete\n",))
+        said.start()
+        wait_for_recorder(alive, done, None, timeout_s=30.0)
+        said.join()
+        assert done.exists()
+        done.unlink()
+        with pytest.raises(RuntimeError, match=r"did not take the flight's last messages within 0.2 s"):
+            wait_for_recorder(alive, done, None, timeout_s=0.2)
+    finally:
+        alive.kill()
+        alive.wait()
+    log = tmp_path / "heli_bag_recorder.log"
+    log.write_text("[ERROR] writing bag failed: disk full\n")
+    with pytest.raises(RuntimeError, match=r"exited with status -9 before it had the flight's last messages: .*disk full; see "):
+        wait_for_recorder(alive, done, log, timeout_s=30.0)
+
+
 def test_processes_engine_flies_a_sensor_suite_as_offline(tmp_path, domain_id):
     from heli_common.scenario import scenario_from_dict
 

@@ -134,3 +134,58 @@ def test_the_recorder_keeps_no_command_for_the_final_state(tmp_path, domain_id):
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize("topic, final", [
+    (topics.POSE, 3_000_000_000), (topics.DIAGNOSTICS, 3_000_000_000), (topics.ESTIMATE_POSE, 3_000_000_000),
+    (topics.ACTUATORS, 2_998_000_000), (topics.ACTUATORS_APPLIED, 2_998_000_000),  # the last stepped tick at 500 Hz
+    (topics.IMU, None), (topics.GNSS_ODOMETRY, None), (topics.NODE_CONFIG, None),  # not fixed by the flight's end
+])
+def test_a_topics_last_stamp_in_a_flight(topic, final):
+    from heli_bag_recorder.node import final_stamp_ns
+
+    assert final_stamp_ns(topic, 3_000_000_000, 2_000_000) == final
+    assert final_stamp_ns(topic, None, 2_000_000) is None  # a graph started by hand: no end
+
+
+def test_the_recorder_says_it_has_the_flights_end_once_every_topic_has_its_last_message(tmp_path, domain_id):
+    """The done file comes after the final state of every state topic and the last tick of every
+    command topic (or the chain's answer to the final state, which is dropped), not before."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from heli_bag_recorder.node import HeliBagRecorder, final_stamp_ns
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    end_ns, period_ns = 1_000_000_000, 2_000_000
+    done = tmp_path / "recorder.done"
+    node = HeliBagRecorder(context=ctx, parameter_overrides=[Parameter("output", value=str(tmp_path / "b.mcap")),
+                                                             Parameter("end_s", value=end_ns / 1e9),
+                                                             Parameter("done_file", value=str(done))])
+    try:
+        recorded = {t: node._receiver(t) for t in node.topics}
+
+        def stamped(t, ns):  # the recorder reads only the header's stamp (the same CDR offset in every stamped type)
+            return messages.clock(ns) if t == topics.CLOCK else messages.pose(ns, (0.0, 0.0, 9.0), (0.0, 0.0, 0.0))
+
+        waited = {t: final_stamp_ns(t, end_ns, period_ns) for t in recorded}
+        waited = {t: ns for t, ns in waited.items() if ns is not None}
+        assert topics.ACTUATORS in waited and topics.POSE in waited
+        for t, final in waited.items():
+            if t != topics.ACTUATORS:
+                recorded[t](stamped(t, final - period_ns))
+        node._check_done()
+        assert not done.exists() and not node.complete  # one tick short everywhere
+        for t, final in waited.items():
+            if t != topics.ACTUATORS:
+                recorded[t](stamped(t, final))
+        node._check_done()
+        assert not done.exists()  # /heli/actuators: nothing yet
+        recorded[topics.ACTUATORS](messages.joint(end_ns, (0.9, 2.9, 0.0, 0.0)))  # the answer to the final state (a failsafe tick before)
+        node._check_done()
+        assert done.read_text() == "complete\n"
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -85,6 +85,10 @@ def aiding_sensors(scenario: Scenario) -> list[str]:
 
 
 PROGRESS_FILE = "flight.progress"  # the plant's progress board in a flight's directory (heli_common.flightwatch)
+RECORDER_DONE_FILE = "recorder.done"  # the recorder says here it has the flight's last messages (the processes engine)
+RECORDER_DONE_TIMEOUT_S = 30.0
+"""Wall time the processes engine gives the recorder, once the plant has ended, to take the
+flight's last messages: a recorder starved of the CPU that long is a failed flight, said as one."""
 GUARD_PRIORITY_ABOVE = 1  # the starvation guard runs this many SCHED_FIFO levels above the flight's nodes
 
 
@@ -181,7 +185,8 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
     """The flight's own params file (scenario, controller, pacing, bag), layered over the main one.
 
     ``overrides`` maps node names to extra parameters (tests use it for short timeouts)."""
-    doc = flight_params(scenario, controller, pace, bag, recorder, processes, overrides, progress_file=out / PROGRESS_FILE)
+    doc = flight_params(scenario, controller, pace, bag, recorder, processes, overrides, progress_file=out / PROGRESS_FILE,
+                        done_file=out / RECORDER_DONE_FILE if processes else None)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "flight_params.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -190,10 +195,11 @@ def write_flight_params(out: Path, scenario: Scenario, controller: str, pace: fl
 
 def flight_params(scenario: Scenario, controller: str, pace: float, bag: Path | None, recorder: bool = True,
                   processes: bool = False, overrides: dict | None = None, engine: str | None = None,
-                  progress_file: Path | None = None) -> dict:
+                  progress_file: Path | None = None, done_file: Path | None = None) -> dict:
     """:func:`write_flight_params`' document (``engine`` names the flight in the recorder's info:
     default ``graph`` or ``processes``; ``progress_file``: where the plant tells its supervisor how
-    it steps, none for a flight without one)."""
+    it steps, none for a flight without one; ``done_file``: where the recorder says it has taken the
+    flight's last messages, none for an in-process flight, which asks it directly)."""
     common = scenario_to_parameters(scenario)
     suite = scenario.suite is not None  # the controller reads the estimator, which the state topics no longer feed
     doc = {
@@ -206,7 +212,8 @@ def flight_params(scenario: Scenario, controller: str, pace: float, bag: Path | 
                                                                        "scenario.setpoints")}},
         "heli_controller_node": {"ros__parameters": {"controller": controller} | ({"state_input": "estimate"} if suite else {})},
         "heli_bag_recorder": {"ros__parameters": {"output": str(bag or ""), "writer_thread": not processes,
-                                                "end_s": float(scenario.duration_s), "flight_info": yaml.safe_dump(
+                                                "end_s": float(scenario.duration_s), "done_file": str(done_file or ""),
+                                                "flight_info": yaml.safe_dump(
             {"controller": controller, "engine": engine or ("processes" if processes else "graph"), "pace": float(pace),
              "scenario": scenario.to_dict()}, sort_keys=False)}},
     }
@@ -266,6 +273,7 @@ def fly_graph(scenario: Scenario, controller: str, out: Path, params_file: Path 
     flight = write_flight_params(out, scenario, controller, pace, bag, processes=processes, overrides=overrides)
     fifo = paced_fifo_priority(fifo_priority, pace)
     (out / PROGRESS_FILE).unlink(missing_ok=True)
+    (out / RECORDER_DONE_FILE).unlink(missing_ok=True)
     watch = PacedWatch(out / PROGRESS_FILE, pace, scenario.rates.control_hz, stall_timeout(base, overrides), fifo)
     start = time.perf_counter()
     memory = None
@@ -509,12 +517,29 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
         if sim.returncode != 0:
             raise RuntimeError(f"heli_sim_node failed (status {sim.returncode}{_last_line(flight.parent / 'heli_sim_node.log')}); "
                                f"see {flight.parent / 'heli_sim_node.log'}")
-        time.sleep(0.5)  # let the recorder take the last messages before it is stopped
+        if "heli_bag_recorder" in procs:
+            wait_for_recorder(procs["heli_bag_recorder"], flight.parent / RECORDER_DONE_FILE, flight.parent / "heli_bag_recorder.log")
     finally:
         demote(p.pid for p in procs.values())  # off SCHED_FIFO before anything else: a node that spins cannot hold a core while it is stopped
         stop_processes(procs.values())
         for f in logs.values():
             f.close()
+
+
+def wait_for_recorder(recorder: subprocess.Popen, done_file: Path, log: Path | None, timeout_s: float = RECORDER_DONE_TIMEOUT_S) -> None:
+    """Return once the recorder says it has taken the flight's last messages (``done_file``);
+    RuntimeError if it exits first or does not say so within ``timeout_s`` of wall time
+    (``log``: the recorder's log file, None where its lines went to the terminal)."""
+    see = f"; see {log}" if log is not None else " (its log lines above say why)"
+    deadline = time.monotonic() + timeout_s
+    while not done_file.exists():
+        if recorder.poll() is not None:
+            raise RuntimeError(f"heli_bag_recorder exited with status {recorder.returncode} before it had the flight's last messages"
+                               f"{_last_line(log) if log is not None else ''}{see}")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"heli_bag_recorder did not take the flight's last messages within {timeout_s:g} s of the plant's end "
+                               f"(a starved or stuck recorder): the bag lacks them{see}")
+        time.sleep(0.02)  # supervising OS processes (not in the control path)
 
 
 # A node process leads a session of its own: the terminal's Ctrl-C reaches the supervisor only,

@@ -135,6 +135,7 @@ heli_bag_recorder:
     writer_thread: false         # write on a thread of its own (the in-process graph sets it: off its executor thread)
     flight_info: ""              # YAML describing the flight (controller, scenario), stored in the bag (engines fill it in)
     end_s: 0.0                   # sim time of the final state: commands stamped from it on are not recorded (engines fill it in; 0: all)
+    done_file: ""                # with end_s: written once the flight's last messages are taken (the processes engine waits for it)
 
 heli_inverter_node:
   ros__parameters:

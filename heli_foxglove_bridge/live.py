@@ -31,6 +31,11 @@ SIM_CLOCKED = frozenset(topics.FLIGHT_TOPICS)
 """The topics whose stamps set the server's time: the flight's sim-time data. /diagnostics can be
 stamped by a node's wall clock, and an unstamped topic has no time of its own, so neither moves
 (or, far ahead, stops) the clients' clock."""
+BACKLOG_MESSAGES = 65_536
+"""Messages the server queues per client before it drops the oldest (foxglove-sdk's send_lossy).
+Its default, 1024, is 0.2 s of a flight's ~5000 messages per second of sim time, and a Python
+client beside a processes flight on 2 cores fell that far behind (the SDK's "outbox for client
+... full"); this is about 13 s of the flight."""
 LATCHED = (topics.PATH, topics.NODE_CONFIG)  # sent once, kept for clients that come later (the last node configuration only)
 
 
@@ -48,6 +53,7 @@ class LiveView:
     def __init__(self, port: int = DEFAULT_PORT, host: str = HOST, name: str = "heli-afsmc") -> None:
         import foxglove
         from foxglove.websocket import Capability, ServerListener
+        foxglove.set_log_level("INFO")
 
         view = self
 
@@ -66,7 +72,8 @@ class LiveView:
         self._next_time_ns = 0
         self._listener = _Listener()
         self.server = foxglove.start_server(name=name, host=host, port=port, context=self._context,
-                                            capabilities=[Capability.Time], server_listener=self._listener)
+                                            capabilities=[Capability.Time], server_listener=self._listener,
+                                            message_backlog_size=BACKLOG_MESSAGES)
 
     @property
     def port(self) -> int:
@@ -87,11 +94,25 @@ class LiveView:
         channel = self.channels.get(topic)
         if channel is not None and channel.has_sinks():
             channel.log(data, log_time=stamp_ns)
-        if topic in SIM_CLOCKED and stamp_ns >= self._next_time_ns:
-            self.server.broadcast_time(stamp_ns)
-            self._next_time_ns = stamp_ns + TIME_PERIOD_NS
+        if topic in SIM_CLOCKED and stamp_ns >= self._next_time_ns:  # on the 20 ms grid: topics may come out of stamp order
+            now_ns = stamp_ns - stamp_ns % TIME_PERIOD_NS
+            self.server.broadcast_time(now_ns)
+            self._next_time_ns = now_ns + TIME_PERIOD_NS
 
     def stop(self) -> None:
         self.server.stop()
         for channel in self.channels.values():
             channel.close()
+
+
+class StampGaps:
+    """Counts the messages of a topic stamped every ``period_ns`` that never came (gaps in the stamps)."""
+
+    def __init__(self, period_ns: int) -> None:
+        self.period_ns, self.count, self.missed, self.last_ns = period_ns, 0, 0, None
+
+    def seen(self, ns: int) -> None:
+        if self.last_ns is not None and ns > self.last_ns:
+            self.missed += max(0, (ns - self.last_ns) // self.period_ns - 1)
+        self.last_ns = ns if self.last_ns is None else max(ns, self.last_ns)
+        self.count += 1

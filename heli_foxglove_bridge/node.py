@@ -14,6 +14,7 @@ import sys
 from rclpy.node import Node
 
 from heli_common.paramspec import ParamSpec
+from heli_common.rates import RATE_SPECS
 from heli_common.ros import qos, topics
 from heli_common.ros.cdr import CdrError, stamp_ns
 from heli_common.ros.diagnostics import ThrottledLog
@@ -21,12 +22,13 @@ from heli_common.ros.msgdefs import message_class
 from heli_common.ros.node_main import FatalNodeError, spin_node
 from heli_common.ros.ros_params import declare
 from heli_common.ros.scene import SceneDeriver
-from heli_foxglove_bridge.live import DEFAULT_PORT, LiveView
+from heli_foxglove_bridge.live import DEFAULT_PORT, LiveView, StampGaps
 
 NODE_NAME = "heli_foxglove_bridge"
 BRIDGE_SPECS = [
     ParamSpec("port", "int", DEFAULT_PORT, "TCP port of the Foxglove WebSocket server on 127.0.0.1 (0: any free port)", 0, 65535,
               read_only=True),
+    *(s for s in RATE_SPECS if s.name == "rates.control_hz"),  # /heli/pose's period: a gap in its stamps is a lost pose
 ]
 
 
@@ -35,12 +37,17 @@ class HeliFoxgloveBridge(Node):
         kwargs.setdefault("start_parameter_services", False)
         super().__init__(NODE_NAME, **kwargs)
         self.params = declare(self, BRIDGE_SPECS)
+        import foxglove
+
+        foxglove.set_log_level("INFO")  # the SDK's word when it drops a slow client's messages ("outbox ... full") reaches the log
         try:
             self.live = LiveView(self.params["port"])
         except Exception as exc:  # the SDK raises its own error types (port in use, ...)
             raise FatalNodeError(f"cannot start the Foxglove server on port {self.params['port']}: {exc}") from exc
         self.scene = SceneDeriver()
         self.newest_ns = 0
+        self.last_data: dict[str, bytes] = {}
+        self.poses = StampGaps(1_000_000_000 // self.params["rates.control_hz"])
         self.subs = []
         for topic in topics.RECORDED:
             self.subs.append(self.create_subscription(message_class(topics.TYPES[topic]), topic, lambda data, t=topic: self._on_raw(t, data),
@@ -52,6 +59,9 @@ class HeliFoxgloveBridge(Node):
         self.get_logger().info(f"Foxglove WebSocket server at {self.live.url}")
 
     def _on_raw(self, topic: str, data: bytes) -> None:
+        if self.last_data.get(topic) == data:
+            return  # a lockstep retry (the same bytes again): served once, as the recorder records it once
+        self.last_data[topic] = data
         if topic in topics.UNSTAMPED:  # no header: served at the newest sim time seen, as the recorder logs it
             ns = self.newest_ns
         else:
@@ -64,6 +74,7 @@ class HeliFoxgloveBridge(Node):
                 self.newest_ns = max(self.newest_ns, ns)
         self.live.log(topic, data, ns)
         if topic == topics.POSE:
+            self.poses.seen(ns)
             try:
                 for scene_topic, scene_data, scene_ns in self.scene.from_pose(data):
                     self.live.log(scene_topic, scene_data, scene_ns)
@@ -71,6 +82,9 @@ class HeliFoxgloveBridge(Node):
                 pass  # not a PoseStamped: served as it came, with no scene
 
     def destroy_node(self) -> None:
+        if self.poses.missed:
+            self.get_logger().warning(f"{self.poses.missed} of {self.poses.missed + self.poses.count} poses of the flight never reached "
+                                      "the live view (lost on their way to this node: a process starved of the CPU)")
         self.live.stop()
         super().destroy_node()
 

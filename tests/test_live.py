@@ -248,9 +248,24 @@ def test_the_clients_clock_follows_sim_time_only():
             view.log(topics.DIAGNOSTICS, b"\x00\x01\x00\x00", 1_765_000_000 * 10**9)  # a wall-clock stamp
             view.log(topics.NODE_CONFIG, b"\x00\x01\x00\x00{}", 0)
             for k in range(100):
+                if k % 10 == 1:  # a topic of the tick after a time frame's comes first (another node's, across processes)
+                    view.log(topics.REF_POSE, messages.pose(k * 2_000_000, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)), k * 2_000_000)
                 view.log(topics.POSE, messages.pose(k * 2_000_000, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)), k * 2_000_000)
             client.drain(lambda: len([m for m in client.messages if m[0] == topics.POSE]) >= 100 and len(client.times) >= 10, 10.0)
     finally:
         view.stop()
-    assert client.times == list(range(0, 100 * 2_000_000, TIME_PERIOD_NS))
+    assert client.times == list(range(0, 100 * 2_000_000, TIME_PERIOD_NS))  # on the 20 ms grid, whichever topic came first
+
+
+@pytest.mark.parametrize("stamps_ms, missed", [
+    ([0, 2, 4, 6], 0), ([0, 2, 8, 10], 2), ([0, 10], 4),
+    ([0, 0, 2], 0), ([10, 2, 12], 0),  # a repeat, an older stamp: nothing missed
+])
+def test_the_bridge_counts_poses_that_never_came(stamps_ms, missed):
+    from heli_foxglove_bridge.live import StampGaps
+
+    gaps = StampGaps(2_000_000)
+    for ms in stamps_ms:
+        gaps.seen(ms * 1_000_000)
+    assert (gaps.missed, gaps.count) == (missed, len(stamps_ms))
 

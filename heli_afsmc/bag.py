@@ -12,7 +12,7 @@ import dataclasses
 import json
 import struct
 import zlib
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -533,6 +533,24 @@ def load_flight(path: Path | str) -> tuple[FlightRecord, dict]:
     return read_record(path, (info.get("scenario") or {}).get("duration_s")), info
 
 
+PER_STATE_TOPICS = (topics.CLOCK, topics.POSE, topics.TWIST, topics.WIND, topics.GROUND_TRUTH_POSE, topics.GROUND_TRUTH_TWIST,
+                    topics.REF_POSE, topics.REF_TWIST, topics.REF_ACCEL)
+"""One message per state of the flight: the plant's and the reference's, ticks 0..n."""
+
+
+def lost_messages(counts: Mapping[str, int], realtime: Mapping) -> dict[str, int]:
+    """Per topic, the messages a graph flight's bag lacks (none: ``{}``), from the plant's own count
+    of its steps (``realtime["ticks"]``, n): every state topic has n + 1, the plant's applied
+    actuators n, and in lockstep (pace 0) every command topic n (a paced tick in failsafe has no command)."""
+    n = realtime.get("ticks")
+    if not isinstance(n, int) or n <= 0:
+        return {}
+    expected = {t: n + 1 for t in PER_STATE_TOPICS} | {topics.ACTUATORS_APPLIED: n}
+    if not realtime.get("pace"):
+        expected |= {t: n for t in topics.COMMANDS}
+    return {t: want - counts.get(t, 0) for t, want in expected.items() if counts.get(t, 0) < want}
+
+
 def metrics_from_bag(path: Path | str, loaded: tuple[FlightRecord, dict] | None = None) -> dict:
     """metrics.json content recomputed from a bag alone (what ``heli-afsmc metrics`` prints).
 
@@ -559,6 +577,9 @@ def metrics_from_bag(path: Path | str, loaded: tuple[FlightRecord, dict] | None 
         m["flight_end"] = end
     if realtime is not None:
         m["realtime"] = realtime | {"controller_ticks_skipped": record.ticks_without_u}
+        lost = lost_messages(topic_summary(path)[1], realtime)
+        if lost:
+            m["bag_lost_messages"] = lost
     changes = parameter_changes(path)
     if changes:  # the flight is not one configuration: what changed when, and the figures of each stretch
         from heli_afsmc.analysis.metrics import segment_metrics

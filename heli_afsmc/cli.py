@@ -271,6 +271,11 @@ def fly(args) -> dict:
         late = behind(metrics.get("realtime") or {})
         if late:
             print(f"heli-afsmc: warning: {late}", file=sys.stderr)
+        lost = metrics.get("bag_lost_messages")
+        if lost:
+            print(f"heli-afsmc: warning: the bag lacks {sum(lost.values())} messages of the flight "
+                  f"({', '.join(f'{t} {k}' for t, k in lost.items())}): lost on their way to the recorder, a process starved "
+                  "of the CPU; the figures are of what it kept (metrics.json bag_lost_messages)", file=sys.stderr)
         print(_summary(out, metrics))
         return metrics
     progress.done()

@@ -175,3 +175,19 @@ def test_a_chunk_that_fails_its_crc_is_damage_not_data(tmp_path):
         list(iter_raw(path, [topics.POSE]))
     with pytest.raises(BagError, match="fails its CRC"):
         metrics_from_bag(path)
+
+
+@pytest.mark.parametrize("pace, counts, lost", [
+    (0.0, "complete", {}),
+    (0.0, {"/heli/pose": 3000, "/heli/actuators": 2990}, {"/heli/pose": 1, "/heli/actuators": 10}),
+    (1.0, {"/heli/actuators": 2990}, {}),  # paced: a tick in failsafe has no command
+    (1.0, {"/trajectory/accel": 2001}, {"/trajectory/accel": 1000}),
+])
+def test_a_bag_says_which_messages_of_the_flight_it_lacks(pace, counts, lost):
+    """3000 ticks stepped: 3001 states, 3000 applied actuators and, in lockstep, 3000 commands."""
+    from heli_afsmc.bag import PER_STATE_TOPICS, lost_messages
+    from heli_common.ros import topics
+
+    full = {t: 3001 for t in PER_STATE_TOPICS} | {t: 3000 for t in topics.COMMANDS}
+    assert lost_messages(full | ({} if counts == "complete" else counts), {"ticks": 3000, "pace": pace}) == lost
+    assert lost_messages({}, {"pace": pace}) == {}  # no count of the plant's steps: nothing to compare with

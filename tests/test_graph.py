@@ -343,6 +343,9 @@ def test_the_processes_engine_stops_the_recorder_only_once_it_has_the_flights_en
         assert len(raw[topic]) == n_ticks, topic  # ticks 0 .. n-1, none lost at the end
     for topic in (topics.POSE, topics.REF_ACCEL):
         assert len(raw[topic]) == n_ticks + 1, topic  # ticks 0 .. n
+    from heli_afsmc.bag import metrics_from_bag
+
+    assert "bag_lost_messages" not in metrics_from_bag(g.bag_path)  # and the bag's own account agrees
 
 
 def test_the_supervisor_waits_for_the_recorders_word_and_says_when_it_does_not_come(tmp_path):

@@ -27,10 +27,23 @@ def wrap_angle(a):
 
 
 @njit(cache=True)
+def attitude_trig(meas):
+    """``(cos phi, sin phi, cos theta, sin theta)`` of a state (12,): what the functions named ``*_at``
+    take, so that a law that calls several of them computes them once (the same libm values)."""
+    phi, theta = meas[6], meas[7]
+    return math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+
+
+@njit(cache=True)
 def euler_rates(meas):
     """The measured Euler rates ``gamma_dot = H(gamma) omega`` (3 floats) of a state (12,)."""
-    phi, theta = meas[6], meas[7]
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cf, sf, ct, st = attitude_trig(meas)
+    return euler_rates_at(meas, cf, sf, ct, st)
+
+
+@njit(cache=True)
+def euler_rates_at(meas, cf, sf, ct, st):
+    """:func:`euler_rates` with the attitude's :func:`attitude_trig` given."""
     p, q, r = meas[9], meas[10], meas[11]
     gd0 = p + (st * sf / ct) * q + (st * cf / ct) * r
     gd1 = cf * q - sf * r
@@ -46,6 +59,13 @@ def thrust_and_attitude(meas, yaw_d, ax, ay, az, m, g, tan_tilt, outputs):
 
     ``tilt_limited``: the horizontal force was cut to the tilt limit; ``floored``: the vertical
     force was raised to 0.1 m g (an integrator must not wind up against either)."""
+    cf, sf, ct, st = attitude_trig(meas)
+    return thrust_and_attitude_at(meas, cf, sf, ct, st, yaw_d, ax, ay, az, m, g, tan_tilt, outputs)
+
+
+@njit(cache=True)
+def thrust_and_attitude_at(meas, cf, sf, ct, st, yaw_d, ax, ay, az, m, g, tan_tilt, outputs):
+    """:func:`thrust_and_attitude` with the attitude's :func:`attitude_trig` given."""
     fx = m * ax
     fy = m * ay
     fz = m * az + m * g
@@ -57,8 +77,7 @@ def thrust_and_attitude(meas, yaw_d, ax, ay, az, m, g, tan_tilt, outputs):
     limited = h > hmax
     if limited:
         fx, fy = fx * hmax / h, fy * hmax / h
-    phi, theta, psi = meas[6], meas[7], meas[8]
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    psi = meas[8]
     cp, sp = math.cos(psi), math.sin(psi)
     tm = fx * (cf * cp * st + sf * sp) + fy * (cf * sp * st - sf * cp) + fz * (ct * cf)
     # Desired roll/pitch: body z along the force, with the desired yaw.
@@ -86,8 +105,13 @@ def body_torques(meas, a1, a2, a3, ixx, iyy, izz, ixz):
 def body_acceleration(meas, phid, thd, g1, g2, g3):
     """``omega_dot = H^-1 (gamma_dd - H_dot omega)`` (3 floats) for the desired Euler accelerations
     ``(g1, g2, g3)``; ``phid, thd`` are the measured roll and pitch rates (:func:`euler_rates`)."""
-    phi, theta = meas[6], meas[7]
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cf, sf, ct, st = attitude_trig(meas)
+    return body_acceleration_at(meas, cf, sf, ct, st, phid, thd, g1, g2, g3)
+
+
+@njit(cache=True)
+def body_acceleration_at(meas, cf, sf, ct, st, phid, thd, g1, g2, g3):
+    """:func:`body_acceleration` with the attitude's :func:`attitude_trig` given."""
     wq, wr = meas[10], meas[11]
     tt, sec = st / ct, 1.0 / ct
     sec2 = sec * sec
@@ -106,6 +130,11 @@ def body_acceleration(meas, phid, thd, g1, g2, g3):
 @njit(cache=True)
 def body_rates_from_euler(meas, gd0, gd1, gd2):
     """``omega = H^-1 gamma_dot`` (3 floats) at the measured attitude."""
-    phi, theta = meas[6], meas[7]
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cf, sf, ct, st = attitude_trig(meas)
+    return body_rates_from_euler_at(cf, sf, ct, st, gd0, gd1, gd2)
+
+
+@njit(cache=True)
+def body_rates_from_euler_at(cf, sf, ct, st, gd0, gd1, gd2):
+    """:func:`body_rates_from_euler` with the attitude's :func:`attitude_trig` given."""
     return gd0 - st * gd2, cf * gd1 + sf * ct * gd2, -sf * gd1 + cf * ct * gd2

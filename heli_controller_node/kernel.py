@@ -33,7 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
-from heli_controller_node.inversion import body_acceleration, body_torques, euler_rates, thrust_and_attitude, wrap_angle
+from heli_controller_node.inversion import attitude_trig, body_acceleration_at, body_torques, euler_rates_at, thrust_and_attitude_at, wrap_angle
 from heli_controller_node.law import ADAPT, APPROX, CONTROL, HEAD_SIZE, OUT_F_HAT, OUT_FORCE, OUT_S, OUT_U, RESTART
 
 # Offsets into ``params``.
@@ -113,62 +113,84 @@ def filter_at_rest(x, meas):
         x[2, j] = 0.0
 
 
+# What follows is the tick itself. It indexes ``params`` and ``state`` flat, at the offsets above,
+# rather than through reshaped views (numba's reshape of a runtime shape calls a C helper, about
+# 40 ns each: six per tick before; now three, on fuzzy ticks only, for fuzzy_basis), and the
+# control loop's six demands are locals, not an array allocated per tick (about 40 ns). The
+# attitude's sines and cosines are computed once per tick and shared by the inversion's ``*_at``
+# functions (they were computed three times). None of it changes an operation or the order of
+# a sum: the results are the same bits (the offline record before and after, every law).
+
 @njit(cache=True)
-def errors(meas, ref, params, filter_state, z, outputs):
+def errors(meas, ref, params, state, outputs, cf, sf, ct, st):
     """Tracking errors ``e = x_d - x`` (3.31), ``e_dot``, surfaces ``S = e_dot + c e`` (3.32)
     (``+ c_i z`` with the integral ``z`` of e, for ISMC) and the measured Euler rates
-    ``gamma_dot = H(gamma) omega``, into ``outputs``."""
-    gd0, gd1, gd2 = euler_rates(meas)
+    ``gamma_dot = H(gamma) omega``, into ``outputs``; ``cf, sf, ct, st`` the attitude's
+    :func:`~.inversion.attitude_trig`. The filter (value, rate rows) and z are read from ``state``."""
+    gd0, gd1, gd2 = euler_rates_at(meas, cf, sf, ct, st)
     outputs[GDOT], outputs[GDOT + 1], outputs[GDOT + 2] = gd0, gd1, gd2
     for i in range(3):
         outputs[E + i] = ref[i] - meas[i]
         outputs[ED + i] = ref[3 + i] - meas[3 + i]
-        outputs[E + 3 + i] = filter_state[0, i] - meas[6 + i]
+        outputs[E + 3 + i] = state[FILTER + i] - meas[6 + i]
     outputs[E + 5] = wrap_angle(outputs[E + 5])
-    outputs[ED + 3] = filter_state[1, 0] - gd0
-    outputs[ED + 4] = filter_state[1, 1] - gd1
-    outputs[ED + 5] = filter_state[1, 2] - gd2
+    outputs[ED + 3] = state[FILTER + 3] - gd0
+    outputs[ED + 4] = state[FILTER + 4] - gd1
+    outputs[ED + 5] = state[FILTER + 5] - gd2
     for i in range(6):
         outputs[S + i] = outputs[ED + i] + params[C + i] * outputs[E + i]
     if params[INTEGRAL] != 0.0:
         for i in range(6):
-            outputs[S + i] = outputs[S + i] + params[C_I + i] * z[i]
+            outputs[S + i] = outputs[S + i] + params[C_I + i] * state[Z + i]
 
 
 @njit(cache=True)
-def control(meas, ref, params, filter_state, transition, input_gain, f_hat, outputs):
-    """Control loop: ``U`` from the errors in ``outputs`` and ``f_hat``, then advance the filter.
+def _demand(params, state, outputs, i, bl, integral):
+    """Channel ``i``'s demanded acceleration beside the reference's: ``c e_dot (+ c_i e) + k S + eta sw(S) - f_hat``."""
+    s = outputs[S + i]
+    if bl > 0.0:
+        sw = min(max(s / bl, -1.0), 1.0)
+    else:
+        sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    if integral:  # S_dot = -k S - eta sw(S) on S = e_dot + c e + c_i z
+        return params[C + i] * outputs[ED + i] + params[C_I + i] * outputs[E + i] + params[K + i] * s + params[ETA + i] * sw - state[FHAT + i]
+    return params[C + i] * outputs[ED + i] + params[K + i] * s + params[ETA + i] * sw - state[FHAT + i]
+
+
+@njit(cache=True)
+def control(meas, ref, params, state, outputs, cf, sf, ct, st):
+    """Control loop: ``U`` from the errors in ``outputs`` and ``f_hat`` (in ``state``), then advance the filter.
 
     Position loop -> tilt-limited desired force -> ``Tm`` and the desired roll and pitch;
     attitude loop -> ``omega_dot = H^-1 (gamma_dd_cmd - H_dot omega)`` ->
     ``Q = J omega_dot + omega x J omega`` (:mod:`.inversion`, see :mod:`.sliding`)."""
     bl = params[BL]
     integral = params[INTEGRAL] != 0.0
-    v = np.empty(6)
-    for i in range(6):
-        s = outputs[S + i]
-        if bl > 0.0:
-            sw = min(max(s / bl, -1.0), 1.0)
-        else:
-            sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-        if integral:  # S_dot = -k S - eta sw(S) on S = e_dot + c e + c_i z
-            v[i] = params[C + i] * outputs[ED + i] + params[C_I + i] * outputs[E + i] + params[K + i] * s + params[ETA + i] * sw - f_hat[i]
-        else:
-            v[i] = params[C + i] * outputs[ED + i] + params[K + i] * s + params[ETA + i] * sw - f_hat[i]
-    tm, phi_c, theta_c, limited, floored = thrust_and_attitude(meas, ref[9], ref[6] + v[0], ref[7] + v[1], ref[8] + v[2],
-                                                               params[MASS], params[GRAV], params[TAN_TILT], outputs)
-    a1, a2, a3 = body_acceleration(meas, outputs[GDOT], outputs[GDOT + 1],
-                                   filter_state[2, 0] + v[3], filter_state[2, 1] + v[4], filter_state[2, 2] + v[5])
+    v0 = _demand(params, state, outputs, 0, bl, integral)
+    v1 = _demand(params, state, outputs, 1, bl, integral)
+    v2 = _demand(params, state, outputs, 2, bl, integral)
+    v3 = _demand(params, state, outputs, 3, bl, integral)
+    v4 = _demand(params, state, outputs, 4, bl, integral)
+    v5 = _demand(params, state, outputs, 5, bl, integral)
+    tm, phi_c, theta_c, limited, floored = thrust_and_attitude_at(meas, cf, sf, ct, st, ref[9], ref[6] + v0, ref[7] + v1, ref[8] + v2,
+                                                                  params[MASS], params[GRAV], params[TAN_TILT], outputs)
+    a1, a2, a3 = body_acceleration_at(meas, cf, sf, ct, st, outputs[GDOT], outputs[GDOT + 1],
+                                      state[FILTER + 6] + v3, state[FILTER + 7] + v4, state[FILTER + 8] + v5)
     q1, q2, q3 = body_torques(meas, a1, a2, a3, params[IXX], params[IYY], params[IZZ], params[IXZ])
     outputs[U] = tm
     outputs[U + 1] = q1
     outputs[U + 2] = q2
     outputs[U + 3] = q3
-    # Advance the filter towards the new command (yaw unwrapped next to the filter's value).
+    # Advance the filter towards the new command (yaw unwrapped next to the filter's value):
+    # filter_advance on the flat state, x <- transition x + input_gain command.
     outputs[CMD] = phi_c
     outputs[CMD + 1] = theta_c
-    outputs[CMD + 2] = filter_state[0, 2] + wrap_angle(ref[9] - filter_state[0, 2])
-    filter_advance(transition, input_gain, filter_state, outputs[CMD:CMD + 3])
+    outputs[CMD + 2] = state[FILTER + 2] + wrap_angle(ref[9] - state[FILTER + 2])
+    for j in range(3):
+        x0, x1, x2 = state[FILTER + j], state[FILTER + 3 + j], state[FILTER + 6 + j]
+        for i in range(3):
+            state[FILTER + 3 * i + j] = (params[TRANSITION + 3 * i] * x0 + params[TRANSITION + 3 * i + 1] * x1
+                                         + params[TRANSITION + 3 * i + 2] * x2 + params[INPUT_GAIN + i] * outputs[CMD + j])
     return limited, floored
 
 
@@ -204,30 +226,27 @@ def step(meas, ref, loops, params, state, outputs):
       time constant 1/sigma; the leak runs whether or not the channel is in its dead zone."""
     n = int(params[NSETS])
     rules = n * n
-    transition = params[TRANSITION:TRANSITION + 9].reshape(3, 3)
-    input_gain = params[INPUT_GAIN:INPUT_GAIN + 3]
-    e_centers = params[SETS:SETS + 6 * n].reshape(6, n)
-    e_inv = params[SETS + 6 * n:SETS + 6 * n + 6]
-    edot_centers = params[SETS + 6 * n + 6:SETS + 12 * n + 6].reshape(6, n)
-    edot_inv = params[SETS + 12 * n + 6:SETS + 12 * n + 12]
-    filter_state = state[FILTER:FILTER + 9].reshape(3, 3)
-    z = state[Z:Z + 6]
-    f_hat = state[FHAT:FHAT + 6]
-    theta = state[THETA:THETA + 6 * rules].reshape(6, rules)
-    xi = state[THETA + 6 * rules:THETA + 12 * rules].reshape(6, rules)
+    theta0 = THETA
+    xi0 = THETA + 6 * rules
+    cf, sf, ct, st = attitude_trig(meas)
     if loops & RESTART:
-        filter_at_rest(filter_state, meas)
+        for j in range(3):  # filter_at_rest on the flat state
+            state[FILTER + j] = meas[6 + j]
+            state[FILTER + 3 + j] = 0.0
+            state[FILTER + 6 + j] = 0.0
         for i in range(6):
-            z[i] = 0.0
-    errors(meas, ref, params, filter_state, z, outputs)
+            state[Z + i] = 0.0
+    errors(meas, ref, params, state, outputs, cf, sf, ct, st)
     if (loops & RESTART) and params[INTEGRAL] != 0.0:
         for i in range(6):
             if params[C_I + i] > 0.0:
-                z[i] = -outputs[S + i] / params[C_I + i]
-        errors(meas, ref, params, filter_state, z, outputs)
+                state[Z + i] = -outputs[S + i] / params[C_I + i]
+        errors(meas, ref, params, state, outputs, cf, sf, ct, st)
     fuzzy = params[FUZZY] != 0.0 and (loops & (ADAPT | APPROX)) != 0
     if fuzzy:
-        fuzzy_basis(outputs[E:E + 6], outputs[ED:ED + 6], e_centers, e_inv, edot_centers, edot_inv, xi)
+        fuzzy_basis(outputs[E:E + 6], outputs[ED:ED + 6], params[SETS:SETS + 6 * n].reshape(6, n), params[SETS + 6 * n:SETS + 6 * n + 6],
+                    params[SETS + 6 * n + 6:SETS + 12 * n + 6].reshape(6, n), params[SETS + 12 * n + 6:SETS + 12 * n + 12],
+                    state[xi0:xi0 + 6 * rules].reshape(6, rules))
         if loops & ADAPT:
             dt = params[DT_ADAPT]
             leak = params[SIGMA_MOD]
@@ -238,21 +257,30 @@ def step(meas, ref, loops, params, state, outputs):
                 gain, bound = params[GAIN + ch], params[THETA_MAX + ch]
                 dead = params[DEAD_ZONE + ch]
                 learn = not (dead > 0.0 and abs(outputs[S + ch]) <= dead)  # robust: dead zone
+                t_row, x_row = theta0 + ch * rules, xi0 + ch * rules
                 for r in range(rules):
-                    w = theta[ch, r]
+                    w = state[t_row + r]
                     if learn:
-                        w = w - step_ch * gain * xi[ch, r]
+                        w = w - step_ch * gain * state[x_row + r]
                     if leak > 0.0:
-                        w = w - dt * leak * theta[ch, r]  # robust: sigma-modification
-                    theta[ch, r] = min(max(w, -bound), bound)
+                        w = w - dt * leak * state[t_row + r]  # robust: sigma-modification
+                    state[t_row + r] = min(max(w, -bound), bound)
         if loops & APPROX:
-            for ch in range(6):
-                acc = 0.0
-                for r in range(rules):
-                    acc += theta[ch, r] * xi[ch, r]
-                f_hat[ch] = acc
+            # The six channels' sums side by side, each still left to right over its rules (the
+            # same bits as one channel after the other, without waiting on one chain of additions).
+            a0 = a1 = a2 = a3 = a4 = a5 = 0.0
+            for r in range(rules):
+                t, x = theta0 + r, xi0 + r
+                a0 += state[t] * state[x]
+                a1 += state[t + rules] * state[x + rules]
+                a2 += state[t + 2 * rules] * state[x + 2 * rules]
+                a3 += state[t + 3 * rules] * state[x + 3 * rules]
+                a4 += state[t + 4 * rules] * state[x + 4 * rules]
+                a5 += state[t + 5 * rules] * state[x + 5 * rules]
+            state[FHAT], state[FHAT + 1], state[FHAT + 2] = a0, a1, a2
+            state[FHAT + 3], state[FHAT + 4], state[FHAT + 5] = a3, a4, a5
     if loops & CONTROL:
-        limited, floored = control(meas, ref, params, filter_state, transition, input_gain, f_hat, outputs)
+        limited, floored = control(meas, ref, params, state, outputs, cf, sf, ct, st)
         if params[INTEGRAL] != 0.0:
             dt = params[DT_CONTROL]
             for i in range(6):
@@ -263,7 +291,7 @@ def step(meas, ref, loops, params, state, outputs):
                 # z(0), as if the initial error were the target.
                 if (i < 2 and limited and outputs[E + i] * outputs[FORCE + i] > 0.0) or (i == 2 and floored and outputs[E + 2] < 0.0):
                     continue
-                z[i] = z[i] + dt * outputs[E + i]
+                state[Z + i] = state[Z + i] + dt * outputs[E + i]
     for i in range(6):
-        outputs[F_HAT + i] = f_hat[i]
-        outputs[ZOUT + i] = z[i]
+        outputs[F_HAT + i] = state[FHAT + i]
+        outputs[ZOUT + i] = state[Z + i]

@@ -32,7 +32,15 @@ from numba import njit
 
 from heli_controller_node.command_filter import CommandFilter
 from heli_controller_node.config import vector_spec
-from heli_controller_node.inversion import body_acceleration, body_rates_from_euler, body_torques, euler_rates, thrust_and_attitude, wrap_angle
+from heli_controller_node.inversion import (
+    attitude_trig,
+    body_acceleration_at,
+    body_rates_from_euler_at,
+    body_torques,
+    euler_rates_at,
+    thrust_and_attitude_at,
+    wrap_angle,
+)
 from heli_controller_node.kernel import filter_advance, filter_at_rest
 from heli_controller_node.law import CONTROL, HEAD_SIZE, RESTART, ControlLaw
 
@@ -71,18 +79,20 @@ def step(meas, ref, loops, params, state, outputs):
         v_target = ref[3 + i] + params[KP_POS + i] * (ref[i] - meas[i])
         ev[i] = v_target - meas[3 + i]
         a[i] = ref[6 + i] + params[KP_VEL + i] * ev[i] + state[I_VEL + i]
-    tm, phi_c, theta_c, limited, floored = thrust_and_attitude(meas, ref[9], a[0], a[1], a[2], params[MASS], params[GRAV], params[TAN_TILT], outputs)
+    cf, sf, ct, st = attitude_trig(meas)  # once per tick, for every step of the inversion below
+    tm, phi_c, theta_c, limited, floored = thrust_and_attitude_at(meas, cf, sf, ct, st, ref[9], a[0], a[1], a[2], params[MASS], params[GRAV],
+                                                                  params[TAN_TILT], outputs)
     for i in range(3):
         hold = limited if i < 2 else floored  # anti-windup: no integration into a saturated force
         if not hold:
             state[I_VEL + i] = _clamp(state[I_VEL + i] + params[KI_VEL + i] * dt * ev[i], params[IMAX_VEL + i])
-    gd0, gd1, gd2 = euler_rates(meas)
+    gd0, gd1, gd2 = euler_rates_at(meas, cf, sf, ct, st)
     e_yaw = wrap_angle(filt[0, 2] - meas[8])
     t0 = filt[1, 0] + params[KP_ANG] * (filt[0, 0] - meas[6])
     t1 = filt[1, 1] + params[KP_ANG + 1] * (filt[0, 1] - meas[7])
     t2 = filt[1, 2] + params[KP_ANG + 2] * e_yaw
-    w0, w1, w2 = body_rates_from_euler(meas, t0, t1, t2)
-    f0, f1, f2 = body_acceleration(meas, gd0, gd1, filt[2, 0], filt[2, 1], filt[2, 2])
+    w0, w1, w2 = body_rates_from_euler_at(cf, sf, ct, st, t0, t1, t2)
+    f0, f1, f2 = body_acceleration_at(meas, cf, sf, ct, st, gd0, gd1, filt[2, 0], filt[2, 1], filt[2, 2])
     er0, er1, er2 = w0 - meas[9], w1 - meas[10], w2 - meas[11]
     a1 = f0 + params[KP_RATE] * er0 + state[I_RATE]
     a2 = f1 + params[KP_RATE + 1] * er1 + state[I_RATE + 1]

@@ -136,14 +136,27 @@ def rk4_steps(s, ua, n, step0, rate, p, wind_code, out, extra, act, act_state, d
     (n, 3), m/s^2, is added to it at every stage of step i (held over the step; a (0, 3) array
     adds nothing, not even zeros). Row i of ``out`` (n, 12) gets the state after step i (pass a
     (0, 12) array to skip)."""
+    rk4_steps_into(s, ua, n, step0, rate, p, wind_code, out, extra, act, act_state, delay_buf, np.empty(RK4_WORK_SIZE))
+
+
+RK4_WORK_SIZE = 79
+"""Length of :func:`rk4_steps_into`'s scratch: the forces (10), the three disturbances (3 each), the
+four stages and the stage state (12 each)."""
+
+
+@njit(cache=True)
+def rk4_steps_into(s, ua, n, step0, rate, p, wind_code, out, extra, act, act_state, delay_buf, work):
+    """:func:`rk4_steps` with its scratch in ``work`` (:data:`RK4_WORK_SIZE`,), for a caller that
+    integrates every control tick (the offline engine's loop): the nine arrays allocated per call
+    cost about 0.08 us of its 0.85 (two physics steps). The same operations in the same order, the same bits."""
     if act[PROFILE] != IDEAL:
         _rk4_servo(s, ua, n, step0, rate, p, wind_code, out, extra, act, act_state, delay_buf)
         return
     h = 1.0 / rate
-    f = np.empty(10)
+    f = work[0:10]
     forces_into(p, ua, f)
-    d0, dm, d1 = np.empty(3), np.empty(3), np.empty(3)
-    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
+    d0, dm, d1 = work[10:13], work[13:16], work[16:19]
+    k1, k2, k3, k4, tmp = work[19:31], work[31:43], work[43:55], work[55:67], work[67:79]
     for i in range(n):
         _disturbance(step0 + i, rate, wind_code, extra, i, d0, dm, d1)
         derivative_into(s, f, p, d0, k1)

@@ -5,7 +5,7 @@ state through the quaternion), the controller's predictor (:mod:`heli_controller
 the law's compiled step (the loops due; any registered law, passed as a first-class function of
 :data:`heli_controller_node.law.STEP_SIGNATURE`, so this loop is compiled and cached once for
 every law), the rate-damping term, ``heli_inverter_node.inverter.invert_clamp`` and the lead
-(:mod:`heli_inverter_node.lead`), hold the command, ``heli_sim_node.dynamics.rk4_steps``
+(:mod:`heli_inverter_node.lead`), hold the command, ``heli_sim_node.dynamics.rk4_steps`` (its ``_into`` form)
 over the control period, then the stop checks. The kernels are the ones every engine and node
 uses; only the loop around them is compiled here (it costs most of a tick in Python).
 """
@@ -24,7 +24,7 @@ from heli_controller_node.predictor import cancel_rate_damping, predict, remembe
 from heli_inverter_node.inverter import REFUSED, invert_clamp
 from heli_inverter_node.lead import lead_into
 from heli_sim_node.actuators import applied_now
-from heli_sim_node.dynamics import rk4_steps
+from heli_sim_node.dynamics import RK4_WORK_SIZE, rk4_steps_into
 from heli_sim_node.sensors import reading_into
 
 RUNNING, STOP_REFUSED, STOP_BAD_COMMAND, STOP_DIVERGED, STOP_LAW_FAULT = 0, 1, 2, 3, 4
@@ -96,6 +96,7 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
     sensed = np.empty(12)
     meas_ahead = np.empty(12)
     ref_ahead = np.empty(10)
+    work = np.empty(RK4_WORK_SIZE)  # the plant's scratch, once per call rather than once per tick
     reading = 0
     no_extra = extra.shape[0] == 0
     for k in range(k0, k1):
@@ -142,8 +143,8 @@ def fly_ticks(k0, k1, first_loops, states, substeps, ref_rows, loops_due,
         for i in range(3):
             force_log[k, i] = outputs[FORCE + i]
         rows = extra if no_extra else extra[(k - k0) * substeps:(k - k0 + 1) * substeps]
-        rk4_steps(plant_state, held_ua, substeps, step_k, physics_hz, plant_params, wind_code,
-                  states[k * substeps + 1:(k + 1) * substeps + 1], rows, act, act_state, delay_buf)
+        rk4_steps_into(plant_state, held_ua, substeps, step_k, physics_hz, plant_params, wind_code,
+                       states[k * substeps + 1:(k + 1) * substeps + 1], rows, act, act_state, delay_buf, work)
         if estimating:
             sense_and_fuse(states, k * substeps, (k + 1) * substeps, est)
         counters[0] += 1

@@ -248,8 +248,8 @@ def test_the_clients_clock_follows_sim_time_only():
             view.log(topics.DIAGNOSTICS, b"\x00\x01\x00\x00", 1_765_000_000 * 10**9)  # a wall-clock stamp
             view.log(topics.NODE_CONFIG, b"\x00\x01\x00\x00{}", 0)
             for k in range(100):
-                if k % 10 == 1:  # a topic of the tick after a time frame's comes first (another node's, across processes)
-                    view.log(topics.REF_POSE, messages.pose(k * 2_000_000, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)), k * 2_000_000)
+                if k % 10 == 0 and k:  # the next tick's reference comes before a time frame's pose (another node's, across processes)
+                    view.log(topics.REF_POSE, messages.pose((k + 1) * 2_000_000, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)), (k + 1) * 2_000_000)
                 view.log(topics.POSE, messages.pose(k * 2_000_000, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)), k * 2_000_000)
             client.drain(lambda: len([m for m in client.messages if m[0] == topics.POSE]) >= 100 and len(client.times) >= 10, 10.0)
     finally:

@@ -24,6 +24,8 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from heli_afsmc import stopping
+from heli_afsmc.stopping import Terminated
 from heli_common.ros.rosenv import EXECUTORS, apply_network_defaults, domain_id, parse_domain
 from heli_controller_node import law_names
 from heli_foxglove_bridge.live import DEFAULT_PORT as LIVE_PORT
@@ -1161,21 +1163,12 @@ def _version() -> str:
     return v + (f" (git {commit})" if commit else "")
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, turned into an exception so that a flight ends like on Ctrl-C: nodes destroyed, bag finalised."""
-
-
-_signalled: list[int] = []  # the stop signals that arrived during this main()
-
-
 def _on_sigterm(signum, frame) -> None:
-    _signalled.append(signal.SIGTERM)
-    raise Terminated
+    stopping.stop(signal.SIGTERM)
 
 
 def _on_sigint(signum, frame) -> None:
-    _signalled.append(signal.SIGINT)
-    raise KeyboardInterrupt
+    stopping.stop(signal.SIGINT)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -1184,7 +1177,7 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "duration", None) is not None and not args.duration > 0:
         print("heli-afsmc: error: --duration must be positive", file=sys.stderr)
         return 2
-    _signalled.clear()
+    stopping.signalled.clear()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() else None
     previous_int = None
     if previous is not None and signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, signal.default_int_handler):
@@ -1206,11 +1199,11 @@ def main(argv: list[str] | None = None) -> int:
         print("heli-afsmc: interrupted", file=sys.stderr)
         return 130
     except Exception:
-        if not _signalled:
+        if not stopping.signalled:
             raise
         # The signal arrived inside a library's import or set-up, which re-raised it as an error of its
         # own (rclpy's import: an ImportError with its troubleshooting text): a stop all the same.
-        terminated = _signalled[-1] == signal.SIGTERM
+        terminated = stopping.signalled[-1] == signal.SIGTERM
         print("heli-afsmc: terminated" if terminated else "heli-afsmc: interrupted", file=sys.stderr)
         return 143 if terminated else 130
     finally:

@@ -56,6 +56,7 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
         stop_processes,
         wait_for_recorder,
     )
+    from heli_afsmc.stopping import raise_if_pending
     from heli_common.flightwatch import STALLED_EXIT, demote
     from heli_common.scheduling import hasten_start
 
@@ -86,6 +87,7 @@ def up(params: Path, overrides: dict[str, dict], record: Path | None, out=None, 
         watch.guard([p.pid for n, p in procs.items() if node_fifo_priority(n, fifo_priority)], watch.watch.stall_s)
         sim = procs["heli_sim_node"]
         while sim.poll() is None:
+            raise_if_pending()  # a stop signal a library swallowed (stopping's docstring)
             watch.poll()
             for name, p in procs.items():
                 if p.poll() is not None and name != "heli_sim_node":

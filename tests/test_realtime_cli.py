@@ -132,3 +132,24 @@ def test_a_stop_signal_that_a_library_re_raises_as_its_own_error_is_still_a_stop
     monkeypatch.setattr(Parser, "parse_args", lambda self, argv: argparse.Namespace(func=failing))
     with pytest.raises(ImportError):  # without a signal, an error stays an error
         main([])
+
+
+@pytest.mark.parametrize("handler, raised", [("_on_sigterm", "Terminated"), ("_on_sigint", "KeyboardInterrupt")])
+def test_a_stop_signal_a_library_swallowed_is_raised_again_by_the_supervisor(handler, raised):
+    """Raised inside a ctypes callback (numba loading its cache: "Exception ignored on calling ctypes
+    callback function"), the handler's exception is dropped; the supervising loops of up and the
+    processes engine raise it again (seen: `up &` given SIGTERM 4 s in flew its whole 60 s, rc 0)."""
+    import signal
+
+    from heli_afsmc import cli, stopping
+
+    stopping.signalled.clear()
+    try:
+        getattr(cli, handler)(signal.SIGTERM, None)
+    except KeyboardInterrupt:
+        pass  # what ctypes does with an exception raised in its callback
+    with pytest.raises(KeyboardInterrupt) as exc:
+        stopping.raise_if_pending()
+    assert type(exc.value).__name__ == raised
+    stopping.signalled.clear()
+    stopping.raise_if_pending()  # nothing pending: nothing raised

@@ -33,6 +33,7 @@ import psutil
 import yaml
 
 from heli_afsmc.analysis.metrics import FlightRecord
+from heli_afsmc.stopping import raise_if_pending
 from heli_common.flightwatch import STALLED_EXIT, ProgressBoard, Stall, StallWatch, demote
 from heli_common.paramspec import DEFAULT_PARAMS_FILE, ESTIMATOR_NODE, FLIGHT_NODES, load_node_parameters
 from heli_common.ros import rosenv, topics
@@ -501,6 +502,7 @@ def _run_processes(base: Path, flight: Path, scenario: Scenario, progress, domai
         sim = procs["heli_sim_node"]
         deadline = time.monotonic() + 3600.0
         while sim.poll() is None:
+            raise_if_pending()  # a stop signal a library swallowed (heli_afsmc.stopping)
             if watch is not None:
                 watch.poll()
             if fault is not None:

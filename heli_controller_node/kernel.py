@@ -230,10 +230,7 @@ def step(meas, ref, loops, params, state, outputs):
     xi0 = THETA + 6 * rules
     cf, sf, ct, st = attitude_trig(meas)
     if loops & RESTART:
-        for j in range(3):  # filter_at_rest on the flat state
-            state[FILTER + j] = meas[6 + j]
-            state[FILTER + 3 + j] = 0.0
-            state[FILTER + 6 + j] = 0.0
+        filter_at_rest(state[FILTER:FILTER + 9].reshape(3, 3), meas)  # a restart only: the reshape is not per tick
         for i in range(6):
             state[Z + i] = 0.0
     errors(meas, ref, params, state, outputs, cf, sf, ct, st)

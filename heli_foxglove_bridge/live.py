@@ -53,7 +53,6 @@ class LiveView:
     def __init__(self, port: int = DEFAULT_PORT, host: str = HOST, name: str = "heli-afsmc") -> None:
         import foxglove
         from foxglove.websocket import Capability, ServerListener
-        foxglove.set_log_level("INFO")
 
         view = self
 

@@ -533,9 +533,6 @@ def load_flight(path: Path | str) -> tuple[FlightRecord, dict]:
     return read_record(path, (info.get("scenario") or {}).get("duration_s")), info
 
 
-PER_STATE_TOPICS = (topics.CLOCK, topics.POSE, topics.TWIST, topics.WIND, topics.GROUND_TRUTH_POSE, topics.GROUND_TRUTH_TWIST,
-                    topics.REF_POSE, topics.REF_TWIST, topics.REF_ACCEL)
-"""One message per state of the flight: the plant's and the reference's, ticks 0..n."""
 
 
 def lost_messages(counts: Mapping[str, int], realtime: Mapping) -> dict[str, int]:
@@ -545,7 +542,7 @@ def lost_messages(counts: Mapping[str, int], realtime: Mapping) -> dict[str, int
     n = realtime.get("ticks")
     if not isinstance(n, int) or n <= 0:
         return {}
-    expected = {t: n + 1 for t in PER_STATE_TOPICS} | {topics.ACTUATORS_APPLIED: n}
+    expected = {t: n + 1 for t in topics.PER_STATE_TOPICS} | {topics.ACTUATORS_APPLIED: n}
     if not realtime.get("pace"):
         expected |= {t: n for t in topics.COMMANDS}
     return {t: want - counts.get(t, 0) for t, want in expected.items() if counts.get(t, 0) < want}

@@ -187,6 +187,26 @@ def _paced(path: Path, topics: list[str], rate: float, send, spin=None) -> int:
     return n
 
 
+PLAY_SETTLE_S = 1.0
+PLAY_WAIT_S = 10.0
+
+
+def _await_subscribers(pubs: dict, spin, settle_s: float = PLAY_SETTLE_S, wait_s: float = PLAY_WAIT_S) -> dict[str, int]:
+    """Discovery before the first message (a subscriber not yet matched misses it): wait until every
+    publisher has a subscriber and the counts have stayed the same for ``settle_s``, or ``wait_s``
+    at most (a topic nobody subscribes to is played anyway). Returns each topic's subscriber count."""
+    start = time.monotonic()
+    seen, since = None, start
+    while True:
+        counts = {t: p.get_subscription_count() for t, p in pubs.items()}
+        now = time.monotonic()
+        if counts != seen:
+            seen, since = counts, now
+        if (all(counts.values()) and now - since >= settle_s) or now - start >= wait_s:
+            return counts
+        spin(0.1)
+
+
 def _play_ros(path: Path, topics: list[str], known: dict, rate: float, say) -> int:
     import rclpy
     from rclpy.context import Context
@@ -210,11 +230,10 @@ def _play_ros(path: Path, topics: list[str], known: dict, rate: float, say) -> i
             except (ImportError, AttributeError, ValueError):
                 say(f"not played: {t} ({known[t][0]} has no Python message package here)")
         topics = [t for t in topics if t in pubs]
-        # Subscribers need a moment to match the new publishers (discovery), or the first messages are lost.
-        deadline = time.monotonic() + 2.0
-        while time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.1)
-        say(f"playing {len(topics)} topic(s) of {path} at {rate:g}x into ROS_DOMAIN_ID {domain_id()}")
+        matched = _await_subscribers(pubs, lambda s: ex.spin_once(timeout_sec=s))
+        silent = [t for t, n in matched.items() if not n]
+        say(f"playing {len(topics)} topic(s) of {path} at {rate:g}x into ROS_DOMAIN_ID {domain_id()}"
+            + (f"; no subscriber of {', '.join(silent)} within {PLAY_WAIT_S:g} s (played to nobody)" if silent else ""))
         n = _paced(path, topics, rate, lambda t, data, _ns: pubs[t].publish(data), spin=lambda s: ex.spin_once(timeout_sec=s))
         for p in pubs.values():  # reliable topics: every subscriber has them before the player goes
             p.wait_for_all_acked()

@@ -19,6 +19,10 @@ callback, or with ``writer_thread`` (the in-process graph) on a writer thread, o
 thread that carries the whole flight. A write that fails (a full disk) stops the recorder at
 its next message (:class:`FatalNodeError`, one line).
 
+The recorder reports on ``/heli/reader_progress`` how far it has taken the flight
+(:mod:`heli_common.ros.reader_progress`): a lockstep plant waits for it rather than let the
+writers' histories drop what a starved recorder had not yet taken.
+
 With ``end_s`` and ``done_file`` the recorder says, in that file, once it has taken every topic's
 last message of the flight (:func:`final_stamp_ns`); the processes engine stops it only then.
 """
@@ -43,6 +47,7 @@ from heli_common.ros.domain_guard import DomainGuard
 from heli_common.ros.matching import MatchReporter
 from heli_common.ros.msgdefs import message_class
 from heli_common.ros.node_main import FatalNodeError, spin_node
+from heli_common.ros.reader_progress import REPORT_PERIOD_S, ProgressReport, through_ns
 from heli_common.ros.ros_params import declare
 
 NODE_NAME = "heli_bag_recorder"
@@ -135,10 +140,11 @@ class HeliBagRecorder(Node):
                                                  self._receiver(topics.PATH), qos.REFERENCE_PATH, raw=True,
                                                  event_callbacks=qos.subscription_events())
         self.pub_ready = self.create_publisher(Bool, topics.RECORDER_READY, qos.LATCHED)
-        self._ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.ready = False
         self.done_file = Path(self.params["done_file"]) if self.params["done_file"] and self.end_ns else None
-        if self.done_file is not None:  # the flight's end is not on the control path: a steady look every 20 ms
-            self._done_timer = self.create_timer(0.02, self._check_done, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.progress = ProgressReport(self, lambda: through_ns(self.last_stamp), own_timer=False)
+        # Readiness, progress and the flight's end are not on the control path: a steady look every 20 ms.
+        self.create_timer(REPORT_PERIOD_S, self._look, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.log = ThrottledLog(self)
         self.matches = MatchReporter(self)
         self.domain_guard = DomainGuard(self)
@@ -152,12 +158,19 @@ class HeliBagRecorder(Node):
     def last_data(self) -> dict[str, bytes]:
         return {t: r.last_data for t, r in self.recorded.items() if r.last_data is not None}
 
+    def _look(self) -> None:
+        if not self.ready:
+            self._check_ready()
+        self.progress.publish()
+        if self.done_file is not None:
+            self._check_done()
+
     def _check_ready(self) -> None:
         """Announce (latched) once every recorded topic has a matched publisher, so that a plant
         waiting for the recorder starts only when nothing of the flight can be missed."""
         if all(s.get_publisher_count() >= 1 for s in self.subs):
             self.pub_ready.publish(Bool(data=True))
-            self._ready_timer.cancel()
+            self.ready = True
 
     @property
     def complete(self) -> bool:
@@ -168,13 +181,13 @@ class HeliBagRecorder(Node):
         """Once the flight's last messages are taken: say so in ``done_file`` (written whole, then renamed)."""
         if not self.complete:
             return
-        self._done_timer.cancel()
-        tmp = self.done_file.with_name(self.done_file.name + ".tmp")
+        done, self.done_file = self.done_file, None
+        tmp = done.with_name(done.name + ".tmp")
         try:
             tmp.write_text("complete\n")
-            tmp.replace(self.done_file)
+            tmp.replace(done)
         except OSError as exc:  # its supervisor then waits until its own deadline and says so
-            self.get_logger().error(f"cannot write {self.done_file}: {exc}")
+            self.get_logger().error(f"cannot write {done}: {exc}")
 
     def _receiver(self, topic: str):
         """The raw callback of ``topic``: a repeat of its last message byte for byte is dropped, and a

@@ -5,6 +5,8 @@ nothing decoded) to every topic the recorder records, derives ``/tf`` and the ma
 ``/heli/pose`` as the recorder does (:mod:`heli_common.ros.scene`), and hands every message to a
 :class:`~heli_foxglove_bridge.live.LiveView` on ``ws://127.0.0.1:<port>``. An in-process flight
 (``heli-afsmc fly --live``) does not start this node: the recorder feeds its live view directly.
+Like the recorder it reports how far it has taken the flight on ``/heli/reader_progress``, so a
+lockstep flight waits for it rather than let a starved bridge miss poses.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from heli_common.ros.cdr import CdrError, stamp_ns
 from heli_common.ros.diagnostics import ThrottledLog
 from heli_common.ros.msgdefs import message_class
 from heli_common.ros.node_main import FatalNodeError, spin_node
+from heli_common.ros.reader_progress import ProgressReport, through_ns
 from heli_common.ros.ros_params import declare
 from heli_common.ros.scene import SceneDeriver
 from heli_foxglove_bridge.live import DEFAULT_PORT, LiveView, StampGaps
@@ -47,6 +50,7 @@ class HeliFoxgloveBridge(Node):
         self.scene = SceneDeriver()
         self.newest_ns = 0
         self.last_data: dict[str, bytes] = {}
+        self.last_ns: dict[str, int] = {}  # per stamped topic, the newest stamp served
         self.poses = StampGaps(1_000_000_000 // self.params["rates.control_hz"])
         self.subs = []
         for topic in topics.RECORDED:
@@ -56,6 +60,7 @@ class HeliFoxgloveBridge(Node):
                                                   lambda data: self._on_raw(topics.PATH, data), qos.REFERENCE_PATH, raw=True,
                                                   event_callbacks=qos.subscription_events()))
         self.log = ThrottledLog(self)
+        self.progress = ProgressReport(self, lambda: through_ns(self.last_ns))  # a lockstep flight waits for the live view too
         self.get_logger().info(f"Foxglove WebSocket server at {self.live.url}")
 
     def _on_raw(self, topic: str, data: bytes) -> None:
@@ -72,6 +77,7 @@ class HeliFoxgloveBridge(Node):
                 return
             if topic in topics.FLIGHT_TOPICS:
                 self.newest_ns = max(self.newest_ns, ns)
+            self.last_ns[topic] = ns
         self.live.log(topic, data, ns)
         if topic == topics.POSE:
             self.poses.seen(ns)

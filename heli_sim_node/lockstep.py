@@ -73,6 +73,66 @@ class LockstepWatchdog:
         return WatchdogDecision.OK
 
 
+READER_WINDOW_TICKS = 250
+"""How far (control ticks) a lockstep plant may run ahead of its slowest reader of the whole
+flight: half the writers' history (``heli_common.ros.qos.FLIGHT_DATA``, 500 messages), the other
+half the margin for a report's age (one every 20 ms of wall time) and the messages in flight."""
+
+
+class ReaderWindow:
+    """Lockstep: the plant stays within ``window_ticks`` of its slowest lossless reader.
+
+    A reader that must take every message of the flight (the recorder, a live view's bridge)
+    reports on ``/heli/reader_progress`` the stamp through which it has taken every per-tick topic.
+    A reader starved of the CPU falls behind while the chain steps on; once it is more than a
+    writer's history behind (``qos.FLIGHT_DATA``'s depth) the writers drop what it had not
+    acknowledged, and its record has holes. So a lockstep step that would take the plant more than
+    ``window_ticks`` past a reader waits for its next report; a paced flight keeps real time and
+    never waits (its bag says what it lacks). Readers are known by node name from their first
+    report; one whose node is gone is forgotten (:meth:`forget_all_but`). A reader first heard of
+    in mid-flight (started by hand, or matched late) counts from the plant's tick then: it cannot
+    take what was published before it matched, and the state it waits for is re-published while a
+    step waits (the lockstep retry), so a reader that joins late is never waited for in vain."""
+
+    def __init__(self, window_ticks: int, period_ns: int) -> None:
+        self.window_ticks, self.period_ns = window_ticks, period_ns
+        self.through: dict[str, int] = {}  # per reader, the tick through which it has taken everything
+        self.held_since: float | None = None  # wall time a step began to wait, None when none waits
+        self.events = 0
+        self.waited_s = 0.0
+
+    def report(self, reader: str, stamp_ns: int, plant_tick: int) -> None:
+        """``reader`` has taken every per-tick topic through ``stamp_ns``; the plant is at ``plant_tick``."""
+        first = plant_tick if reader not in self.through else self.through[reader]
+        self.through[reader] = max(first, stamp_ns // self.period_ns)
+
+    def forget_all_but(self, alive: set[str]) -> None:
+        for name in [n for n in self.through if n not in alive]:
+            del self.through[name]
+
+    def slowest(self) -> tuple[str, int] | None:
+        """The reader furthest behind, and the tick it has taken everything through."""
+        return min(self.through.items(), key=lambda item: item[1], default=None)
+
+    def allows(self, tick: int) -> bool:
+        """Whether the plant may publish the state of ``tick``."""
+        slowest = self.slowest()
+        return slowest is None or tick - slowest[1] <= self.window_ticks
+
+    def hold(self, now_wall: float) -> None:
+        if self.held_since is None:
+            self.held_since = now_wall
+            self.events += 1
+
+    def release(self, now_wall: float) -> None:
+        if self.held_since is not None:
+            self.waited_s += now_wall - self.held_since
+            self.held_since = None
+
+    def held_for(self, now_wall: float) -> float:
+        return 0.0 if self.held_since is None else now_wall - self.held_since
+
+
 class FailsafeMode(Enum):
     NONE = "none"  # commands arrive: apply them
     HOLD = "hold"  # the last command is held (as between ticks), with a warning
@@ -188,19 +248,21 @@ class LatencyLog:
 
 
 def timekeeping(pace: float, ticks: int, control_hz: int, wall_s: float, latency: LatencyLog, failsafe: FailsafeCounts,
-                stalled: dict | None = None) -> dict:
+                stalled: dict | None = None, readers: ReaderWindow | None = None) -> dict:
     """How a flight kept time: the figures the plant reports on ``/diagnostics`` and a flight's
     ``metrics.json`` carries as ``realtime`` (names and units in the README).
 
     ``wall_s`` is the wall time from the first step to the last (for a stalled flight, to when the
     stall was found); ``ticks`` the control ticks stepped; ``stalled`` None, or where and for how
-    long the flight stopped stepping (:meth:`heli_common.flightwatch.Stall.to_dict`)."""
+    long the flight stopped stepping (:meth:`heli_common.flightwatch.Stall.to_dict`); ``readers``
+    how often and how long (wall s) a lockstep flight waited for a reader to catch up."""
     sim_s = ticks / control_hz
     figures = {"pace": float(pace), "ticks": int(ticks), "sim_time_s": sim_s, "wall_time_s": float(wall_s),
                "realtime_factor": sim_s / wall_s if wall_s > 0 else None, "stalled": stalled}
     figures |= latency.figures(1_000_000_000 // control_hz)
     figures |= {"failsafe_hold_events": failsafe.hold_events, "failsafe_hold_s": failsafe.hold_s,
                 "failsafe_trim_events": failsafe.trim_events, "failsafe_trim_s": failsafe.trim_s}
+    figures |= {"reader_wait_events": readers.events if readers else 0, "reader_wait_s": readers.waited_s if readers else 0.0}
     return figures
 
 
@@ -284,7 +346,8 @@ class PlantFlight:
     answer is slow (a controller's first call, a loaded machine) does not begin the flight in the
     failsafe, and the real-time figures count from the first paced step."""
 
-    def __init__(self, sim, duration_s: float, pace: float, timing: FlightTiming, now_wall: float) -> None:
+    def __init__(self, sim, duration_s: float, pace: float, timing: FlightTiming, now_wall: float,
+                 reader_window_ticks: int = READER_WINDOW_TICKS) -> None:
         rates = sim.rates
         self.sim, self.pace, self.timing = sim, pace, timing
         self.control_hz, self.period_ns = rates.control_hz, rates.control_period_ns
@@ -301,6 +364,7 @@ class PlantFlight:
         self._wall_span: list[float] = []  # wall time of the first step, and of the last once the flight ends
         self._last_step_wall = now_wall
         self.stalled: dict | None = None  # paced: where and for how long the flight stopped stepping (check_stall)
+        self.readers = ReaderWindow(reader_window_ticks, self.period_ns)
 
     def stamp_ns(self) -> int:
         """Sim time of the current tick, ns."""
@@ -326,7 +390,17 @@ class PlantFlight:
         return decision
 
     def check_lockstep(self, now_wall: float) -> WatchdogDecision:
-        """Lockstep (or paced, not yet :attr:`primed`), under way: RETRY (publish the same state again) or DEAD (ended, :attr:`error`)."""
+        """Lockstep (or paced, not yet :attr:`primed`), under way: RETRY (publish the same state again) or DEAD (ended, :attr:`error`).
+
+        A step waiting for a reader (:meth:`may_step`) is re-published like an unanswered one (a
+        reader that matched late gets something to take); it is DEAD once it has waited
+        ``lockstep_timeout_s`` for that reader."""
+        if self.readers.held_for(now_wall) > self.timing.lockstep_timeout_s:
+            name, through = self.readers.slowest()
+            self.fail(f"lockstep: {name} took nothing past t = {through * self.period_ns / 1e9:.3f} s within "
+                      f"{self.timing.lockstep_timeout_s} s while the flight waited for it (a reader of the whole flight: "
+                      "starved, stopped or dead)")
+            return WatchdogDecision.DEAD
         decision = self.watchdog.poll(now_wall)
         if decision is WatchdogDecision.DEAD:
             self.fail(f"{'first step' if self.pace > 0.0 else 'lockstep'}: no actuator command for t = {self.stamp_ns() / 1e9:.3f} s within "
@@ -371,6 +445,16 @@ class PlantFlight:
         self.watchdog.progressed(wall_ns / 1e9)
         return CommandOutcome.STEP
 
+    def may_step(self, now_wall: float) -> bool:
+        """Lockstep, the current tick's command in hand (STEP): integrate it now, or (False) wait
+        until the slowest reader's report lets the next state go out (:class:`ReaderWindow`)."""
+        if self.readers.allows(self.tick + 1):
+            self.readers.release(now_wall)
+            self.watchdog.progressed(now_wall)
+            return True
+        self.readers.hold(now_wall)
+        return False
+
     def paced_failsafe(self) -> FailsafeMode | None:
         """Paced, before a timer step: the failsafe mode that begins now (TRIM has applied the hover trim)."""
         began = self.failsafe.step(self.tick)
@@ -406,7 +490,7 @@ class PlantFlight:
         """How the flight keeps (kept) time so far: :func:`timekeeping`."""
         span = self._wall_span
         wall_s = 0.0 if not span else (span[1] if len(span) > 1 else now_wall) - span[0]
-        return timekeeping(self.pace, self.tick, self.control_hz, wall_s, self.latency, self.failsafe.counts, self.stalled)
+        return timekeeping(self.pace, self.tick, self.control_hz, wall_s, self.latency, self.failsafe.counts, self.stalled, self.readers)
 
     def summary(self, now_wall: float) -> str:
         """The flight's end, one log line: how it kept time."""

@@ -24,7 +24,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Header
 
 from heli_common.flightwatch import STALLED_EXIT, ProgressBoard
 from heli_common.ros import messages, qos, topics
@@ -88,6 +88,8 @@ class HeliSimNode(Node):
             self.create_subscription(Bool, topics.RECORDER_READY, self._on_recorder_ready, qos.LATCHED)
         self.sub_actuators = self.create_subscription(JointState, topics.ACTUATORS, self._on_actuators, qos.FLIGHT_DATA, raw=True,
                                                       event_callbacks=qos.subscription_events())
+        if self.flight.pace == 0.0:  # lockstep keeps within a window of its readers of the whole flight; paced keeps real time
+            self.create_subscription(Header, topics.READER_PROGRESS, self._on_reader_progress, qos.LATCHED_HISTORY)
         messages.load_compiled()
         self.guard = InputGuard(self, stamp_ns=self.flight.stamp_ns, extra=self._report)
         self.domain_guard = DomainGuard(self)
@@ -133,8 +135,25 @@ class HeliSimNode(Node):
     def _on_recorder_ready(self, msg: Bool) -> None:
         self.recorder_ready = bool(msg.data)
 
+    def _on_reader_progress(self, msg: Header) -> None:
+        self.flight.readers.report(msg.frame_id, msg.stamp.sec * 1_000_000_000 + msg.stamp.nanosec, self.flight.tick)
+        if self.flight.readers.held_since is not None:
+            self._step()
+
+    def _step(self) -> None:
+        """Lockstep, the current tick's command in hand: integrate it, unless the slowest reader of
+        the whole flight is a window behind (then its next report steps it)."""
+        if not self.flight.finished and self.flight.may_step(self._wall()):
+            self._advance()
+
+    def _forget_gone_readers(self) -> None:
+        """A step has waited a retry period: readers whose node no longer publishes progress are forgotten."""
+        alive = {info.node_name for info in self.get_publishers_info_by_topic(topics.READER_PROGRESS)}
+        self.flight.readers.forget_all_but(alive)
+        self._step()
+
     def _graph_ready(self) -> bool:
-        if self.params["wait_for_recorder"] and not self.recorder_ready:
+        if self.params["wait_for_recorder"] and not (self.recorder_ready and (self.flight.pace > 0.0 or self.flight.readers.through)):
             return False
         if self.pub_pose.get_subscription_count() < self.params["min_state_subscribers"] or self.sub_actuators.get_publisher_count() < 1:
             return False
@@ -202,6 +221,8 @@ class HeliSimNode(Node):
         if not self.flight.started:
             self._start()
             return
+        if self.flight.readers.held_for(self._wall()) > self.params["retry_s"]:
+            self._forget_gone_readers()
         if self.flight.check_lockstep(self._wall()) is WatchdogDecision.RETRY:
             self._publish_state()
         self._ended()
@@ -214,7 +235,7 @@ class HeliSimNode(Node):
             return
         outcome = self.flight.command(ns, ua, self.steady.now().nanoseconds)
         if outcome is CommandOutcome.STEP:
-            self._advance()
+            self._step()
         elif outcome is CommandOutcome.STALE:
             self.guard.event("stale command dropped")  # out of order, or older than max_command_age_s
         elif outcome is CommandOutcome.RESUMED:

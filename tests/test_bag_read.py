@@ -185,9 +185,9 @@ def test_a_chunk_that_fails_its_crc_is_damage_not_data(tmp_path):
 ])
 def test_a_bag_says_which_messages_of_the_flight_it_lacks(pace, counts, lost):
     """3000 ticks stepped: 3001 states, 3000 applied actuators and, in lockstep, 3000 commands."""
-    from heli_afsmc.bag import PER_STATE_TOPICS, lost_messages
+    from heli_afsmc.bag import lost_messages
     from heli_common.ros import topics
 
-    full = {t: 3001 for t in PER_STATE_TOPICS} | {t: 3000 for t in topics.COMMANDS}
+    full = {t: 3001 for t in topics.PER_STATE_TOPICS} | {t: 3000 for t in topics.COMMANDS}
     assert lost_messages(full | ({} if counts == "complete" else counts), {"ticks": 3000, "pace": pace}) == lost
     assert lost_messages({}, {"pace": pace}) == {}  # no count of the plant's steps: nothing to compare with

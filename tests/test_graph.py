@@ -348,6 +348,58 @@ def test_the_processes_engine_stops_the_recorder_only_once_it_has_the_flights_en
     assert "bag_lost_messages" not in metrics_from_bag(g.bag_path)  # and the bag's own account agrees
 
 
+def test_a_lockstep_flight_waits_for_a_recorder_that_falls_a_history_behind(tmp_path, domain_id, monkeypatch):
+    """A recorder stopped for 3 s of wall time mid-flight (a process starved of the CPU) while the
+    chain could step the rest of the flight: the plant waits for its progress reports
+    (/heli/reader_progress) instead of running more than a writer's history (500 messages) ahead,
+    so the bag has every tick, and the flight's figures say it waited. Without the wait this bag
+    had 701 of its 1500 virtual controls (measured with the wait taken out)."""
+    import os
+    import signal
+    import threading
+
+    from heli_afsmc.bag import metrics_from_bag
+    from heli_afsmc.engines.graph import PROGRESS_FILE
+    from heli_common.flightwatch import ProgressBoard
+    from heli_common.ros.rosenv import FASTDDS_PROFILE
+
+    profile = tmp_path / "fastdds_lease20.xml"  # a stopped process keeps its participant (see the test above)
+    profile.write_text(Path(FASTDDS_PROFILE).read_text().replace("<sec>3</sec>", "<sec>20</sec>"))
+    monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", str(profile))
+    scenario = Scenario(duration_s=3.0)
+    n_ticks = 1500
+    held = {}
+
+    def starve_recorder(procs, _respawn):
+        board = tmp_path / PROGRESS_FILE
+        if held or not board.exists() or board.stat().st_size == 0:
+            return
+        reader = ProgressBoard(board)
+        tick = reader.read()[0]
+        reader.close()
+        if tick >= 200:  # 1300 ticks left, more than a writer's history of 500
+            pid = procs["heli_bag_recorder"].pid
+            os.kill(pid, signal.SIGSTOP)
+            held["timer"] = threading.Timer(3.0, os.kill, (pid, signal.SIGCONT))
+            held["timer"].start()
+
+    try:
+        g = fly_graph(scenario, "smc", tmp_path, processes=True, domain_id=domain_id, fault=starve_recorder)
+    finally:
+        if "timer" in held:
+            held["timer"].join()
+    assert held, "the recorder was not stopped"
+    raw = _raw(g.bag_path)
+    for topic in topics.COMMANDS:
+        assert len(raw[topic]) == n_ticks, topic
+    for topic in topics.PER_STATE_TOPICS:
+        assert len(raw[topic]) == n_ticks + 1, topic
+    metrics = metrics_from_bag(g.bag_path)
+    assert "bag_lost_messages" not in metrics
+    # It waited at least once, for about the stop: the stop less the window's 250 ticks the chain still stepped.
+    assert metrics["realtime"]["reader_wait_events"] >= 1 and metrics["realtime"]["reader_wait_s"] > 1.0
+
+
 def test_the_supervisor_waits_for_the_recorders_word_and_says_when_it_does_not_come(tmp_path):
     """wait_for_recorder returns when the done file appears, not before; a recorder that exits
     first or says nothing within the timeout is one line naming it."""

@@ -12,6 +12,7 @@ from heli_sim_node.lockstep import (
     LockstepWatchdog,
     PacedFailsafe,
     PlantFlight,
+    ReaderWindow,
     StartDecision,
     StartGate,
     WatchdogDecision,
@@ -115,6 +116,66 @@ def test_lockstep_fails_the_flight_when_no_command_comes():
     assert flight.check_lockstep(1.5) is WatchdogDecision.RETRY
     assert flight.check_lockstep(10.5) is WatchdogDecision.DEAD
     assert flight.finished and "no actuator command for t = 0.000 s within 10.0 s" in flight.error
+
+
+def test_reader_window_lets_the_plant_run_window_ticks_past_its_slowest_reader():
+    window = ReaderWindow(window_ticks=3, period_ns=2_000_000)
+    assert window.allows(10**6)  # no reader known: nothing to wait for
+    window.report("recorder", 0, plant_tick=0)  # known before the start
+    window.report("recorder", 4_000_000, plant_tick=3)  # through tick 2
+    window.report("bridge", 10_000_000, plant_tick=5)  # through tick 5
+    window.report("bridge", 2_000_000, plant_tick=5)  # an older report (another writer's latched copy) does not move it back
+    assert window.slowest() == ("recorder", 2)
+    assert window.allows(5) and not window.allows(6)  # 5 - 2 = 3 ticks ahead at most
+    window.forget_all_but({"bridge"})  # the recorder's node is gone
+    assert window.slowest() == ("bridge", 5) and window.allows(8) and not window.allows(9)
+    window.report("late", 0, plant_tick=7)  # first heard of at tick 7: what came before it matched is not its to take
+    assert window.slowest() == ("bridge", 5)
+    window.report("bridge", 16_000_000, plant_tick=8)
+    assert window.slowest() == ("late", 7)
+
+
+def test_lockstep_waits_for_a_reader_a_window_behind_then_steps_on_its_report():
+    flight = plant_flight(pace=0.0, duration_s=0.02)  # 10 ticks
+    flight.readers = ReaderWindow(window_ticks=2, period_ns=flight.period_ns)
+    flight.readers.report("heli_bag_recorder", 0, flight.tick)
+    period = flight.period_ns
+    for k in range(2):
+        assert flight.command(k * period, UA, 0) is CommandOutcome.STEP and flight.may_step(0.5)
+        flight.advance()
+    assert flight.command(2 * period, UA, 0) is CommandOutcome.STEP
+    assert not flight.may_step(0.6)  # state 3 would be 3 ticks past the reader's 0
+    assert flight.tick == 2
+    assert flight.check_lockstep(0.65) is WatchdogDecision.OK
+    assert flight.check_lockstep(5.0) is WatchdogDecision.RETRY  # waiting: re-published like an unanswered step, not dead yet
+    flight.readers.report("heli_bag_recorder", period, flight.tick)
+    assert flight.may_step(5.6)
+    flight.advance()
+    assert flight.timekeeping(6.0)["reader_wait_events"] == 1 and flight.timekeeping(6.0)["reader_wait_s"] == pytest.approx(5.0)
+
+
+def test_lockstep_ends_the_flight_when_the_reader_it_waits_for_takes_nothing_for_the_timeout():
+    flight = plant_flight(pace=0.0, duration_s=0.02)
+    flight.readers = ReaderWindow(window_ticks=0, period_ns=flight.period_ns)
+    flight.readers.report("heli_bag_recorder", 0, flight.tick)
+    assert flight.command(0, UA, 0) is CommandOutcome.STEP and not flight.may_step(1.0)
+    flight.published(10_500_000_000)  # re-published, and answered (the retry)
+    assert flight.command(0, UA, 10_500_000_000) is CommandOutcome.STEP and not flight.may_step(10.5)
+    assert flight.check_lockstep(11.0) is WatchdogDecision.OK  # 10.0 s of waiting: at the limit
+    assert flight.check_lockstep(11.1) is WatchdogDecision.DEAD
+    assert flight.finished and flight.error == ("lockstep: heli_bag_recorder took nothing past t = 0.000 s within 10.0 s while the "
+                                                "flight waited for it (a reader of the whole flight: starved, stopped or dead)")
+
+
+def test_the_reader_window_fits_in_the_writers_history():
+    """The window plus a report's age must stay inside what a writer keeps for a slow reader."""
+    from heli_common.ros import qos
+    from heli_common.ros.reader_progress import REPORT_PERIOD_S
+    from heli_sim_node.lockstep import READER_WINDOW_TICKS
+
+    # A report is at most REPORT_PERIOD_S old when the plant reads it; over that age a lockstep chain
+    # at 4x real time (2000 ticks per wall second, above the fastest graph here) steps 40 ticks more.
+    assert READER_WINDOW_TICKS + 2000 * REPORT_PERIOD_S < qos.FLIGHT_DATA.depth
 
 
 def test_a_flight_that_never_sees_its_graph_fails_at_the_start_timeout():

@@ -552,12 +552,14 @@ NODE_PROCESS_GROUP = {"start_new_session": True}
 
 
 def _last_line(log: Path) -> str:
-    """``": LINE"``, the last line a node process wrote before it exited (its reason), or ""."""
+    """``": LINE"``, a node process's reason for exiting: the last error it logged, else the last
+    line it wrote (a node logs its latency figures after the error that ended its flight), or ""."""
     try:
         lines = log.read_text(errors="replace").strip().splitlines()
     except OSError:
         return ""
-    return f": {lines[-1].strip()}" if lines else ""
+    errors = [line for line in lines if "[ERROR]" in line or "[FATAL]" in line]
+    return f": {(errors or lines)[-1].strip()}" if lines else ""
 
 
 def stop_processes(procs) -> None:

@@ -73,6 +73,10 @@ UNSTAMPED = (NODE_CONFIG,)
 COMMANDS = (VIRTUAL_CONTROL, DEMANDED_FORCE, ACTUATORS, ACTUATORS_APPLIED)
 """The command chain's topics, one message per stepped tick: a flight of n ticks records them for
 ticks 0..n-1 (the plant's and the reference's topics for 0..n: the final state is answered, not stepped)."""
+PER_STATE_TOPICS = (CLOCK, POSE, TWIST, WIND, GROUND_TRUTH_POSE, GROUND_TRUTH_TWIST, REF_POSE, REF_TWIST, REF_ACCEL)
+"""One message per state of the flight: the plant's and the reference's, ticks 0..n."""
+TICK_TOPICS = PER_STATE_TOPICS + COMMANDS
+"""The topics with one message per control tick: what a reader of the whole flight reports its progress through."""
 # The 3D scene (heli_common.ros.scene): /tf and the markers are derived from /heli/pose by whoever
 # records or shows the flight; the path is published once, latched, by trajectory_node.
 TF = "/tf"
@@ -89,6 +93,10 @@ RECORDER_READY = "/heli/recorder/ready"  # std_msgs/msg/Bool, latched: every rec
 # diagnostic_msgs/msg/DiagnosticStatus, latched, one per node: its writers' matched readers and its
 # readers' matched writers (heli_common.ros.matching); not recorded.
 PUBLISHER_MATCHES = "/heli/publisher_matches"
+# std_msgs/msg/Header, latched, one per reader of the whole flight (the recorder, a live view's bridge):
+# stamp = the sim time through which it has taken every per-tick topic, frame_id = its node name.
+# A lockstep plant stays within a window of the slowest (heli_sim_node.lockstep.ReaderWindow); not recorded.
+READER_PROGRESS = "/heli/reader_progress"
 SETPOINT = "/heli/setpoint"  # geometry_msgs/msg/PoseStamped, in: a point (and yaw) trajectory_node moves the reference to; not recorded
 # diagnostic_msgs/msg/DiagnosticStatus, twice a second from every flight node: its name and a random
 # instance id (heli_common.ros.domain_guard: a second graph in the domain stops the flight); not recorded.
@@ -105,6 +113,7 @@ OTHER_TYPES = {
     PUBLISHER_MATCHES: "diagnostic_msgs/msg/DiagnosticStatus",
     SETPOINT: "geometry_msgs/msg/PoseStamped",
     INSTANCES: "diagnostic_msgs/msg/DiagnosticStatus",
+    READER_PROGRESS: "std_msgs/msg/Header",
 }
 """The graph's topics that are neither recorded nor derived for the scene."""
 
@@ -152,6 +161,9 @@ CONTENT = {
               "smoothly (not recorded; the reference it makes is)",
     INSTANCES: "every flight node's name, a random instance id and its pid, twice a second (steady clock): one graph per "
                "domain (not recorded)",
+    READER_PROGRESS: "latched, one per reader of the whole flight (recorder, live view bridge), every 20 ms (steady clock) when it has moved: "
+                     "stamp = the sim time through which it has taken every per-tick topic, frame_id = its node name; a lockstep "
+                     "plant waits for the slowest to stay within half a writer's history of it (not recorded)",
 }
 """What each topic carries: the README's topic table is generated from this and the types
 (``python -m heli_afsmc.readme_tables --update``)."""

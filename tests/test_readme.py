@@ -62,6 +62,8 @@ def test_a_readme_block_runs_as_written(index, tmp_path, domain_id):
     # The README's own `export ROS_DOMAIN_ID=...` lines are kept; this test's domain replaces them.
     script = re.sub(r"ROS_DOMAIN_ID=\d+", f"ROS_DOMAIN_ID={domain_id}", script)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    run = subprocess.run(["bash", "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    # The timeout guards against a hang only: the first block, 22 commands, took more than 600 s in a
+    # fresh-clone make test beside two looping graph flights.
+    run = subprocess.run(["bash", "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1800)
     assert run.returncode == 0, f"block {index}:\n{script}\n--- stdout\n{run.stdout[-3000:]}\n--- stderr\n{run.stderr[-3000:]}"
     assert "Traceback" not in run.stderr

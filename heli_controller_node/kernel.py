@@ -95,13 +95,16 @@ def fuzzy_basis(e, ed, e_centers, e_inv, edot_centers, edot_inv, xi):
 
 
 @njit(cache=True)
-def filter_advance(transition, input_gain, x, command):
-    """One step of the command filter in place: ``x <- transition x + input_gain command`` (x (3, ch), input_gain (3,))."""
-    ch = x.shape[1]
-    for j in range(ch):
-        x0, x1, x2 = x[0, j], x[1, j], x[2, j]
+def filter_advance(params, transition_at, gain_at, x, x_at, channels, command, command_at):
+    """One step of the command filter in place, ``x <- transition x + input_gain command``, on flat
+    arrays (no reshape per tick): ``transition`` (3x3, row-major) at ``params[transition_at]``,
+    ``input_gain`` (3,) at ``params[gain_at]``, the filter's state (3 x ``channels``, rows value,
+    rate, acceleration) at ``x[x_at]``, the command (``channels``,) at ``command[command_at]``."""
+    for j in range(channels):
+        x0, x1, x2 = x[x_at + j], x[x_at + channels + j], x[x_at + 2 * channels + j]
         for i in range(3):
-            x[i, j] = transition[i, 0] * x0 + transition[i, 1] * x1 + transition[i, 2] * x2 + input_gain[i] * command[j]
+            x[x_at + channels * i + j] = (params[transition_at + 3 * i] * x0 + params[transition_at + 3 * i + 1] * x1
+                                          + params[transition_at + 3 * i + 2] * x2 + params[gain_at + i] * command[command_at + j])
 
 
 @njit(cache=True)
@@ -181,16 +184,11 @@ def control(meas, ref, params, state, outputs, cf, sf, ct, st):
     outputs[U + 1] = q1
     outputs[U + 2] = q2
     outputs[U + 3] = q3
-    # Advance the filter towards the new command (yaw unwrapped next to the filter's value):
-    # filter_advance on the flat state, x <- transition x + input_gain command.
+    # Advance the filter towards the new command (yaw unwrapped next to the filter's value).
     outputs[CMD] = phi_c
     outputs[CMD + 1] = theta_c
     outputs[CMD + 2] = state[FILTER + 2] + wrap_angle(ref[9] - state[FILTER + 2])
-    for j in range(3):
-        x0, x1, x2 = state[FILTER + j], state[FILTER + 3 + j], state[FILTER + 6 + j]
-        for i in range(3):
-            state[FILTER + 3 * i + j] = (params[TRANSITION + 3 * i] * x0 + params[TRANSITION + 3 * i + 1] * x1
-                                         + params[TRANSITION + 3 * i + 2] * x2 + params[INPUT_GAIN + i] * outputs[CMD + j])
+    filter_advance(params, TRANSITION, INPUT_GAIN, state, FILTER, 3, outputs, CMD)
     return limited, floored
 
 

@@ -110,7 +110,7 @@ def step(meas, ref, loops, params, state, outputs):
     cmd[0] = phi_c
     cmd[1] = theta_c
     cmd[2] = filt[0, 2] + wrap_angle(ref[9] - filt[0, 2])  # yaw unwrapped next to the filter's value
-    filter_advance(params[TRANSITION:TRANSITION + 9].reshape(3, 3), params[INPUT_GAIN:INPUT_GAIN + 3], filt, cmd)
+    filter_advance(params, TRANSITION, INPUT_GAIN, state, FILTER, 3, outputs, OUT_ATTITUDE_COMMAND.start)
 
 
 @dataclass(frozen=True)

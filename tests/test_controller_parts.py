@@ -35,8 +35,10 @@ def test_command_filter_tracks_a_ramp_with_its_derivatives():
     f = CommandFilter(30.0, 0.002, 1)
     value, rate, acceleration = f.x  # rows of the filter state, views
 
+    params = np.concatenate([f.transition.ravel(), f.input_gain])  # the flat layout the laws' parameters hold
+
     def advance(command: float) -> None:
-        filter_advance(f.transition, f.input_gain, f.x, np.array([command]))
+        filter_advance(params, 0, 9, f.x.reshape(-1), 0, 1, np.array([command]), 0)  # f.x (3, 1): its flat view
 
     t = 0.0
     for _ in range(2000):

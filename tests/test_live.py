@@ -269,3 +269,60 @@ def test_the_bridge_counts_poses_that_never_came(stamps_ms, missed):
         gaps.seen(ms * 1_000_000)
     assert (gaps.missed, gaps.count) == (missed, len(stamps_ms))
 
+
+def _free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now (the processes engine takes a fixed
+    port: its bridge is another process, whose port 0 the engine could not tell the client)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_the_processes_live_view_sends_every_pose_and_tf_from_its_first_and_the_time(tmp_path, domain_id):
+    """heli_foxglove_bridge as a process of the processes engine: from the first pose a client
+    gets, it gets every pose of the bag up to the last one, a /tf per pose at its stamp, and time
+    frames at the flight's sim stamps. The lockstep plant waits for the bridge's progress
+    (/heli/reader_progress) as for the recorder's: before it did, such a client missed 91-264 of a
+    6 s flight's 3001 poses beside a CPU-bound job."""
+    from mcap.reader import make_reader
+
+    from heli_afsmc.engines.graph import fly_graph
+    from heli_common.scenario import Scenario
+    from heli_foxglove_bridge.live import TIME_PERIOD_NS
+
+    port, box = _free_port(), {}
+
+    def watch():
+        deadline = time.monotonic() + 60.0
+        while True:  # the bridge is the first process the engine starts: connect once it listens
+            try:
+                ws = _connect(f"ws://127.0.0.1:{port}")
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    return
+                time.sleep(0.05)
+        with ws:
+            client = Client(ws)
+            client.handshake(topics.BAG_TYPES)
+            client.subscribe_all()
+            client.drain(lambda: False, 120.0)  # until the server stops with the flight
+            box["client"] = client
+
+    thread = threading.Thread(target=watch, daemon=True)
+    thread.start()
+    g = fly_graph(Scenario(duration_s=6.0), "smc", tmp_path, processes=True, domain_id=domain_id, live_port=port)
+    thread.join(timeout=30)
+    client = box["client"]
+    with open(g.bag_path, "rb") as f:
+        bag = sorted((m.log_time, m.data) for _, ch, m in make_reader(f).iter_messages() if ch.topic == topics.POSE)
+    poses = [(ts, d) for t, ts, d in client.messages if t == topics.POSE]
+    assert poses, "the client received no pose"
+    first = bag.index(poses[0])
+    assert poses == bag[first:], "a pose was lost between the client's first and the flight's last"
+    assert len(poses) >= 500  # at least the last second of the 6 s flight at 500 Hz (the start-up takes a few seconds)
+    assert [ts for t, ts, _ in client.messages if t == topics.TF] == [ts for ts, _ in poses]
+    times = client.times
+    assert times and all(ts % TIME_PERIOD_NS == 0 for ts in times) and times == sorted(times) and times[-1] >= bag[-1][0] - TIME_PERIOD_NS

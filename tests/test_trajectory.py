@@ -35,6 +35,24 @@ def test_vectorised_equals_scalar():
         np.testing.assert_allclose(r.position[:, i], f(t[i]).position)
 
 
+def test_the_figure8_is_the_c_librarys_exp_sin_and_cos_to_the_bit():
+    """The reference is computed with :mod:`math` (libm), element by element, never numpy's own
+    SIMD exp/sin/cos, which numpy picks by CPU (on AVX-512 they differ from libm's in the last bit
+    for a few per cent of arguments, and with them every flight's figures). Exact: the same
+    function of the same double, at every tick of the paper's 120 s flight."""
+    f = Figure8()
+    t = np.linspace(0.0, 120.0, 60001)
+    r = f(t)
+    wx, wy = 2.0 * math.pi / 23.0, 4.0 * math.pi / 23.0
+    tau = [max(ti - 10.0, 0.0) for ti in t.tolist()]
+    on = [1.0 if ti > 10.0 else 0.0 for ti in t.tolist()]
+    assert r.position[0].tolist() == [o * 20.0 * (1.0 - math.cos(wx * s)) for o, s in zip(on, tau)]
+    assert r.position[1].tolist() == [o * 10.0 * math.sin(wy * s) for o, s in zip(on, tau)]
+    assert r.position[2].tolist() == [10.0 * (1.0 - math.exp(-0.3 * ti)) for ti in t.tolist()]
+    for i in range(0, t.size, 4999):  # the graph's per-tick call has the offline array's bits
+        assert f(float(t[i])).position.tolist() == r.position[:, i].tolist()
+
+
 def test_hover_and_factory():
     r = Hover((1, 2, 3))(np.array([0.0, 5.0]))
     np.testing.assert_allclose(r.position[:, 1], [1, 2, 3])

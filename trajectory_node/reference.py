@@ -12,9 +12,35 @@ from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
+from numba import njit
 
 from heli_common.scenario import TRAJECTORIES
 from heli_common.signals import Reference
+
+
+@njit(cache=True)
+def _libm(x: np.ndarray, which: int) -> np.ndarray:
+    out = np.empty_like(x)
+    for i in range(x.size):  # scalar calls: libm's, not a vector routine (numba here has no SVML)
+        out[i] = math.exp(x[i]) if which == 0 else math.sin(x[i]) if which == 1 else math.cos(x[i])
+    return out
+
+
+def _elementwise(which: int):
+    """exp (0), sin (1) or cos (2) of the C library, over a float or an array element by element.
+    numpy's own ``exp``, ``sin`` and ``cos`` are SIMD routines it chooses by CPU: on an AVX-512
+    machine they differ from the C library's in the last bit for a few per cent of arguments, and
+    a flight's figures with them (AFSMC's MAE after 15 s on the paper's flight 3.881 mm with numpy's
+    AVX-512 routines, 3.838 mm without them and with these)."""
+
+    def apply(x) -> np.ndarray:
+        a = np.asarray(x, dtype=float)
+        return _libm(a.ravel(), which).reshape(a.shape)
+
+    return apply
+
+
+_exp, _sin, _cos = _elementwise(0), _elementwise(1), _elementwise(2)
 
 
 class Trajectory(Protocol):
@@ -42,14 +68,14 @@ class Figure8:
 
     def __call__(self, t: float | np.ndarray) -> Reference:
         t = np.asarray(t, dtype=float)
-        ez = np.exp(-self.rate * t)
+        ez = _exp(-self.rate * t)
         z = self.height * (1.0 - ez)
         dz = self.height * self.rate * ez
         ddz = -self.height * self.rate**2 * ez
         tau = np.maximum(t - self.t_switch, 0.0)
         on = (t > self.t_switch).astype(float)
-        cx, sx = np.cos(self.wx * tau), np.sin(self.wx * tau)
-        cy, sy = np.cos(self.wy * tau), np.sin(self.wy * tau)
+        cx, sx = _cos(self.wx * tau), _sin(self.wx * tau)
+        cy, sy = _cos(self.wy * tau), _sin(self.wy * tau)
         pos = np.array([on * self.ax * (1.0 - cx), on * self.ay * sy, z])
         vel = np.array([on * self.ax * self.wx * sx, on * self.ay * self.wy * cy, dz])
         acc = np.array([on * self.ax * self.wx**2 * cx, -on * self.ay * self.wy**2 * sy, ddz])

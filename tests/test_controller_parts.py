@@ -6,7 +6,7 @@ import pytest
 from heli_common.paramspec import load_node_parameters
 from heli_common.rates import Rates
 from heli_common.scenario import ScenarioError, load_scenario, scenario_from_dict
-from heli_controller_node.command_filter import CommandFilter
+from heli_controller_node.command_filter import CommandFilter, zoh_triple_pole
 from heli_controller_node.config import CONTROLLER_SPECS, NODE_NAME, ControllerConfig
 from heli_controller_node.fuzzy import FuzzyBasis
 from heli_controller_node.kernel import filter_advance
@@ -29,6 +29,23 @@ def test_fuzzy_basis_peaks_at_the_rule_centre():
     fb = FuzzyBasis(CENTERS[:1], [0.25], CENTERS[:1] * 2, [0.5])
     xi = firing_strengths(fb, [0.5], [-2.0])
     assert int(np.argmax(xi[0])) == 3 * 5 + 0  # e-set 3 (0.5), edot-set 0 (-2)
+
+
+@pytest.mark.parametrize("omega,dt", [(30.0, 0.002), (30.0, 0.01), (5.0, 0.004), (200.0, 0.001), (0.1, 1e-4), (1.0, 1.0), (3.0, 1.5)])
+def test_the_command_filters_closed_form_is_the_matrix_exponential(omega, dt):
+    """The closed form against the zero-order-hold discretisation by a matrix exponential (Van
+    Loan's block form). 1e-14 relative: scipy's expm is accurate to a few ulps of the matrix's norm
+    at these omega dt (<= 3), and the closed form has no cancellation (its input gain's first
+    entry, about (omega dt)^3 / 6, comes from a series)."""
+    from scipy.linalg import expm
+
+    a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-omega**3, -3 * omega**2, -3 * omega]])
+    m = np.zeros((4, 4))
+    m[:3, :3], m[2, 3] = a, omega**3
+    e = expm(m * dt)
+    transition, input_gain = zoh_triple_pole(omega, dt)
+    np.testing.assert_allclose(transition, e[:3, :3], rtol=1e-14, atol=1e-14 * np.abs(e[:3, :3]).max())
+    np.testing.assert_allclose(input_gain, e[:3, 3], rtol=1e-14, atol=0)
 
 
 def test_command_filter_tracks_a_ramp_with_its_derivatives():

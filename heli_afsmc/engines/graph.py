@@ -212,7 +212,7 @@ def flight_params(scenario: Scenario, controller: str, pace: float, bag: Path | 
         "trajectory_node": {"ros__parameters": {k: common[k] for k in ("scenario.trajectory", "scenario.duration_s", "scenario.waypoints",
                                                                        "scenario.setpoints")}},
         "heli_controller_node": {"ros__parameters": {"controller": controller} | ({"state_input": "estimate"} if suite else {})},
-        "heli_bag_recorder": {"ros__parameters": {"output": str(bag or ""), "writer_thread": not processes,
+        "heli_bag_recorder": {"ros__parameters": {"output": str(bag or ""),
                                                 "end_s": float(scenario.duration_s), "done_file": str(done_file or ""),
                                                 "flight_info": yaml.safe_dump(
             {"controller": controller, "engine": engine or ("processes" if processes else "graph"), "pace": float(pace),

@@ -132,7 +132,7 @@ heli_bag_recorder:
   ros__parameters:
     output: "flight.mcap"        # bag file to write
     flush_interval_s: 1.0        # sim seconds between chunk flushes (crash safety: at most this much is lost on SIGKILL)
-    writer_thread: false         # write on a thread of its own (the in-process graph sets it: off its executor thread)
+    writer_thread: false         # write on a thread of its own (slower here: the writing holds the GIL the executor thread needs)
     flight_info: ""              # YAML describing the flight (controller, scenario), stored in the bag (engines fill it in)
     end_s: 0.0                   # sim time of the final state: commands stamped from it on are not recorded (engines fill it in; 0: all)
     done_file: ""                # with end_s: written once the flight's last messages are taken (the processes engine waits for it)

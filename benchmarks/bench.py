@@ -106,12 +106,11 @@ def _graph(controller: str, duration: float, split: bool, executor: str = "singl
     if split:
         stages = {f"{node}: {stage}": (s2.get((node, stage), 0) - s1.get((node, stage), 0)) / 1e3 / ticks
                   for node, stage in sorted(set(s2))}
-        writer = sum(v for k, v in stages.items() if k.startswith(tickprofile.WRITER_THREAD))
-        in_callbacks = sum(stages.values()) - writer
+        in_callbacks = sum(stages.values())
         stages["rclpy executor: outside every callback (wake-ups, taking messages, calling callbacks)"] = \
             out["executor_thread_cpu_us_per_tick"] - in_callbacks
-        stages["other threads: DDS delivery and discovery"] = out["other_threads_cpu_us_per_tick"] - writer
-        stages["executor thread: waiting (wall time not on its CPU: DDS, the writer thread, other processes)"] = \
+        stages["other threads: DDS delivery and discovery"] = out["other_threads_cpu_us_per_tick"]
+        stages["executor thread: waiting (wall time not on its CPU: DDS, other processes)"] = \
             out["us_per_tick"] - out["executor_thread_cpu_us_per_tick"]
         out["per_tick_us"] = stages
     return out

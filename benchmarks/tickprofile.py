@@ -8,7 +8,8 @@ own CPU time, its wrapped callees' taken out) and CPU time of the calling thread
 hold on a loaded machine where wall times do not. A stage is booked to the node whose callback
 runs it (the outermost wrapped callback on the thread's stack); what the executor thread spends
 outside every callback is rclpy's executor (taking messages, wake-ups, calling callbacks), and
-what the process spends on other threads is DDS's (and the recorder's writer, booked apart).
+what the process spends on other threads is DDS's (the in-process graph delivers on the publishing
+thread, so little).
 """
 
 from __future__ import annotations
@@ -138,11 +139,7 @@ def install(clock: StageClock) -> None:
         from heli_bag_recorder.recording import QueuedRecording
     except ImportError:
         return
-    w(QueuedRecording, "put", "queue")
-    w(QueuedRecording, "_write", "callback", WRITER_THREAD)
-
-
-WRITER_THREAD = "recorder writer thread"
+    w(QueuedRecording, "_write", "writing (the bag, its /tf and markers, listeners)")
 
 
 def thread_cpu_ns() -> dict[int, int]:

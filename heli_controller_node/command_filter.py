@@ -6,8 +6,8 @@ sign-function chattering straight into the second derivative).
 
 The discretisation is in closed form (:func:`zoh_triple_pole`), with the C library's ``exp``:
 a matrix exponential (scipy's ``expm``) runs on the BLAS kernels OpenBLAS picks by CPU, which
-round differently (AFSMC's MAE after 15 s on the paper's flight: 3.838 mm with OpenBLAS's Zen or
-Haswell kernels, 3.885 mm with its SkylakeX ones, 3.875 mm with Prescott's).
+round differently (with it, AFSMC's MAE after 15 s on the paper's flight was 3.838 mm on
+OpenBLAS's Zen or Haswell kernels, 3.875 mm on Prescott's and 3.885 mm on SkylakeX's).
 """
 
 from __future__ import annotations

@@ -30,8 +30,8 @@ def _elementwise(which: int):
     """exp (0), sin (1) or cos (2) of the C library, over a float or an array element by element.
     numpy's own ``exp``, ``sin`` and ``cos`` are SIMD routines it chooses by CPU: on an AVX-512
     machine they differ from the C library's in the last bit for a few per cent of arguments, and
-    a flight's figures with them (AFSMC's MAE after 15 s on the paper's flight 3.881 mm with numpy's
-    AVX-512 routines, 3.838 mm without them and with these)."""
+    so did a flight's figures (AFSMC's MAE after 15 s on the paper's flight by 1 %, measured with
+    numpy's AVX-512 routines on and off)."""
 
     def apply(x) -> np.ndarray:
         a = np.asarray(x, dtype=float)

@@ -1,16 +1,18 @@
-"""The recorder's writing, on a thread of its own (pure: no ROS runtime needed).
+"""The recorder's writing, in its callbacks or on a thread of its own (pure: no ROS runtime needed).
 
-A message the recorder takes is queued as ``(topic, data, stamp_ns)``; a writer thread writes
-the queue in order: each message into the bag, the scene derived from each ``/heli/pose``
-(:mod:`heli_common.ros.scene`: ``/tf`` and, a few times a second, the markers) right after it,
-a chunk flush every ``flush_ns`` of sim time (where zstd compresses it), and every message
-written to the listeners. Exactly what the recorder wrote in its callbacks before, in the same
-order, so the bag is the same; the executor thread that carries the flight only appends to a
-deque. The queue is bounded (``max_queued``): a writer that falls that far behind (a slow disk)
-holds the recorder's callbacks until it catches up, so memory stays bounded.
-
-The thread wakes once ``batch`` messages are queued, and within ``linger_s`` (wall) for fewer,
-so a live view and a crash-safe flush lag the flight by at most that.
+Each message the recorder takes, ``(topic, data, stamp_ns)``, is written in order: into the bag,
+then the scene derived from each ``/heli/pose`` (:mod:`heli_common.ros.scene`: ``/tf`` and, a
+few times a second, the markers) right after it, a chunk flush every ``flush_ns`` of sim time
+(where zstd compresses it), and every message written to the listeners. With ``threaded=False``
+(the recorder node's default: its ``writer_thread`` is off) this runs in the caller, the node's
+callback. With ``threaded`` the message is queued and a writer thread writes the queue in the
+same order, so the bag is the same bytes. The queue is
+bounded (``max_queued``): a writer that falls that far behind (a slow disk) holds the recorder's
+callbacks until it catches up, so memory stays bounded. The thread wakes once ``batch`` messages
+are queued, and within ``linger_s`` (wall) for fewer, so a live view and a crash-safe flush lag
+the flight by at most that. It is not the default: the writing is Python and holds the GIL, so
+the thread runs none of it beside the executor thread, and the hand-overs of the GIL made an
+in-process tick about 1.5x as long (BENCHMARKS.md).
 """
 
 from __future__ import annotations

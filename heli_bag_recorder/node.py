@@ -15,9 +15,8 @@ message written, ``(topic, data, stamp_ns)``, after it is in the bag.
 
 The callbacks only check a message's stamp, drop a repeat and hand it to
 :mod:`heli_bag_recorder.recording`, which writes it, the scene, the flushes and zstd: in the
-callback, or with ``writer_thread`` on a writer thread (off by default: in the in-process graph
-the thread made a tick about 1.5x as long, since its Python work holds the GIL the executor thread
-needs; BENCHMARKS.md). A write that fails (a full disk) stops the recorder at
+callback, or with ``writer_thread`` on a writer thread (off by default; that module says why).
+A write that fails (a full disk) stops the recorder at
 its next message (:class:`FatalNodeError`, one line).
 
 The recorder reports on ``/heli/reader_progress`` how far it has taken the flight
@@ -56,8 +55,7 @@ RECORDER_SPECS = [
     ParamSpec("output", "str", "flight.mcap", "Bag file to write (.mcap)", read_only=True),
     ParamSpec("flush_interval_s", "float", 1.0, "Sim seconds between chunk flushes (crash safety)", 0.001, 3600.0, read_only=True),
     ParamSpec("writer_thread", "bool", False, "Write the bag on a thread of its own instead of in the callback (off in both engines: "
-              "the writing is Python under the GIL, so the thread runs none of it beside the executor thread and adds the GIL's "
-              "hand-overs; an in-process tick cost 732-790 us with it, 465-510 us without, BENCHMARKS.md)", read_only=True),
+              "slower, heli_bag_recorder.recording says why)", read_only=True),
     ParamSpec("flight_info", "str", "", "YAML describing the flight (controller, scenario), stored in the bag's heli_afsmc metadata",
               read_only=True),
     ParamSpec("end_s", "float", 0.0, "Sim time of the flight's final state: commands stamped at or after it (the chain's answer to a "

@@ -58,8 +58,8 @@ heli_controller_node:
       eta_attitude: [18.0, 12.9, 9.0]   # rad/s^2 (D = 0 on attitude)
       boundary_layer: 0.0              # 0: sign(S); > 0: sat(S / boundary_layer)
     afsmc:
-      eta_position: [10.1, 14.6, 5.7]   # m/s^2: the rule's last round (not settled), >= bound + D
-      eta_attitude: [16.0, 12.0, 2.4]   # rad/s^2
+      eta_position: [10.1, 14.6, 5.7]   # m/s^2: the rule's last round (not settled) before d582dbe; at d582dbe `bounds` finds
+      eta_attitude: [16.0, 12.0, 2.4]   # rad/s^2: eta >= bound + D on every channel, below the 10 % margin on z, theta (README "Switching gains")
       boundary_layer: 0.0
       gain_position: 60.0              # adaptation gain 1/rho of theta_dot = -(1/rho) S xi
                                        # (30-100 measured good here; 300 oscillates on x, y)

@@ -377,7 +377,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
     dom = rosenv.domain_id() if domain_id is None else domain_id
     rclpy.init(context=ctx, domain_id=dom)
     nodes = []
-    live = None
+    live = ex = None
     # Installed after rclpy.init, so that rclpy's own handler does not shut the context down under the flight.
     with _signals_between_spins() as (pending, before):
         try:
@@ -447,11 +447,30 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
             return {"rss_start_mb": round(mb[0], 1), "rss_end_mb": round(mb[-1], 1), "rss_peak_mb": round(max(mb), 1),
                     "rss_tenths_mb": deciles}
         finally:
+            if ex is not None and not plant_flight.finished and ctx.ok():
+                _record_the_interruption(sim, recorder, ex)
             for n in reversed(nodes):
                 n.destroy_node()
             if live is not None:
                 live.stop()
             rclpy.try_shutdown(context=ctx)
+
+
+def _record_the_interruption(sim, recorder, ex, timeout_s: float = 1.0) -> None:
+    """A flight stopped before its end (Ctrl-C, SIGTERM, a failure): the plant's report, still
+    flying (``flight_end`` empty), goes out and the recorder takes it before the nodes go, so that
+    the bag says the flight was interrupted however early it stopped (its 1 Hz wall-clock report
+    may not have come yet: a fast flight's first sim seconds take under a wall second)."""
+    before, plant = recorder.last_data.get(topics.DIAGNOSTICS), sim.get_name().encode()
+
+    def taken() -> bool:
+        data = recorder.last_data.get(topics.DIAGNOSTICS)
+        return data is not before and plant in data
+
+    sim.guard.publish()
+    deadline = time.monotonic() + timeout_s  # the engine's own wall time, not the flight's
+    while not taken() and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.05)
 
 
 def _start_live(view_class, port: int):

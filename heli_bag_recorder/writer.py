@@ -3,16 +3,17 @@
 Profile ``ros2``, one ``ros2msg`` schema per type (the root ``.msg`` text followed by every
 dependency), ``cdr`` channels with ``offered_qos_profiles`` metadata, and the ``rosbag2``
 metadata record; a ``heli_afsmc`` metadata record says what was flown. Chunks are compressed
-with zstd (the MCAP writer's option; every MCAP reader decompresses them): the flight's doubles
-repeat their exponents and the frame strings and headers repeat outright.
+with zstd (every MCAP reader decompresses them): the flight's doubles repeat their exponents and
+the frame strings and headers repeat outright. The file is written by
+:class:`~heli_bag_recorder.mcap_writer.ChunkedMcapWriter`, which writes what the MCAP library's
+writer writes at a fraction of its cost per message.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from mcap.writer import CompressionType, Writer
-
+from heli_bag_recorder.mcap_writer import ChunkedMcapWriter
 from heli_common.ros import topics
 from heli_common.ros.msgdefs import message_definition
 
@@ -29,12 +30,12 @@ class BagWriteError(RuntimeError):
 class McapBagWriter:
     """rosbag2-layout MCAP writer for raw CDR messages."""
 
-    def __init__(self, path: Path, chunk_size: int = 256 * 1024, compression: CompressionType = CompressionType.ZSTD) -> None:
+    def __init__(self, path: Path, chunk_size: int = 256 * 1024, compression: str = "zstd") -> None:
         self.path = Path(path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._f = open(self.path, "wb")
-            self._w = Writer(self._f, chunk_size=chunk_size, compression=compression)
+            self._w = ChunkedMcapWriter(self._f, chunk_size=chunk_size, compression=compression)
             self._w.start(profile="ros2", library="heli-afsmc")
             self._f.flush()  # fail here, at start, if the medium takes nothing
         except OSError as exc:
@@ -62,19 +63,21 @@ class McapBagWriter:
             self.add_topic(topic, type_name, **({"depth": 1, "latched": True} if topic == topics.PATH else {}))
 
     def write(self, topic: str, data: bytes, ns: int) -> None:
+        sequence = self.counts[topic]
         try:
-            self._w.add_message(self.channels[topic], log_time=ns, data=data, publish_time=ns, sequence=self.counts[topic])
+            self._w.add_message(self.channels[topic], ns, data, ns, sequence)
         except OSError as exc:
             raise BagWriteError(f"writing bag {self.path} failed: {exc.strerror or exc}") from exc
-        self.counts[topic] += 1
-        self.first_ns = ns if self.first_ns is None else min(self.first_ns, ns)
-        self.last_ns = max(self.last_ns, ns)
+        self.counts[topic] = sequence + 1
+        if self.first_ns is None or ns < self.first_ns:
+            self.first_ns = ns
+        if ns > self.last_ns:
+            self.last_ns = ns
 
     def flush(self) -> None:
         """End the open chunk and push it to the file (what survives a SIGKILL)."""
         try:
-            self._w.flush()  # mcap >= 1.2: ends the open chunk
-            self._f.flush()
+            self._w.flush()  # ends the open chunk
         except OSError as exc:
             raise BagWriteError(f"flushing bag {self.path} failed: {exc.strerror or exc}") from exc
 

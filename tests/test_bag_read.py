@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from mcap.writer import CompressionType
 
 from heli_afsmc.bag import decode_batch, read_record
 from heli_bag_recorder.writer import McapBagWriter
@@ -92,7 +91,7 @@ def test_decode_batch_equals_the_probe_message_by_message(probe_count):
 
 
 @pytest.mark.parametrize("odd", [False, True], ids=["clean", "odd messages"])
-@pytest.mark.parametrize("compression", [CompressionType.ZSTD, CompressionType.NONE], ids=["zstd", "none"])
+@pytest.mark.parametrize("compression", ["zstd", ""], ids=["zstd", "none"])
 @pytest.mark.parametrize("batch", [7, 65_536])
 def test_streaming_reader_equals_the_message_by_message_oracle(tmp_path, monkeypatch, odd, compression, batch):
     import heli_afsmc.bag as bag_module
@@ -161,7 +160,7 @@ def test_a_chunk_that_fails_its_crc_is_damage_not_data(tmp_path):
     from heli_afsmc.bag import BagError, iter_raw, metrics_from_bag
 
     path = tmp_path / "flight.mcap"
-    w = McapBagWriter(path, compression=CompressionType.NONE)
+    w = McapBagWriter(path, compression="")
     w.add_topic(topics.POSE, topics.TYPES[topics.POSE])
     for k in range(50):
         w.write(topics.POSE, messages.pose(k * 2_000_000, (float(k), 0.0, 0.0), (0.0, 0.0, 0.0)), k * 2_000_000)

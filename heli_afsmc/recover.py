@@ -18,8 +18,9 @@ from pathlib import Path
 from mcap.exceptions import McapError
 from mcap.records import Channel, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
 from zstandard import ZstdError
+
+from heli_bag_recorder.mcap_writer import ChunkedMcapWriter
 
 
 @dataclass
@@ -40,7 +41,7 @@ def recover(src: Path, dst: Path) -> RecoveryReport:
     pending_channels: list[Channel] = []
     count, last, truncated = 0, None, False
     with open(src, "rb") as fin, open(dst, "wb") as fout:
-        writer = Writer(fout, compression=CompressionType.ZSTD)
+        writer = ChunkedMcapWriter(fout)
         started = False
         try:
             for record in StreamReader(fin, validate_crcs=True).records:
@@ -74,7 +75,7 @@ def recover(src: Path, dst: Path) -> RecoveryReport:
     return RecoveryReport(count, last, truncated, dst)
 
 
-def _register_channels(writer: Writer, pending: list[Channel], schemas: dict[int, int], channels: dict[int, int]) -> None:
+def _register_channels(writer: ChunkedMcapWriter, pending: list[Channel], schemas: dict[int, int], channels: dict[int, int]) -> None:
     for ch in list(pending):
         if ch.schema_id == 0 or ch.schema_id in schemas:
             channels[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, schemas.get(ch.schema_id, 0), ch.metadata)

@@ -112,7 +112,9 @@ class QueuedRecording:
         bag = self.bag
         if ns is None:
             ns = bag.last_ns
-        self._emit(topic, data, ns)
+        bag.write(topic, data, ns)  # _emit's body: once per message, one call fewer
+        for listener in self.listeners:
+            listener(topic, data, ns)
         if topic == topics.POSE:
             try:
                 for scene_topic, scene_data, scene_ns in self.scene.from_pose(data):

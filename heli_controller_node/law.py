@@ -240,19 +240,26 @@ class ControlLaw:
     def step(self, x: VehicleState, ref: Reference, loops: Loops = ALL_LOOPS) -> ControlOutput | None:
         """Run the loops due at this tick; the output when the control loop ran."""
         out = self.step_vector(x.pack(self._meas), ref.pack(self._ref), loop_bits(loops))
-        if not loops.control:
-            return None
+        return self._output(out) if loops.control else None
+
+    def _output(self, out: np.ndarray) -> ControlOutput:
         return ControlOutput(out[OUT_U].copy(), out[OUT_S].copy(), out[OUT_F_HAT].copy(), out[OUT_FORCE].copy(),
                              {n: out[s].copy() for n, s in self.DIAGNOSTICS.items()})
 
-    def checked_step(self, x: VehicleState, ref: Reference, loops: Loops, tick: int) -> ControlOutput:
-        """:meth:`step`, with a law that raises or returns a non-finite ``U`` refused by a
-        :class:`LawError` of one line naming the law and the tick."""
+    def checked_step_vector(self, meas: np.ndarray, ref: np.ndarray, loops: int, tick: int) -> np.ndarray:
+        """:meth:`step_vector` with the control loop among ``loops``, a law that raises or gives a
+        non-finite ``U`` refused by a :class:`LawError` of one line naming the law and the tick
+        (the controller node's path: its inputs packed as they arrive, no objects per tick)."""
         try:
-            out = self.step(x, ref, loops)
+            out = self.step_vector(meas, ref, loops | CONTROL)
         except Exception as exc:  # noqa: BLE001 - any failure of the law's code is the law's refusal
             raise LawError(f"controller {self.name}: raised {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} "
                            f"at tick {tick}") from None
-        if not all(math.isfinite(v) for v in out.u):
-            raise LawError(f"controller {self.name}: non-finite U {out.u.tolist()} at tick {tick}")
+        u = out[OUT_U].tolist()
+        if not all(map(math.isfinite, u)):
+            raise LawError(f"controller {self.name}: non-finite U {u} at tick {tick}")
         return out
+
+    def checked_step(self, x: VehicleState, ref: Reference, loops: Loops, tick: int) -> ControlOutput:
+        """:meth:`checked_step_vector` on a state and a reference (the control loop always runs)."""
+        return self._output(self.checked_step_vector(x.pack(self._meas), ref.pack(self._ref), loop_bits(loops), tick))

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
 from geometry_msgs.msg import (
     AccelStamped,
     PoseStamped,
@@ -32,12 +33,13 @@ from heli_common.ros import qos, topics
 from heli_common.ros.diagnostics import InputGuard
 from heli_common.ros.domain_guard import DomainGuard
 from heli_common.ros.matching import MatchReporter
-from heli_common.ros.messages import VALIDATORS, load_compiled, reference, vector, vehicle_state, wrench
+from heli_common.ros.messages import VALIDATORS, load_compiled, pack_reference, pack_state, vector, wrench
 from heli_common.ros.node_main import spin_node
 from heli_common.ros.ros_params import declare
+from heli_common.signals import REFERENCE_SIZE, STATE_SIZE
 from heli_common.validation import BadMessageError
 from heli_controller_node.config import ControllerConfig, controller_specs
-from heli_controller_node.law import LawError, Loops
+from heli_controller_node.law import ADAPT, APPROX, CONTROL, OUT_FORCE, OUT_U, LawError
 from heli_controller_node.registry import make_controller, reconfigured
 from heli_controller_node.ticks import LOOPS, DueTick, Repeat, TickAssembly
 
@@ -59,6 +61,7 @@ class HeliControllerNode(Node):
         rates = self.controller.config.rates
         self.period_ns = rates.control_period_ns
         self.ticks = TickAssembly(rates)
+        self._meas, self._ref = np.empty(STATE_SIZE), np.empty(REFERENCE_SIZE)  # the tick's inputs, packed for the law
         self.last_command: bytes | None = None
         self.refused: str | None = None  # the law's refusal: nothing is published until it is reconfigured
         self.pub = self.create_publisher(WrenchStamped, topics.VIRTUAL_CONTROL, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
@@ -107,16 +110,17 @@ class HeliControllerNode(Node):
         if due is None or self.refused is not None:
             return
         inputs = due.inputs
-        x = vehicle_state(inputs["pose"], inputs["twist"])
-        ref = reference(inputs["ref_pose"], inputs["ref_twist"], inputs["ref_accel"])
+        pack_state(inputs["pose"], inputs["twist"], self._meas)
+        pack_reference(inputs["ref_pose"], inputs["ref_twist"], inputs["ref_accel"], self._ref)
+        loops = CONTROL | (APPROX if due.approximation else 0) | (ADAPT if due.adaptation else 0)
         try:
-            out = self.controller.checked_step(x, ref, Loops(control=True, approximation=due.approximation, adaptation=due.adaptation), due.k)
+            out = self.controller.checked_step_vector(self._meas, self._ref, loops, due.k)
         except LawError as exc:
             self.refused = str(exc)
             self.get_logger().error(self.refused)
             return
-        self.pub_force.publish(vector(due.k * self.period_ns, out.demanded_force))
-        self.last_command = wrench(due.k * self.period_ns, out.u)
+        self.pub_force.publish(vector(due.k * self.period_ns, out[OUT_FORCE]))
+        self.last_command = wrench(due.k * self.period_ns, out[OUT_U])
         self.pub.publish(self.last_command)
         self.ticks.done(due.k)
 

@@ -15,9 +15,8 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Mapping
-from dataclasses import dataclass
 from enum import Enum
-from typing import Any
+from typing import Any, NamedTuple
 
 from heli_common.rates import Rates
 
@@ -26,9 +25,8 @@ LOOPS = ("control", "approximation", "adaptation")
 MAX_LAG_TICKS = 5
 
 
-@dataclass(frozen=True)
-class DueTick:
-    """Tick ``k`` is ready: its inputs by name, and the loops due at it."""
+class DueTick(NamedTuple):
+    """Tick ``k`` is ready: its inputs by name, and the loops due at it (a tuple: made every tick)."""
 
     k: int
     inputs: Mapping[str, Any]
@@ -54,7 +52,7 @@ class TickAssembly:
     """
 
     def __init__(self, rates: Rates, max_lag_ticks: int = MAX_LAG_TICKS) -> None:
-        self.period_ticks = {"control": 1, "approximation": rates.approximation_every, "adaptation": rates.adaptation_every}
+        self._approximation_every, self._adaptation_every = rates.approximation_every, rates.adaptation_every
         self.max_lag_ticks = max_lag_ticks
         self.last_tick = -1
         self.newest_state_tick = -1
@@ -88,13 +86,15 @@ class TickAssembly:
     def _due(self, k: int) -> DueTick | None:
         if k < self.newest_state_tick - self.max_lag_ticks:
             return None  # far behind the newest state: catch up instead of computing stale commands
-        inputs = self._inputs.get(k, {})
-        if len(inputs) < len(INPUTS):
+        inputs = self._inputs.get(k)
+        if inputs is None or len(inputs) < len(INPUTS):
             return None
-        due = [loop for loop in LOOPS if k % self.period_ticks[loop] == 0]
-        if k > 0 and any(self._fired_at[loop] < k for loop in due):
-            return None
-        return DueTick(k, inputs, "approximation" in due, "adaptation" in due)
+        approximation = k % self._approximation_every == 0
+        adaptation = k % self._adaptation_every == 0
+        fired = self._fired_at
+        if k > 0 and (fired["control"] < k or approximation and fired["approximation"] < k or adaptation and fired["adaptation"] < k):
+            return None  # a loop due at k whose timer has not fired at k yet
+        return DueTick(k, inputs, approximation, adaptation)
 
     def done(self, k: int) -> None:
         """Tick ``k`` ran: forget it and everything older."""

@@ -14,6 +14,7 @@ stamped ``t_k`` has arrived, so a flight is deterministic and as fast as the gra
 from __future__ import annotations
 
 import sys
+import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -105,21 +106,28 @@ class HeliSimNode(Node):
         return self.flight.timekeeping(self._wall()) | {FLIGHT_END: end}
 
     def _wall(self) -> float:
-        return self.steady.now().nanoseconds / 1e9
+        """Steady time, s. Here and wherever the tick reads it, the steady clock is read as
+        ``time.monotonic_ns()``: CLOCK_MONOTONIC, the clock of rclpy's STEADY_TIME ``Clock``
+        (``rcutils_steady_time_now``) that the node's steady timers run on, at 0.05 us a read
+        instead of the 1.7 us of ``Clock.now()`` and its Time object, three times a tick."""
+        return time.monotonic_ns() / 1e9
 
     def _publish_state(self) -> None:
         ns = self.flight.stamp_ns()
         s = self.sim.state
         m = self.sim.sensed_state()
         self.pub_clock.publish(messages.clock(ns))
-        self.pub_pose.publish(messages.pose(ns, m[POSITION], m[ATTITUDE]))
-        self.pub_twist.publish(messages.twist(ns, m[VELOCITY], m[BODY_RATES]))
-        self.pub_truth_pose.publish(messages.pose(ns, s[POSITION], s[ATTITUDE]))
-        self.pub_truth_twist.publish(messages.twist(ns, s[VELOCITY], s[BODY_RATES]))
+        pose, twist = messages.pose(ns, m[POSITION], m[ATTITUDE]), messages.twist(ns, m[VELOCITY], m[BODY_RATES])
+        self.pub_pose.publish(pose)
+        self.pub_twist.publish(twist)
+        if m is not s:  # without sensors the sensed state is the true one, and so are its messages
+            pose, twist = messages.pose(ns, s[POSITION], s[ATTITUDE]), messages.twist(ns, s[VELOCITY], s[BODY_RATES])
+        self.pub_truth_pose.publish(pose)
+        self.pub_truth_twist.publish(twist)
         self.pub_wind.publish(messages.vector(ns, self.sim.wind(ns / 1e9)))
         if self.wire is not None:
             self._publish_sensors()
-        self.flight.published(self.steady.now().nanoseconds)
+        self.flight.published(time.monotonic_ns())
 
     def _publish_sensors(self) -> None:
         """The IMU samples of the tick just integrated and the readings that arrived during it."""
@@ -233,7 +241,7 @@ class HeliSimNode(Node):
         except BadMessageError as exc:
             self.guard.refused(topics.ACTUATORS, exc)
             return
-        outcome = self.flight.command(ns, ua, self.steady.now().nanoseconds)
+        outcome = self.flight.command(ns, ua, time.monotonic_ns())
         if outcome is CommandOutcome.STEP:
             self._step()
         elif outcome is CommandOutcome.STALE:

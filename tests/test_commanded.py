@@ -164,3 +164,24 @@ def test_waypoints_that_hold_a_coordinate_level_are_not_overshot(tmp_path):
     p = np.asarray(wp.position)
     assert np.all(r.position.T >= p.min(axis=0) - 1e-9) and np.all(r.position.T <= p.max(axis=0) + 1e-9)
     np.testing.assert_allclose(f(np.linspace(20.0, 30.0, 11)).position[0], 10.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("base", [Figure8(), Hover((1.0, 2.0, 10.0))], ids=["figure8", "hover"])
+def test_the_tick_table_is_the_reference_at_every_tick_across_blocks_and_setpoints(base):
+    """trajectory_node reads the reference from blocks of ticks: every tick's floats are the
+    reference's own at ``k period_ns / 1e9``, across block edges and after a run-time setpoint
+    that lands mid-block (the table must not keep the old block)."""
+    from trajectory_node.commanded import TickReference
+
+    table = TickReference(Commanded(base, PERIOD_NS), PERIOD_NS, block_ticks=64)
+    oracle = Commanded(base, PERIOD_NS)
+    for k in range(0, 300):
+        if k == 150:
+            sp = Setpoint(0.0, (3.0, -1.0, 12.0), 0.7)
+            table.command(k * PERIOD_NS / 1e9, sp)
+            oracle.command(k * PERIOD_NS / 1e9, sp)
+        one = oracle(k * PERIOD_NS / 1e9)
+        position, velocity, acceleration, yaw = table.at(k)
+        assert position == one.position.tolist() and velocity == one.velocity.tolist()
+        assert acceleration == one.acceleration.tolist() and yaw == float(one.yaw)
+    assert table.at(151)[0] != Commanded(base, PERIOD_NS)(151 * PERIOD_NS / 1e9).position.tolist()  # the setpoint took effect

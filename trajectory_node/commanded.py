@@ -176,3 +176,43 @@ def commanded_reference(trajectory: str, waypoints: Waypoints | None, setpoints,
     with its scripted ``setpoints``, open to setpoints at run time."""
     base = WaypointTrajectory(waypoints) if trajectory == WAYPOINTS else make_trajectory(trajectory)
     return Commanded(base, period_ns, setpoints)
+
+
+BLOCK_TICKS = 500
+"""Control ticks :class:`TickReference` evaluates at once: a sim second at 500 Hz."""
+
+
+class TickReference:
+    """``reference`` at control ticks, evaluated a block of ticks at a time and kept as Python floats.
+
+    trajectory_node asks for the reference at every tick: evaluated one tick at a time, the
+    trajectory's numpy arithmetic on 0-d arrays cost more than the node's messages. A block is the
+    offline engine's own array call, so every value is the same float (``t = k period_ns / 1e9``,
+    as the node computes it). A run-time setpoint changes the reference from its tick on:
+    :meth:`command` passes it to ``reference`` and drops the block.
+    """
+
+    def __init__(self, reference: Commanded, period_ns: int, block_ticks: int = BLOCK_TICKS) -> None:
+        self.reference, self.period_ns, self.block_ticks = reference, period_ns, block_ticks
+        self._first = 0
+        self._rows: list[tuple[list[float], list[float], list[float], float]] = []
+
+    def at(self, k: int) -> tuple[list[float], list[float], list[float], float]:
+        """``(position, velocity, acceleration, yaw)`` at tick ``k`` (sim time ``k period_ns``)."""
+        i = k - self._first
+        if not 0 <= i < len(self._rows):
+            self._fill(k)
+            i = 0
+        return self._rows[i]
+
+    def command(self, t0: float, setpoint: Setpoint) -> Transition:
+        """:meth:`Commanded.command`, and the block evaluated anew at the next tick asked for."""
+        self._rows = []
+        return self.reference.command(t0, setpoint)
+
+    def _fill(self, k: int) -> None:
+        t = np.arange(k, k + self.block_ticks, dtype=np.int64) * self.period_ns / 1e9
+        ref = self.reference(t)
+        yaw = np.broadcast_to(np.asarray(ref.yaw, dtype=float), t.shape).tolist()
+        self._rows = list(zip(ref.position.T.tolist(), ref.velocity.T.tolist(), ref.acceleration.T.tolist(), yaw))
+        self._first = k

@@ -31,7 +31,7 @@ from heli_common.ros.ros_params import declare
 from heli_common.ros.scene import reference_path
 from heli_common.scenario import commands_from_parameters, scenario_specs
 from heli_common.validation import BadMessageError
-from trajectory_node.commanded import commanded_reference
+from trajectory_node.commanded import TickReference, commanded_reference
 
 NODE_NAME = "trajectory_node"
 # The plant's specs of the same names: /trajectory/path spans scenario.duration_s.
@@ -48,6 +48,7 @@ class TrajectoryNode(Node):
         self.rates = Rates.from_parameters(self.params)
         commands = commands_from_parameters(self.params)
         self.trajectory = commanded_reference(commands["trajectory"], commands["waypoints"], commands["setpoints"], self.rates.control_period_ns)
+        self.at_tick = TickReference(self.trajectory, self.rates.control_period_ns)
         self.pending: Setpoint | None = None
         self.pub_pose = self.create_publisher(PoseStamped, topics.REF_POSE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.pub_twist = self.create_publisher(TwistStamped, topics.REF_TWIST, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
@@ -68,17 +69,18 @@ class TrajectoryNode(Node):
         except BadMessageError as exc:
             self.log(topics.CLOCK, f"{topics.CLOCK}: refused: {exc}")
             return
-        if ns % self.rates.control_period_ns:
+        k, off_tick = divmod(ns, self.rates.control_period_ns)
+        if off_tick:
             return  # not a control tick
         if self.pending is not None:
-            tr = self.trajectory.command(ns / 1e9, self.pending)
+            tr = self.at_tick.command(ns / 1e9, self.pending)
             self.get_logger().info(f"setpoint {list(self.pending.position)} m, yaw {self.pending.yaw:g} rad: "
                                    f"transition from t = {tr.t0:.3f} s over {tr.duration:.2f} s")
             self.pending = None
-        ref = self.trajectory(ns / 1e9)
-        self.pub_pose.publish(messages.pose(ns, ref.position, (0.0, 0.0, ref.yaw)))
-        self.pub_twist.publish(messages.twist(ns, ref.velocity, (0.0, 0.0, 0.0)))
-        self.pub_accel.publish(messages.accel(ns, ref.acceleration))
+        position, velocity, acceleration, yaw = self.at_tick.at(k)
+        self.pub_pose.publish(messages.pose(ns, position, (0.0, 0.0, yaw)))
+        self.pub_twist.publish(messages.twist(ns, velocity, (0.0, 0.0, 0.0)))
+        self.pub_accel.publish(messages.accel(ns, acceleration))
 
 
     def _on_setpoint(self, data: bytes) -> None:

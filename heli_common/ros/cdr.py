@@ -146,6 +146,7 @@ def _joint_layout(frame: str, names: tuple[str, ...], n: int) -> tuple[bytes, st
 
 _HEADER_FIELDS = {e: struct.Struct(e + "iII") for e in "<>"}  # stamp (sec, nanosec), frame_id length
 _STAMP_FIELDS = {e: struct.Struct(e + "iI") for e in "<>"}
+_LE_STAMP = _STAMP_FIELDS["<"]
 
 
 def _endian(data: bytes) -> str:
@@ -172,6 +173,9 @@ def _read_header(data: bytes) -> tuple[str, int, str, int]:
 
 def stamp_ns(data: bytes) -> int:
     """The header stamp (ns) of any stamped message, or the time of a Clock."""
+    if len(data) >= 12 and data[0] == 0 and data[1] == 1:  # little-endian, what every node here sends: read at once
+        sec, nsec = _LE_STAMP.unpack_from(data, 4)
+        return sec * 1_000_000_000 + nsec
     e = _endian(data)
     if len(data) < 12:
         raise CdrError(f"CDR buffer too short for a stamp ({len(data)} bytes)")

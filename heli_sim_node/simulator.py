@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from heli_common.params import NOMINAL, HeliParams
 from heli_common.rates import Rates
@@ -67,6 +68,7 @@ class Simulator:
         self.arrived: list[np.ndarray] = []
         # Load the compiled code now (numba's disk cache), not at the first step: zero steps change nothing.
         self.advance(0)
+        self.diverged()
 
     @property
     def t(self) -> float:
@@ -93,7 +95,7 @@ class Simulator:
     def set_command(self, ua: Sequence[float]) -> None:
         """Hold ``ua`` (4,) from now on. Non-finite commands are refused."""
         a = np.asarray(ua, dtype=float)
-        if a.shape != (4,) or not np.isfinite(a).all():
+        if a.shape != (4,) or not _all_finite(a, a):
             raise ValueError(f"actuator command must be 4 finite values, got {ua!r}")
         self._ua[:] = a
 
@@ -136,4 +138,18 @@ class Simulator:
 
     def diverged(self) -> bool:
         """Non-finite state (the flight cannot go on)."""
-        return not bool(np.all(np.isfinite(self.state)) and np.all(np.isfinite(self.actuator_state)))
+        return not _all_finite(self.state, self.actuator_state)
+
+
+@njit(cache=True)
+def _all_finite(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether every value of ``a`` and ``b`` is finite: once per tick, compiled (numpy's
+    ``isfinite(...).all()`` costs about 1.5 us a call from Python)."""
+    for x in a.ravel():
+        if not np.isfinite(x):
+            return False
+    for x in b.ravel():
+        if not np.isfinite(x):
+            return False
+    return True
+

@@ -146,7 +146,7 @@ def _joint_layout(frame: str, names: tuple[str, ...], n: int) -> tuple[bytes, st
 
 _HEADER_FIELDS = {e: struct.Struct(e + "iII") for e in "<>"}  # stamp (sec, nanosec), frame_id length
 _STAMP_FIELDS = {e: struct.Struct(e + "iI") for e in "<>"}
-_LE_STAMP = _STAMP_FIELDS["<"]
+_LE_STAMP, _LE_HEADER = _STAMP_FIELDS["<"], _HEADER_FIELDS["<"]
 
 
 def _endian(data: bytes) -> str:
@@ -157,10 +157,14 @@ def _endian(data: bytes) -> str:
 
 def _read_header(data: bytes) -> tuple[str, int, str, int]:
     """(endianness, stamp ns, frame_id, offset of the byte after the frame string)."""
-    e = _endian(data)
-    if len(data) < 16:
-        raise CdrError(f"CDR buffer too short for a header ({len(data)} bytes)")
-    sec, nsec, n = _HEADER_FIELDS[e].unpack_from(data, 4)
+    if len(data) >= 16 and data[0] == 0 and data[1] == 1:  # little-endian, what every node here sends
+        e = "<"
+        sec, nsec, n = _LE_HEADER.unpack_from(data, 4)
+    else:
+        e = _endian(data)
+        if len(data) < 16:
+            raise CdrError(f"CDR buffer too short for a header ({len(data)} bytes)")
+        sec, nsec, n = _HEADER_FIELDS[e].unpack_from(data, 4)
     end = 16 + n
     if n < 1 or end > len(data) or data[end - 1] != 0:
         raise CdrError("CDR header: bad frame_id string")
@@ -321,12 +325,23 @@ class _Builder:
 def encode_tf(ns: int, parent: str, child: str, translation, rotation) -> bytes:
     """tf2_msgs/TFMessage with one geometry_msgs/TransformStamped: ``parent`` -> ``child``,
     ``translation`` (x, y, z) m and ``rotation`` (x, y, z, w) in the parent frame."""
+    return _LE + _TF_STAMP.pack(1, ns // 1_000_000_000, ns % 1_000_000_000) + _tf_frames(parent, child) \
+        + _DOUBLES[7].pack(*translation, *rotation)
+
+
+_TF_STAMP = struct.Struct("<IiI")  # the sequence's length (1), the stamp
+
+
+@lru_cache(maxsize=16)
+def _tf_frames(parent: str, child: str) -> bytes:
+    """A TFMessage's bytes between its stamp and its transform: the two frame strings and the
+    padding before the float64 (the same for every stamp: the recorder writes one per tick)."""
     b = _Builder()
     b.u32(1)
-    b.header(ns, parent)
+    b.header(0, parent)
     b.string(child)
-    b.f64(tuple(translation) + tuple(rotation))
-    return b.bytes()
+    b._align(8)
+    return bytes(b.buf[4 + _TF_STAMP.size:])
 
 
 def encode_path(ns: int, frame: str, stamps_ns, poses) -> bytes:

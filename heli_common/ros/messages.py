@@ -209,8 +209,9 @@ def pose_covariance_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarr
 
 def _pose(v) -> tuple[np.ndarray, np.ndarray]:
     pos, quat = v[0:3], v[3:7]
+    qx, qy, qz, qw = quat
     if not (_within(pos, POSITION_MAX_M) and _within(quat, _QUATERNION_BOUND)
-            and abs(math.sqrt(sum(c * c for c in quat)) - 1.0) <= QUATERNION_NORM_TOL):
+            and abs(math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw) - 1.0) <= QUATERNION_NORM_TOL):
         pos = [check(f"pose.position.{n}", x, POSITION_MAX_M) for n, x in zip("xyz", pos)]
         quat = check_quaternion("pose.orientation", *quat)
     return np.array(pos), np.array(euler_from_quaternion(*quat))

@@ -85,7 +85,7 @@ def install(clock: StageClock) -> None:
     from heli_inverter_node.inverter import Inverter
     from heli_sim_node.lockstep import PlantFlight
     from heli_sim_node.simulator import Simulator
-    from trajectory_node.commanded import Commanded
+    from trajectory_node.commanded import TickReference
 
     w = clock.wrap
     # Callbacks: the node a stage is booked to.
@@ -122,10 +122,10 @@ def install(clock: StageClock) -> None:
     w(Simulator, "applied", "kernel")
     for name in ("command", "advance", "published"):
         w(PlantFlight, name, "lockstep bookkeeping")
-    w(Commanded, "__call__", "kernel")  # the trajectory node's reference at a tick
-    w(ControlLaw, "step", "kernel")
-    w(controller_node, "vehicle_state", "tick assembly")
-    w(controller_node, "reference", "tick assembly")
+    w(TickReference, "at", "kernel")  # the trajectory node's reference at a tick
+    w(ControlLaw, "step_vector", "kernel")
+    w(controller_node, "pack_state", "tick assembly")
+    w(controller_node, "pack_reference", "tick assembly")
     for name in ("input", "timer", "done"):
         w(TickAssembly, name, "tick assembly")
     w(Inverter, "__call__", "kernel")

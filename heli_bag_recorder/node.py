@@ -213,7 +213,11 @@ class HeliBagRecorder(Node):
                 rec.answered_end = True
                 return  # the answer to the final state: no tick of the flight
             rec.last_data, rec.last_stamp = data, ns
-            recording.put(topic, data, ns)
+            try:
+                recording.put(topic, data, ns)
+            except BagWriteError as exc:  # written inline: the bag is failed from here on
+                recording.error = str(exc)
+                self._fail()
 
         return on_raw
 

@@ -64,16 +64,11 @@ class QueuedRecording:
         if threaded:
             self._thread.start()
         else:
-            self.put = self._put_inline
-
-    def _put_inline(self, topic: str, data: bytes, ns: int | None) -> None:
-        try:
-            self._write(topic, data, ns)
-        except BagWriteError as exc:
-            self.error = str(exc)
+            self.put = self._write  # raises BagWriteError, the caller's to record in :attr:`error`
 
     def put(self, topic: str, data: bytes, ns: int | None) -> None:
-        """Queue a message; ``ns`` None: stamped with the newest sim time written before it."""
+        """Queue a message; ``ns`` None: stamped with the newest sim time written before it.
+        Inline (``threaded=False``) it is written now, and a failed write raises BagWriteError."""
         q = self._queue
         q.append((topic, data, ns))
         n = len(q)

@@ -16,6 +16,7 @@ publishes nothing more until it is reconfigured: the plant's failsafe takes over
 from __future__ import annotations
 
 import sys
+from functools import partial
 
 import numpy as np
 from geometry_msgs.msg import (
@@ -68,10 +69,10 @@ class HeliControllerNode(Node):
         self.pub_force = self.create_publisher(Vector3Stamped, topics.DEMANDED_FORCE, qos.FLIGHT_DATA, event_callbacks=qos.publisher_events())
         self.guard = InputGuard(self)
         for topic, typ, name, kind in STATE_SUBSCRIPTIONS[self.params["state_input"]] + REFERENCE_SUBSCRIPTIONS:
-            self.create_subscription(typ, topic, lambda m, n=name, t=topic, v=VALIDATORS[kind]: self._on_input(n, t, v, m),
+            self.create_subscription(typ, topic, partial(self._on_input, name, topic, VALIDATORS[kind]),
                                      qos.FLIGHT_DATA, raw=True, event_callbacks=qos.subscription_events())
         hz = {"control": rates.control_hz, "approximation": rates.approximation_hz, "adaptation": rates.adaptation_hz}
-        self.loop_timers = {loop: self.create_timer(1.0 / hz[loop], lambda n=loop: self._on_timer(n)) for loop in LOOPS}
+        self.loop_timers = {loop: self.create_timer(1.0 / hz[loop], partial(self._on_timer, loop)) for loop in LOOPS}
         load_compiled()
         self.matches = MatchReporter(self)
         self.domain_guard = DomainGuard(self)

@@ -4,13 +4,14 @@ It writes what ``mcap.writer.Writer`` (mcap 1.6) writes with its defaults: the h
 channels and messages in chunks (zstd or uncompressed), each chunk followed by its message
 indexes; metadata records between chunks; then the data end, a summary (schemas, channels,
 statistics, chunk, attachment and metadata indexes), summary offsets and a footer with the
-summary's CRC. The MCAP library's writer builds a record object and packs each field of every
-message and of every message-index entry separately: about 4 us per message in a recorder that
-takes 13-14 messages per control tick, the largest single cost of an in-process graph's tick
-(BENCHMARKS.md). Here a message is one pack of its fixed fields, and a chunk's message index is
-an array of (log time, offset) pairs written in one piece. The rare records (header, schemas,
-channels, metadata, summary) are ``mcap.records``' own. Messages must come with log times in
-any order (the indexes keep them as given); a reader sorts by log time.
+summary's CRC (tests/test_mcap_writer.py compares the bytes). The MCAP library's writer builds
+a record object and packs each field of every message and of every message-index entry
+separately: about 4 us per message in the in-process graph, whose recorder writes 14 messages a
+control tick (58 us of its tick, measured against a recorder that writes nothing). Here a
+message is one pack of its fixed fields, and a chunk's message index is an array of (log time,
+offset) pairs written in one piece (18 us a tick, the same measurement). The rare records
+(header, schemas, channels, metadata, summary) are ``mcap.records``' own. Messages may come in
+any order of log time: the indexes keep them as given, and readers sort by log time.
 """
 
 from __future__ import annotations

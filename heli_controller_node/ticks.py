@@ -64,6 +64,8 @@ class TickAssembly:
         if k <= self.last_tick:
             return None
         self._fired_at[loop] = max(self._fired_at[loop], k)
+        if not self._inputs:
+            return None  # no input waiting: no tick for this fire to complete
         for j in sorted((j for j in self._inputs if j <= k), reverse=True):
             due = self._due(j)
             if due is not None:

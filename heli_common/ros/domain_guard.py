@@ -118,6 +118,16 @@ def raise_if_foreign(node) -> None:
         raise FatalNodeError(guard.error)
 
 
+def raise_if_heard(node) -> None:
+    """At a flight's end: :class:`FatalNodeError` with the line of ``node``'s guard if it found a
+    second graph at all, its :data:`LINGER_S` over or not. A flight that ends within that linger
+    of the finding (an in-process lockstep flight of a few sim seconds takes under a wall second)
+    heard the other graph's messages all the same, and its record is not to be trusted."""
+    guard = getattr(node, "domain_guard", None)
+    if guard is not None and (guard.error or guard.reason):
+        raise FatalNodeError(guard.error or guard.reason)
+
+
 def _fqn(info) -> str:
     ns = info.node_namespace.rstrip("/")
     return f"{ns}/{info.node_name}"

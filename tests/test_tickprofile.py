@@ -23,3 +23,25 @@ def test_the_tick_breakdown_books_every_node_s_stages():
         assert stages[f"{node}: callback"] > 0, node
     for node in ("plant", "trajectory", "controller", "inverter"):
         assert stages[f"{node}: kernel"] > 0, node
+
+
+def test_the_tick_parts_fly_the_graph_s_tick():
+    """benchmarks/tick_parts.py times the nodes' own calls outside rclpy: run in a lockstep tick's
+    order they are the flight itself, the plant's state after 300 ticks the offline engine's to the bit."""
+    import tempfile
+    from pathlib import Path
+
+    from benchmarks.tick_parts import _parts
+    from heli_afsmc.engines.offline import fly_scenario
+    from heli_common.scenario import Scenario
+    from heli_controller_node.config import ControllerConfig
+
+    with tempfile.TemporaryDirectory() as d:
+        parts, bag, sim = _parts(300, Path(d))
+        for k in range(300):
+            for part in parts.values():
+                part(k)
+        bag.close()
+    rec = fly_scenario(Scenario(duration_s=300 / 500), ControllerConfig.from_file(), "afsmc").record
+    assert rec.t[-1] == 300 / 500 == sim.t  # the record's last state is the plant's after the 300th tick
+    assert sim.state[0:3].tolist() == rec.position[-1].tolist() and sim.state[0:3].tolist() != rec.position[0].tolist()

@@ -189,30 +189,39 @@ class TickReference:
     trajectory's numpy arithmetic on 0-d arrays cost more than the node's messages. A block is the
     offline engine's own array call, so every value is the same float (``t = k period_ns / 1e9``,
     as the node computes it). A run-time setpoint changes the reference from its tick on:
-    :meth:`command` passes it to ``reference`` and drops the block.
+    :meth:`command` passes it to ``reference`` and drops the block. A block is four flat lists of
+    floats, not a row object per tick: objects that live for a block's ticks would feed the
+    garbage collector's generations, and a full collection of this process's heap takes about
+    0.1 s (measured: 30 instead of 10 us per tick over the 5000 ticks that held one).
     """
 
     def __init__(self, reference: Commanded, period_ns: int, block_ticks: int = BLOCK_TICKS) -> None:
         self.reference, self.period_ns, self.block_ticks = reference, period_ns, block_ticks
-        self._first = 0
-        self._rows: list[tuple[list[float], list[float], list[float], float]] = []
+        self._first = self._n = 0
+        self._position: list[float] = []
+        self._velocity: list[float] = []
+        self._acceleration: list[float] = []
+        self._yaw: list[float] = []
 
     def at(self, k: int) -> tuple[list[float], list[float], list[float], float]:
         """``(position, velocity, acceleration, yaw)`` at tick ``k`` (sim time ``k period_ns``)."""
         i = k - self._first
-        if not 0 <= i < len(self._rows):
+        if not 0 <= i < self._n:
             self._fill(k)
             i = 0
-        return self._rows[i]
+        j = 3 * i
+        return self._position[j:j + 3], self._velocity[j:j + 3], self._acceleration[j:j + 3], self._yaw[i]
 
     def command(self, t0: float, setpoint: Setpoint) -> Transition:
         """:meth:`Commanded.command`, and the block evaluated anew at the next tick asked for."""
-        self._rows = []
+        self._n = 0
         return self.reference.command(t0, setpoint)
 
     def _fill(self, k: int) -> None:
         t = np.arange(k, k + self.block_ticks, dtype=np.int64) * self.period_ns / 1e9
         ref = self.reference(t)
-        yaw = np.broadcast_to(np.asarray(ref.yaw, dtype=float), t.shape).tolist()
-        self._rows = list(zip(ref.position.T.tolist(), ref.velocity.T.tolist(), ref.acceleration.T.tolist(), yaw))
-        self._first = k
+        self._position = ref.position.T.ravel().tolist()
+        self._velocity = ref.velocity.T.ravel().tolist()
+        self._acceleration = ref.acceleration.T.ravel().tolist()
+        self._yaw = np.broadcast_to(np.asarray(ref.yaw, dtype=float), t.shape).tolist()
+        self._first, self._n = k, self.block_ticks

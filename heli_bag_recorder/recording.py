@@ -107,7 +107,7 @@ class QueuedRecording:
         bag = self.bag
         if ns is None:
             ns = bag.last_ns
-        bag.write(topic, data, ns)  # _emit's body: once per message, one call fewer
+        bag.write(topic, data, ns)  # _emit inline: this runs for every message
         for listener in self.listeners:
             listener(topic, data, ns)
         if topic == topics.POSE:

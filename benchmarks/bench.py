@@ -700,17 +700,18 @@ def main() -> int:
     return 0
 
 
-BY_HAND = "## Bags: size, read-back, export, live view (measured by hand"
+BY_HAND = re.compile(r"(?m)^## .*\(measured by hand")
 
 
 def _by_hand(path: Path) -> str:
-    """The hand-measured section of the current BENCHMARKS.md (kept: `make bench` does not redo it)."""
+    """The hand-measured sections of the current BENCHMARKS.md, from the first whose title says
+    "(measured by hand" to the end (kept: `make bench` does not redo them)."""
     try:
         text = path.read_text()
     except OSError:
         return ""
-    i = text.find(BY_HAND)
-    return "\n" + text[i:] if i >= 0 else ""
+    m = BY_HAND.search(text)
+    return "\n" + text[m.start():] if m else ""
 
 
 # What `--graph` runs: the in-process graph against the floor, its breakdown, the processes engine in lockstep.

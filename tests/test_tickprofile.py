@@ -45,3 +45,20 @@ def test_the_tick_parts_fly_the_graph_s_tick():
     rec = fly_scenario(Scenario(duration_s=300 / 500), ControllerConfig.from_file(), "afsmc").record
     assert rec.t[-1] == 300 / 500 == sim.t  # the record's last state is the plant's after the 300th tick
     assert sim.state[0:3].tolist() == rec.position[-1].tolist() and sim.state[0:3].tolist() != rec.position[0].tolist()
+
+
+def test_a_bench_run_keeps_every_section_measured_by_hand(tmp_path):
+    """`make bench`'s BENCHMARKS.md carries over the tracked file's sections measured by hand (it
+    does not redo them), from the first such section on, whatever its title says besides."""
+    from benchmarks.bench import _by_hand
+
+    tracked = tmp_path / "BENCHMARKS.md"
+    tracked.write_text("# Benchmarks\n\n## Every engine\n\nmade by make bench\n\n"
+                       "## The tick's Python (measured by hand, not by `make bench`)\n\none\n\n"
+                       "## Bags: size (measured by hand on 2026-12-13)\n\ntwo\n\n## Sensor suites (issue 25)\n\nthree\n")
+    kept = _by_hand(tracked)
+    assert "made by make bench" not in kept
+    assert [line for line in kept.splitlines() if line.startswith("## ")] == [
+        "## The tick's Python (measured by hand, not by `make bench`)", "## Bags: size (measured by hand on 2026-12-13)",
+        "## Sensor suites (issue 25)"]
+    assert _by_hand(tmp_path / "missing.md") == ""

@@ -107,9 +107,7 @@ class QueuedRecording:
         bag = self.bag
         if ns is None:
             ns = bag.last_ns
-        bag.write(topic, data, ns)  # _emit inline: this runs for every message
-        for listener in self.listeners:
-            listener(topic, data, ns)
+        self._emit(topic, data, ns)
         if topic == topics.POSE:
             try:
                 for scene_topic, scene_data, scene_ns in self.scene.from_pose(data):

@@ -51,9 +51,7 @@ class VehicleState:
 
     def pack(self, out: np.ndarray | None = None) -> np.ndarray:
         """The state layout (12,), into ``out`` if given."""
-        s = np.empty(STATE_SIZE) if out is None else out
-        s[POSITION], s[VELOCITY], s[ATTITUDE], s[BODY_RATES] = self.position, self.velocity, self.attitude, self.body_rates
-        return s
+        return pack_state(self.position, self.velocity, self.attitude, self.body_rates, np.empty(STATE_SIZE) if out is None else out)
 
 
 @dataclass(frozen=True)
@@ -67,9 +65,20 @@ class Reference:
 
     def pack(self, out: np.ndarray | None = None) -> np.ndarray:
         """The reference layout (10,) of one time, into ``out`` if given."""
-        r = np.empty(REFERENCE_SIZE) if out is None else out
-        r[REF_POSITION], r[REF_VELOCITY], r[REF_ACCELERATION], r[REF_YAW] = self.position, self.velocity, self.acceleration, self.yaw
-        return r
+        return pack_reference(self.position, self.velocity, self.acceleration, self.yaw,
+                              np.empty(REFERENCE_SIZE) if out is None else out)
+
+
+def pack_state(position, velocity, attitude, body_rates, out: np.ndarray) -> np.ndarray:
+    """The state layout (12,) into ``out``: each argument (3,) or a sequence of 3 floats."""
+    out[POSITION], out[VELOCITY], out[ATTITUDE], out[BODY_RATES] = position, velocity, attitude, body_rates
+    return out
+
+
+def pack_reference(position, velocity, acceleration, yaw: float, out: np.ndarray) -> np.ndarray:
+    """The reference layout (10,) of one time into ``out``."""
+    out[REF_POSITION], out[REF_VELOCITY], out[REF_ACCELERATION], out[REF_YAW] = position, velocity, acceleration, yaw
+    return out
 
 
 def pack_references(ref: Reference, n: int) -> np.ndarray:

@@ -30,7 +30,7 @@ from std_msgs.msg import Bool, Header
 from heli_common.flightwatch import STALLED_EXIT, ProgressBoard
 from heli_common.ros import messages, qos, topics
 from heli_common.ros.diagnostics import InputGuard
-from heli_common.ros.domain_guard import DomainGuard, raise_if_foreign, raise_if_heard
+from heli_common.ros.domain_guard import DomainGuard, raise_if_foreign
 from heli_common.ros.matching import MatchTable, parse_required
 from heli_common.ros.msgdefs import message_class
 from heli_common.ros.node_main import spin_node
@@ -275,7 +275,7 @@ def _fly(node: HeliSimNode, executor) -> int:
     while rclpy.ok() and not node.flight.finished:
         executor.spin_once(timeout_sec=0.1)
         raise_if_foreign(node)
-    raise_if_heard(node)
+    raise_if_foreign(node, ended=True)
     node.flush_outputs()
     node.get_logger().info(node.flight.latency.summary())
     if node.flight.stalled:

@@ -95,7 +95,7 @@ class Simulator:
     def set_command(self, ua: Sequence[float]) -> None:
         """Hold ``ua`` (4,) from now on. Non-finite commands are refused."""
         a = np.asarray(ua, dtype=float)
-        if a.shape != (4,) or not _all_finite(a, a):
+        if a.shape != (4,) or not _all_finite(a):
             raise ValueError(f"actuator command must be 4 finite values, got {ua!r}")
         self._ua[:] = a
 
@@ -138,17 +138,14 @@ class Simulator:
 
     def diverged(self) -> bool:
         """Non-finite state (the flight cannot go on)."""
-        return not _all_finite(self.state, self.actuator_state)
+        return not (_all_finite(self.state) and _all_finite(self.actuator_state))
 
 
 @njit(cache=True)
-def _all_finite(a: np.ndarray, b: np.ndarray) -> bool:
-    """Whether every value of ``a`` and ``b`` is finite: once per tick, compiled (numpy's
+def _all_finite(a: np.ndarray) -> bool:
+    """Whether every value of ``a`` is finite: every tick, compiled (numpy's
     ``isfinite(...).all()`` costs about 1.5 us a call from Python)."""
     for x in a.ravel():
-        if not np.isfinite(x):
-            return False
-    for x in b.ravel():
         if not np.isfinite(x):
             return False
     return True

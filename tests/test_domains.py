@@ -31,15 +31,15 @@ def test_a_flight_that_ends_while_its_guard_lingers_is_not_a_clean_flight():
     the spin loop's check (error, after the linger) has not fired, the end-of-flight one must."""
     from types import SimpleNamespace
 
-    from heli_common.ros.domain_guard import raise_if_foreign, raise_if_heard
+    from heli_common.ros.domain_guard import raise_if_foreign
     from heli_common.ros.node_main import FatalNodeError
 
     line = "ROS_DOMAIN_ID 7 holds a second graph: another node /heli_sim_node is running in it (pid 1 on h)"
     lingering = SimpleNamespace(domain_guard=SimpleNamespace(reason=line, error=None))
     raise_if_foreign(lingering)  # still lingering: the flight goes on
     with pytest.raises(FatalNodeError, match=re.escape(line)):
-        raise_if_heard(lingering)
-    raise_if_heard(SimpleNamespace(domain_guard=SimpleNamespace(reason=None, error=None)))  # alone in its domain
+        raise_if_foreign(lingering, ended=True)
+    raise_if_foreign(SimpleNamespace(domain_guard=SimpleNamespace(reason=None, error=None)), ended=True)  # alone in its domain
 
 
 def test_domain_ids_are_parsed_and_searched_in_the_safe_ranges():

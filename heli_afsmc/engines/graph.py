@@ -370,7 +370,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
     import rclpy
     from rclpy.context import Context
 
-    from heli_common.ros.domain_guard import raise_if_foreign, raise_if_heard
+    from heli_common.ros.domain_guard import raise_if_foreign
     from heli_common.ros.node_main import load_logging, make_executor, share_sim_clock
 
     ctx = Context()
@@ -433,7 +433,7 @@ def _run_in_process(base: Path, flight: Path, scenario: Scenario, progress, doma
                     if progress is not None:
                         progress(plant_flight.tick / scenario.rates.control_hz, time.perf_counter() - wall0)
             for n in nodes:
-                raise_if_heard(n)
+                raise_if_foreign(n, ended=True)
             if plant_flight.stalled and watch is not None:
                 watch.plant_stalled()
             if plant_flight.error:

@@ -111,21 +111,16 @@ class DomainGuard:
                         "(a graph of another heli-afsmc version, or another tool)")
 
 
-def raise_if_foreign(node) -> None:
-    """:class:`FatalNodeError` with the line of ``node``'s guard, once it found a second graph."""
+def raise_if_foreign(node, ended: bool = False) -> None:
+    """:class:`FatalNodeError` with the line of ``node``'s guard, once it found a second graph and
+    its :data:`LINGER_S` is over; with ``ended`` (the flight's end) as soon as it found one. A
+    flight that ends within that linger of the finding (an in-process lockstep flight of a few sim
+    seconds takes under a wall second) heard the other graph's messages all the same, and its
+    record is not to be trusted."""
     guard = getattr(node, "domain_guard", None)
-    if guard is not None and guard.error:
-        raise FatalNodeError(guard.error)
-
-
-def raise_if_heard(node) -> None:
-    """At a flight's end: :class:`FatalNodeError` with the line of ``node``'s guard if it found a
-    second graph at all, its :data:`LINGER_S` over or not. A flight that ends within that linger
-    of the finding (an in-process lockstep flight of a few sim seconds takes under a wall second)
-    heard the other graph's messages all the same, and its record is not to be trusted."""
-    guard = getattr(node, "domain_guard", None)
-    if guard is not None and (guard.error or guard.reason):
-        raise FatalNodeError(guard.error or guard.reason)
+    line = guard and (guard.error or (guard.reason if ended else None))
+    if line:
+        raise FatalNodeError(line)
 
 
 def _fqn(info) -> str:

@@ -13,20 +13,11 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 
+from heli_common import signals
 from heli_common.ros import cdr
 from heli_common.ros.topics import BODY_FRAME, ODOM_FRAME, WORLD_FRAME
 from heli_common.rotations import euler_from_quaternion, quaternion_from_euler
-from heli_common.signals import (
-    ACTUATOR_NAMES,
-    ATTITUDE,
-    BODY_RATES,
-    POSITION,
-    REF_ACCELERATION,
-    REF_POSITION,
-    REF_VELOCITY,
-    REF_YAW,
-    VELOCITY,
-)
+from heli_common.signals import ACTUATOR_NAMES
 from heli_common.validation import (
     ACCEL_MAX_M_S2,
     ACTUATOR_MAX_RAD,
@@ -281,17 +272,15 @@ def accel_values(data: bytes) -> tuple[int, np.ndarray]:
 
 def pack_state(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.ndarray], out: np.ndarray) -> np.ndarray:
     """The state layout (12,) of :mod:`heli_common.signals` into ``out``, from :func:`pose_values`
-    and :func:`twist_values` results (already validated): :meth:`VehicleState.pack`'s values."""
-    out[POSITION], out[VELOCITY], out[ATTITUDE], out[BODY_RATES] = pose[0], twist[0], pose[1], twist[1]
-    return out
+    and :func:`twist_values` results (already validated)."""
+    return signals.pack_state(pose[0], twist[0], pose[1], twist[1], out)
 
 
 def pack_reference(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.ndarray], accel: np.ndarray,
                    out: np.ndarray) -> np.ndarray:
     """The reference layout (10,) into ``out``, from :func:`pose_values`, :func:`twist_values` and
     :func:`accel_values` results (already validated): the desired yaw is the pose's."""
-    out[REF_POSITION], out[REF_VELOCITY], out[REF_ACCELERATION], out[REF_YAW] = pose[0], twist[0], accel, pose[1][2]
-    return out
+    return signals.pack_reference(pose[0], twist[0], accel, pose[1][2], out)
 
 
 def wrench_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:

@@ -119,10 +119,15 @@ def _parts(ticks: int, out: Path):
     return {"trajectory": trajectory, "controller": controller, "inverter": inverter_node, "plant": plant, "recorder": recorder}, bag, sim
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    ticks = int(argv[0]) if argv else 5000
-    rounds = int(argv[1]) if len(argv) > 1 else 3
+    try:
+        ticks, rounds = (int(a) for a in (list(argv) + ["5000", "3"][len(argv):])[:2])
+        if ticks < 1 or rounds < 1 or len(argv) > 2:
+            raise ValueError
+    except ValueError:
+        print(f"usage: python -m benchmarks.tick_parts [TICKS] [ROUNDS] (whole numbers >= 1), got {' '.join(argv)!r}", file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory() as d:
         parts, bag, _sim = _parts(ticks * (rounds + 1), Path(d))
         chain = list(parts.values())
@@ -147,7 +152,8 @@ def main(argv: list[str] | None = None) -> None:
         total += m
         print(f"  {name:11s} {m:6.1f}  (rounds: {', '.join(f'{x:.1f}' for x in runs)})")
     print(f"  {'sum':11s} {total:6.1f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -62,3 +62,12 @@ def test_a_bench_run_keeps_every_section_measured_by_hand(tmp_path):
         "## The tick's Python (measured by hand, not by `make bench`)", "## Bags: size (measured by hand on 2026-12-13)",
         "## Sensor suites (issue 25)"]
     assert _by_hand(tmp_path / "missing.md") == ""
+
+
+def test_tick_parts_refuses_bad_arguments_with_one_line(capsys):
+    from benchmarks.tick_parts import main
+
+    for argv in (["x"], ["0"], ["10", "0"], ["10", "1", "2"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("usage: python -m benchmarks.tick_parts")

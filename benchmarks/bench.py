@@ -8,6 +8,7 @@ peak RSS is its own. Nothing here asserts a time: these are measurements, not te
 
 from __future__ import annotations
 
+import collections
 import json
 import os
 import platform
@@ -179,15 +180,22 @@ def _pattern_io(node):
 
 
 def _pattern_plant(node, period_ns: int = PATTERN_PERIOD_NS):
-    """The plant's side of the empty pattern: its publishers, and ``publish_state(k)``."""
+    """The plant's side of the empty pattern: its publishers, and ``publish_state(k)``. Every
+    per-tick topic the graph sends (:data:`topics.TICK_TOPICS`) is sent here too, and by the node
+    that sends it in the graph."""
     from heli_common.ros import messages
 
     messages.load_compiled()  # as the nodes do: not at the first step
     pub, _sub = _pattern_io(node)
     p_clock, p_pose, p_twist, p_wind = (pub(t) for t in (topics.CLOCK, topics.POSE, topics.TWIST, topics.WIND))
     p_truth_pose, p_truth_twist = (pub(t) for t in (topics.GROUND_TRUTH_POSE, topics.GROUND_TRUTH_TWIST))
+    p_applied = pub(topics.ACTUATORS_APPLIED)
 
     def publish_state(k):
+        """What the plant sends when it steps tick k - 1: the actuators it applied (none before the
+        first step), then state k."""
+        if k > 0:
+            p_applied.publish(messages.joint((k - 1) * period_ns, (0.8, 0.0, 0.0, 0.0)))
         ns = k * period_ns
         p_clock.publish(messages.clock(ns))
         p_pose.publish(messages.pose(ns, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)))
@@ -196,14 +204,14 @@ def _pattern_plant(node, period_ns: int = PATTERN_PERIOD_NS):
         p_truth_twist.publish(messages.twist(ns, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
         p_wind.publish(messages.vector(ns, (0.0, 0.0, 0.0)))
 
-    return [p_clock, p_pose, p_twist, p_wind], publish_state
+    return [p_clock, p_pose, p_twist, p_wind, p_truth_pose, p_truth_twist, p_applied], publish_state
 
 
 def _pattern_role(role: str, node, period_ns: int = PATTERN_PERIOD_NS) -> list:
     """Wire one of the other four roles of the empty pattern onto ``node``; its publishers.
 
-    trajectory: three references per /clock; controller: a command once its five inputs and its
-    control timer (sim time) are in, two more timers that do nothing; inverter: a command per
+    trajectory: three references per /clock; controller: the demanded force and a command once its
+    five inputs and its control timer (sim time) are in, two more timers that do nothing; inverter: a command per
     command; recorder: a subscription to every recorded topic."""
     from heli_common.ros import cdr, messages
 
@@ -221,12 +229,13 @@ def _pattern_role(role: str, node, period_ns: int = PATTERN_PERIOD_NS) -> list:
         sub(topics.CLOCK, on_clock)
         return [r_pose, r_twist, r_accel]
     if role == "controller":
-        p_u = pub(topics.VIRTUAL_CONTROL)
+        p_u, p_force = pub(topics.VIRTUAL_CONTROL), pub(topics.DEMANDED_FORCE)
         state = {"inputs": {}, "fired": -1}
 
         def try_control(k):
             if len(state["inputs"].get(k, ())) == 5 and (k == 0 or state["fired"] >= k):
                 del state["inputs"][k]
+                p_force.publish(messages.vector(k * period_ns, (0.0, 0.0, 60.0)))
                 p_u.publish(messages.wrench(k * period_ns, (60.0, 0.0, 0.0, 0.0)))
 
         def on_input(key, data):
@@ -245,7 +254,7 @@ def _pattern_role(role: str, node, period_ns: int = PATTERN_PERIOD_NS) -> list:
         node.create_timer(period_ns / 1e9, on_control_timer)
         node.create_timer(2 * period_ns / 1e9, lambda: None)
         node.create_timer(5 * period_ns / 1e9, lambda: None)
-        return [p_u]
+        return [p_u, p_force]
     if role == "inverter":
         p_ua = pub(topics.ACTUATORS)
         sub(topics.VIRTUAL_CONTROL, lambda d: p_ua.publish(messages.joint(cdr.stamp_ns(d), (0.8, 0.0, 0.0, 0.0))))
@@ -301,9 +310,11 @@ def _pattern(executor: str, variant: str = "full", ticks: int = 5000) -> dict:
     ex = make_executor(executor, ctx)
     for n in [plant, *nodes.values()]:
         ex.add_node(n)
+    readers = collections.Counter(s.topic_name for n in [plant, *nodes.values()] for s in n.subscriptions)
     deadline = time.monotonic() + 30.0
-    want = 1 if variant == "no_recorder" else 2
-    while min(p.get_subscription_count() for p in pubs) < want and time.monotonic() < deadline:
+    while any(p.get_subscription_count() < readers[p.topic_name] for p in pubs):  # every reader in this process matched
+        if time.monotonic() > deadline:
+            raise RuntimeError("pattern benchmark: its publishers did not match their readers in 30 s")
         ex.spin_once(timeout_sec=0.05)
     t0 = time.perf_counter()
     publish_state(0)
@@ -389,8 +400,11 @@ def _pattern_processes(control_hz: float, seconds: float) -> dict:
     ex.add_node(plant)
     try:
         deadline = time.monotonic() + 60.0
-        while (min(p.get_subscription_count() for p in pubs) < 2 or plant.count_publishers(topics.ACTUATORS) < 1) \
-                and time.monotonic() < deadline:
+        # Every publisher matched with each reader the graph has discovered (the recorder reads every topic).
+        while any(not 0 < p.get_subscription_count() >= plant.count_subscribers(p.topic_name) for p in pubs) \
+                or plant.count_publishers(topics.ACTUATORS) < 1:
+            if time.monotonic() > deadline:
+                raise RuntimeError("pattern benchmark: its publishers did not match their readers in 60 s")
             ex.spin_once(timeout_sec=0.05)
         settle = time.monotonic() + 2.0  # both sides of every match (cf. heli_common.ros.matching)
         while time.monotonic() < settle:
@@ -625,7 +639,7 @@ def main() -> int:
             "steps": lambda: _controller_steps(args[0]),
             "graph": lambda: _graph(args[0], float(args[1]), args[2] == "split", args[3]),
             "floor": lambda: _floor(args[0], args[1] == "raw"),
-            "pattern": lambda: _pattern(args[0], args[1] if len(args) > 1 else "full"),
+            "pattern": lambda: _pattern(args[0], args[1] if len(args) > 1 else "full", int(args[2]) if len(args) > 2 else 5000),
             "pattern_role": lambda: _pattern_role_process(args[0], int(args[1])),
             "pattern_processes": lambda: _pattern_processes(float(args[0]), float(args[1])),
             "processes": lambda: _processes(float(args[0]), float(args[1]), int(args[2]) if len(args) > 2 else 0,
@@ -648,11 +662,15 @@ def main() -> int:
         *((f"steps_{law}", "steps", (law,)) for law in BUILTIN_LAWS),
         ("floor_events_raw", "floor", ("events", "raw")), ("floor_events_msg", "floor", ("events", "msg")),
         ("floor_single_raw", "floor", ("single", "raw")),
-        ("pattern_events", "pattern", ("events",)), ("pattern_single", "pattern", ("single",)),
+        ("pattern_single", "pattern", ("single",)),
         ("pattern_events_no_recorder", "pattern", ("events", "no_recorder")),
         ("pattern_events_one_clock", "pattern", ("events", "sim_time_controller_only")),
         ("graph_split", "graph", ("afsmc", "20", "split", "events")),
-        ("graph_afsmc", "graph", ("afsmc", "120", "plain", "events")), ("graph_smc", "graph", ("smc", "120", "plain", "events")),
+        # The graph's floor: the empty pattern over as many ticks as the flight, right before it and right after it.
+        ("pattern_events_before", "pattern", ("events", "full", str(GRAPH_TICKS))),
+        ("graph_afsmc", "graph", ("afsmc", str(GRAPH_S), "plain", "events")),
+        ("pattern_events_after", "pattern", ("events", "full", str(GRAPH_TICKS))),
+        ("graph_smc", "graph", ("smc", str(GRAPH_S), "plain", "events")),
         ("graph_single_afsmc", "graph", ("afsmc", "120", "plain", "single")),
         ("processes_lockstep", "processes", ("20", "0")), ("processes_paced", "processes", ("20", "0.5")),
         ("realtime_processes_500", "processes", ("120", "1.0")), ("realtime_in_process_500", "processes", ("120", "1.0", "0", "in_process")),
@@ -671,6 +689,8 @@ def main() -> int:
         print(f"bench: {key} ...", file=sys.stderr, flush=True)
         results[key] = _run(kind, *args)
         print(f"  {json.dumps(results[key])}", file=sys.stderr, flush=True)
+    if "graph_afsmc" in results:
+        results["pattern_events"] = bracketed_floor(results["pattern_events_before"], results["pattern_events_after"])
     results["machine"]["bench_wall_min"] = round((time.monotonic() - started) / 60, 1)
     results["load_after"] = os.getloadavg()
     out = ROOT / "out" / "bench"
@@ -714,8 +734,22 @@ def _by_hand(path: Path) -> str:
     return "\n" + text[m.start():] if m else ""
 
 
+GRAPH_S = 120.0
+"""The graph's flight, sim s: the paper's."""
+GRAPH_TICKS = int(GRAPH_S * 500)
+"""Its control ticks (500 Hz): the floor it is held against is flown over as many."""
+
+
+def bracketed_floor(before: dict, after: dict) -> dict:
+    """The graph flight's floor: the mean per tick of the empty pattern flown right before the
+    flight and right after it, each over as many ticks. The machine's speed moves in spells of
+    minutes, and one floor a few minutes from the flight may fall in another spell."""
+    return {"us_per_tick": (before["us_per_tick"] + after["us_per_tick"]) / 2.0, "ticks": before["ticks"] + after["ticks"],
+            "before_us_per_tick": before["us_per_tick"], "after_us_per_tick": after["us_per_tick"]}
+
+
 # What `--graph` runs: the in-process graph against the floor, its breakdown, the processes engine in lockstep.
-GUARD_KEYS = ("floor_events_raw", "pattern_events", "pattern_events_no_recorder", "pattern_events_one_clock", "graph_split",
+GUARD_KEYS = ("floor_events_raw", "pattern_events_before", "pattern_events_after", "pattern_events_no_recorder", "pattern_events_one_clock", "graph_split",
               "graph_afsmc", "processes_lockstep")
 HISTORY = "## History: the in-process graph against the floor"
 HISTORY_COLUMNS = ("date", "commit", "load (1 min, before / after)", "floor: empty pattern (us per tick)",
@@ -756,7 +790,10 @@ def read_history(path: Path) -> list[dict]:
 def history_report(rows: list[dict]) -> str:
     lines = ["", HISTORY + " (one row per `make bench`; the last is this run)", "",
              "Per tick: the wall time of sim seconds 1 to the end over their ticks (set-up excluded) unless the row says "
-             "otherwise. The floor is the graph's message pattern with no work in it, measured in the same run.", "",
+             "otherwise. The floor is the graph's message pattern with no work in it, measured in the same run: over the "
+             "flight's ticks, right before and right after the flight, their mean. "
+             "The rows up to 6ff5651 (2026-12-24 17:38 UTC) hold a floor of 5000 ticks taken minutes before the flight, without "
+             "the plant's /heli/actuators_applied and the controller's /heli/demanded_force, which the graph sends every tick.", "",
              "| " + " | ".join(HISTORY_COLUMNS) + " |", "|" + "---|" * len(HISTORY_COLUMNS)]
     lines += ["| " + " | ".join(row.get(c, "") for c in HISTORY_COLUMNS) + " |" for row in rows]
     return "\n".join(lines) + "\n"
@@ -776,7 +813,9 @@ def guard_report(r: dict, row: dict, before: dict | None) -> str:
              f"(<= {TARGET_US_PER_TICK:.0f} us per tick) and within {TARGET_X_FLOOR}x of the floor of the same run. "
              f"Load average (1 min) before / after this run: {row['load (1 min, before / after)']} on {r['machine']['cores']} cores.", "",
              "| | us per tick | CPU us per tick | sim s per wall s | x floor |", "|---|---|---|---|---|",
-             f"| floor: the graph's message pattern, no work in it | {floor:.0f} | | {1e6 / floor / 500:.2f} | 1.00 |",
+             f"| floor: the graph's message pattern, no work in it, over the flight's {GRAPH_TICKS} ticks right before the flight "
+             f"and right after it ({r['pattern_events']['before_us_per_tick']:.0f} and {r['pattern_events']['after_us_per_tick']:.0f}), "
+             f"their mean | {floor:.0f} | | {1e6 / floor / 500:.2f} | 1.00 |",
              f"| in-process graph, AFSMC, 120 s, this run ({row['commit']}) | {tick:.0f} | {g['cpu_us_per_tick']:.0f} | "
              f"{1e6 / tick / 500:.2f} | {tick / floor:.2f} |"]
     if before is not None:

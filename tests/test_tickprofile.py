@@ -71,3 +71,32 @@ def test_tick_parts_refuses_bad_arguments_with_one_line(capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("usage: python -m benchmarks.tick_parts")
+
+
+def test_the_floor_sends_every_per_tick_topic_the_graph_sends(domain_id):
+    """The floor (bench._pattern) is the graph's messages without its work: each per-tick topic of
+    a flight (topics.TICK_TOPICS) has a publisher there, on the node that publishes it in the graph."""
+    import rclpy
+    from rclpy.context import Context
+
+    from benchmarks.bench import PATTERN_ROLES, _pattern_plant, _pattern_role
+    from heli_common.ros import topics
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        plant = rclpy.create_node("pattern_plant", context=ctx)
+        sent = {"plant": {p.topic_name for p in _pattern_plant(plant)[0]}}
+        for role in PATTERN_ROLES:
+            sent[role] = {p.topic_name for p in _pattern_role(role, rclpy.create_node(f"pattern_{role}", context=ctx))}
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    assert sent == {
+        "plant": {topics.CLOCK, topics.POSE, topics.TWIST, topics.WIND, topics.GROUND_TRUTH_POSE, topics.GROUND_TRUTH_TWIST,
+                  topics.ACTUATORS_APPLIED},
+        "trajectory": {topics.REF_POSE, topics.REF_TWIST, topics.REF_ACCEL},
+        "controller": {topics.VIRTUAL_CONTROL, topics.DEMANDED_FORCE},
+        "inverter": {topics.ACTUATORS},
+        "recorder": set(),
+    }
+    assert set().union(*sent.values()) == set(topics.TICK_TOPICS)

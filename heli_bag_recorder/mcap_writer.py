@@ -98,14 +98,21 @@ class ChunkedMcapWriter:
         self._chunk += _record_bytes(channel)
         return channel.id
 
-    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int | None = None, sequence: int | None = None) -> None:
+        """A message on ``channel_id``; ``publish_time`` None: its ``log_time``; ``sequence`` None:
+        the channel's messages so far (rosbag2's numbering)."""
+        counts = self.message_counts
+        n = counts.get(channel_id, 0)
+        counts[channel_id] = n + 1
         chunk = self._chunk
+        offset = len(chunk)
         index = self._chunk_index.get(channel_id)
         if index is None:
             index = self._chunk_index[channel_id] = array("Q")
         index.append(log_time)
-        index.append(len(chunk))
-        chunk += _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id, sequence, log_time, publish_time)
+        index.append(offset)
+        chunk += _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id, n if sequence is None else sequence, log_time,
+                               log_time if publish_time is None else publish_time)
         chunk += data
         if self._chunk_messages:
             if log_time < self._chunk_start:
@@ -115,10 +122,17 @@ class ChunkedMcapWriter:
         else:
             self._chunk_start = self._chunk_end = log_time
         self._chunk_messages += 1
-        counts = self.message_counts
-        counts[channel_id] = counts.get(channel_id, 0) + 1
         if len(chunk) > self._chunk_size:
             self._end_chunk()
+
+    @property
+    def log_time_span(self) -> tuple[int | None, int]:
+        """The earliest and the latest log time written, ns (None and 0 before the first message)."""
+        first, last = self._start_ns, self._end_ns
+        if self._chunk_messages:
+            first = self._chunk_start if first is None else min(first, self._chunk_start)
+            last = max(last, self._chunk_end)
+        return first, last
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         record = _record_bytes(Metadata(name=name, metadata=dict(data)))

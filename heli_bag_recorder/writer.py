@@ -42,9 +42,6 @@ class McapBagWriter:
             raise ValueError(f"cannot open bag {self.path} for writing: {exc.strerror or exc}") from exc
         self._schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
-        self.counts: dict[str, int] = {}
-        self.first_ns: int | None = None
-        self.last_ns = 0
         self._closed = False
 
     def add_topic(self, topic: str, type_name: str, depth: int = 500, latched: bool = False) -> None:
@@ -55,7 +52,6 @@ class McapBagWriter:
             topic, "cdr", self._schemas[type_name],
             metadata={"offered_qos_profiles": QOS_YAML.format(depth=depth, durability=1 if latched else 2), "topic_type_hash": ""},
         )
-        self.counts[topic] = 0
 
     def add_scene_topics(self) -> None:
         """Register the 3D view's topics (:data:`heli_common.ros.topics.SCENE_TYPES`), the path latched."""
@@ -63,16 +59,27 @@ class McapBagWriter:
             self.add_topic(topic, type_name, **({"depth": 1, "latched": True} if topic == topics.PATH else {}))
 
     def write(self, topic: str, data: bytes, ns: int) -> None:
-        sequence = self.counts[topic]
+        """``data`` on ``topic`` (added before), logged and published at ``ns``, numbered in its topic from 0."""
         try:
-            self._w.add_message(self.channels[topic], ns, data, ns, sequence)
+            self._w.add_message(self.channels[topic], ns, data)
         except OSError as exc:
             raise BagWriteError(f"writing bag {self.path} failed: {exc.strerror or exc}") from exc
-        self.counts[topic] = sequence + 1
-        if self.first_ns is None or ns < self.first_ns:
-            self.first_ns = ns
-        if ns > self.last_ns:
-            self.last_ns = ns
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic, every added topic in the order added."""
+        written = self._w.message_counts
+        return {topic: written.get(channel, 0) for topic, channel in self.channels.items()}
+
+    @property
+    def first_ns(self) -> int | None:
+        """The earliest stamp written (None before the first message)."""
+        return self._w.log_time_span[0]
+
+    @property
+    def last_ns(self) -> int:
+        """The latest stamp written (0 before the first message)."""
+        return self._w.log_time_span[1]
 
     def flush(self) -> None:
         """End the open chunk and push it to the file (what survives a SIGKILL)."""

@@ -86,6 +86,28 @@ def test_malformed_stamped_buffers_are_refused(data):
         cdr.decode_stamped(data, 7)
 
 
+@pytest.mark.parametrize("data", [b"", b"\x00\x01", b"\x01\x01\x00\x00" + bytes(80), serialize_message(PoseStamped())[:-1],
+                                  serialize_message(PoseStamped()) + b"\x00" * 8, serialize_message(TwistStamped())])
+def test_malformed_buffers_are_refused_right_after_a_good_one(data):
+    """decode_stamped reads a buffer laid out as the last one of its length at once: a bad one right after a good one is still refused."""
+    cdr.decode_stamped(serialize_message(PoseStamped()), 7)
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_stamped(data, 7)
+
+
+def test_a_buffer_like_the_last_one_read_is_read_in_its_own_frame_and_byte_order():
+    import struct
+
+    values = (1.0, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0)
+    for frame in ("world", "wurld", "world", "base_link", "world"):  # same length, other frame; other length
+        assert cdr.decode_stamped(cdr.encode_stamped(5 * 10**9 + 7, frame, values), 7) == (5 * 10**9 + 7, frame, values)
+    little = cdr.encode_stamped(5 * 10**9 + 7, "world", values)
+    big = b"\x00\x00\x00\x00" + struct.pack(">iII", 5, 7, 6) + b"world\x00" + b"\x00" * 6 + struct.pack(">7d", *values)
+    assert len(big) == len(little)
+    for data in (little, big, little):
+        assert cdr.decode_stamped(data, 7) == (5 * 10**9 + 7, "world", values)
+
+
 @pytest.mark.parametrize("cut", [5, 20, 30, 60])
 def test_truncated_joint_state_is_refused(cut):
     m = JointState(name=["theta_m", "theta_t"], position=[1.0, 2.0])

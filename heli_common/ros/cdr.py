@@ -41,11 +41,6 @@ def _header_body(ns: int, frame: str) -> bytes:
     return _TIME.pack(ns // 1_000_000_000, ns % 1_000_000_000) + _U32.pack(len(name)) + name
 
 
-def _header(ns: int, frame: str) -> bytes:
-    """Encapsulation + Header, padded so that a float64 may follow."""
-    return _LE + _TIME.pack(ns // 1_000_000_000, ns % 1_000_000_000) + _frame_field(frame)
-
-
 @lru_cache(maxsize=64)
 def _frame_field(frame: str) -> bytes:
     """A Header's frame_id after its stamp, padded so that a float64 may follow (the same for every stamp)."""
@@ -67,7 +62,19 @@ def encode_stamped(ns: int, frame: str, values) -> bytes:
     """A ``Header`` followed by ``len(values)`` float64 (one of :data:`STAMPED_DOUBLES`), in the
     message's field order (PoseStamped: position, orientation x y z w; Imu: orientation, its
     covariance, angular velocity, its covariance, linear acceleration, its covariance; ...)."""
-    return _header(ns, frame) + _DOUBLES[len(values)].pack(*values)
+    whole, frame_field = _stamped_layout(frame, len(values))
+    return whole.pack(_LE, ns // 1_000_000_000, ns % 1_000_000_000, frame_field, *values)
+
+
+@lru_cache(maxsize=64)
+def _stamped_layout(frame: str, count: int) -> tuple[struct.Struct, bytes]:
+    """The little-endian layout of a Header in ``frame`` and ``count`` float64: the whole message's
+    format (encapsulation, stamp, frame field, the float64) and the frame field (length, name,
+    padding: the same for every stamp)."""
+    if count not in _DOUBLES:
+        raise CdrError(f"no stamped message of {count} float64 (known: {STAMPED_DOUBLES})")
+    field = _frame_field(frame)
+    return struct.Struct(f"<4siI{len(field)}s{count}d"), field
 
 
 def encode_odometry(ns: int, frame: str, child: str, values) -> bytes:
@@ -187,14 +194,32 @@ def stamp_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nsec
 
 
+_seen_stamped: dict[int, tuple[int, bytes, struct.Struct, str]] = {}
+"""The layout of the last little-endian message read per float64 count and frame_id length (its
+low byte; key ``count << 8 | length``): (message length, frame field, the format of stamp, frame
+field and float64, frame_id). TwistStamped in ``world`` and WrenchStamped in ``base_link`` keep
+a layout each."""
+
+
 def decode_stamped(data: bytes, count: int) -> tuple[int, str, tuple[float, ...]]:
     """(stamp ns, frame_id, the ``count`` float64 after the header) of a message laid out as
-    :func:`encode_stamped` writes it. Extra trailing bytes are refused."""
+    :func:`encode_stamped` writes it. Extra trailing bytes are refused.
+
+    A buffer of the length and frame field of the last one read with ``count`` and a frame_id of
+    its length (a topic's messages: one sender, one frame) is read in one unpack; any other is
+    parsed field by field."""
+    seen = _seen_stamped.get(count << 8 | data[12]) if len(data) > 12 else None
+    if seen is not None and len(data) == seen[0] and data.startswith(_LE) and data.startswith(seen[1], 12):
+        fields = seen[2].unpack_from(data, 4)
+        return fields[0] * 1_000_000_000 + fields[1], seen[3], fields[2:]
     e, ns, frame, off = _read_header(data)
     off += _pad(off - 4, 8)
     s = (_DOUBLES if e == "<" else _DOUBLES_BE)[count]
     if off + s.size != len(data):
         raise CdrError(f"CDR body: expected {count} float64, got {len(data) - off} bytes")
+    if e == "<":
+        field = data[12:off]
+        _seen_stamped[count << 8 | data[12]] = (len(data), field, struct.Struct(f"<iI{len(field)}x{count}d"), frame)
     return ns, frame, s.unpack_from(data, off)
 
 

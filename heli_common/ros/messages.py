@@ -165,7 +165,10 @@ def _decode(decoder, *args):
 
 
 def _stamped(data: bytes, count: int) -> tuple[int, tuple[float, ...]]:
-    ns, _frame, vals = _decode(cdr.decode_stamped, data, count)
+    try:
+        ns, _frame, vals = cdr.decode_stamped(data, count)
+    except cdr.CdrError as exc:  # as _decode reports it
+        raise BadMessageError("cdr", None, str(exc)) from None
     return ns, vals
 
 
@@ -186,46 +189,51 @@ def _within(values, bound: float) -> bool:
 _QUATERNION_BOUND = 1.0 + QUATERNION_NORM_TOL
 
 
-def pose_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
-    """PoseStamped -> (ns, (position (3,) m, ZYX euler (3,) rad))."""
+Vector = tuple[float, float, float]
+"""Three floats: what the decoders give (a tuple, not an array: the controller packs them into
+its own arrays, and a tick has nine of them)."""
+
+
+def pose_values(data: bytes) -> tuple[int, tuple[Vector, Vector]]:
+    """PoseStamped -> (ns, (position (3) m, ZYX euler (3) rad))."""
     ns, v = _stamped(data, 7)
     return ns, _pose(v)
 
 
-def pose_covariance_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
+def pose_covariance_values(data: bytes) -> tuple[int, tuple[Vector, Vector]]:
     """PoseWithCovarianceStamped -> :func:`pose_values`' result (the covariance is not read)."""
     ns, v = _stamped(data, 43)
     return ns, _pose(v)
 
 
-def _pose(v) -> tuple[np.ndarray, np.ndarray]:
+def _pose(v) -> tuple[Vector, Vector]:
     pos, quat = v[0:3], v[3:7]
     qx, qy, qz, qw = quat
     if not (_within(pos, POSITION_MAX_M) and _within(quat, _QUATERNION_BOUND)
             and abs(math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw) - 1.0) <= QUATERNION_NORM_TOL):
-        pos = [check(f"pose.position.{n}", x, POSITION_MAX_M) for n, x in zip("xyz", pos)]
+        pos = tuple(check(f"pose.position.{n}", x, POSITION_MAX_M) for n, x in zip("xyz", pos))
         quat = check_quaternion("pose.orientation", *quat)
-    return np.array(pos), np.array(euler_from_quaternion(*quat))
+    return pos, euler_from_quaternion(*quat)
 
 
-def twist_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
-    """TwistStamped -> (ns, (linear (3,) m/s, angular (3,) rad/s))."""
+def twist_values(data: bytes) -> tuple[int, tuple[Vector, Vector]]:
+    """TwistStamped -> (ns, (linear (3) m/s, angular (3) rad/s))."""
     ns, v = _stamped(data, 6)
     return ns, _twist(v)
 
 
-def twist_covariance_values(data: bytes) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
+def twist_covariance_values(data: bytes) -> tuple[int, tuple[Vector, Vector]]:
     """TwistWithCovarianceStamped -> :func:`twist_values`' result (the covariance is not read)."""
     ns, v = _stamped(data, 42)
     return ns, _twist(v)
 
 
-def _twist(v) -> tuple[np.ndarray, np.ndarray]:
+def _twist(v) -> tuple[Vector, Vector]:
     lin, ang = v[0:3], v[3:6]
     if not (_within(lin, VELOCITY_MAX_M_S) and _within(ang, RATE_MAX_RAD_S)):
-        lin = [check(f"twist.linear.{n}", x, VELOCITY_MAX_M_S) for n, x in zip("xyz", lin)]
-        ang = [check(f"twist.angular.{n}", x, RATE_MAX_RAD_S) for n, x in zip("xyz", ang)]
-    return np.array(lin), np.array(ang)
+        lin = tuple(check(f"twist.linear.{n}", x, VELOCITY_MAX_M_S) for n, x in zip("xyz", lin))
+        ang = tuple(check(f"twist.angular.{n}", x, RATE_MAX_RAD_S) for n, x in zip("xyz", ang))
+    return lin, ang
 
 
 # A sensor's reading is passed on as it came, non-finite values included: the estimator's gate
@@ -261,23 +269,22 @@ def pressure_values(data: bytes) -> tuple[int, tuple[float, ...]]:
     return ns, v[0:1]
 
 
-def accel_values(data: bytes) -> tuple[int, np.ndarray]:
-    """AccelStamped -> (ns, linear (3,) m/s^2)."""
+def accel_values(data: bytes) -> tuple[int, Vector]:
+    """AccelStamped -> (ns, linear (3) m/s^2)."""
     ns, v = _stamped(data, 6)
     lin = v[0:3]
     if not _within(lin, ACCEL_MAX_M_S2):
-        lin = [check(f"accel.linear.{n}", x, ACCEL_MAX_M_S2) for n, x in zip("xyz", lin)]
-    return ns, np.array(lin)
+        lin = tuple(check(f"accel.linear.{n}", x, ACCEL_MAX_M_S2) for n, x in zip("xyz", lin))
+    return ns, lin
 
 
-def pack_state(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.ndarray], out: np.ndarray) -> np.ndarray:
+def pack_state(pose: tuple[Vector, Vector], twist: tuple[Vector, Vector], out: np.ndarray) -> np.ndarray:
     """The state layout (12,) of :mod:`heli_common.signals` into ``out``, from :func:`pose_values`
     and :func:`twist_values` results (already validated)."""
     return signals.pack_state(pose[0], twist[0], pose[1], twist[1], out)
 
 
-def pack_reference(pose: tuple[np.ndarray, np.ndarray], twist: tuple[np.ndarray, np.ndarray], accel: np.ndarray,
-                   out: np.ndarray) -> np.ndarray:
+def pack_reference(pose: tuple[Vector, Vector], twist: tuple[Vector, Vector], accel: Vector, out: np.ndarray) -> np.ndarray:
     """The reference layout (10,) into ``out``, from :func:`pose_values`, :func:`twist_values` and
     :func:`accel_values` results (already validated): the desired yaw is the pose's."""
     return signals.pack_reference(pose[0], twist[0], accel, pose[1][2], out)

@@ -63,10 +63,15 @@ class TickAssembly:
         """The timer of ``loop`` fired at tick ``k``: the newest waiting tick it completes, if any."""
         if k <= self.last_tick:
             return None
-        self._fired_at[loop] = max(self._fired_at[loop], k)
-        if not self._inputs:
+        if k > self._fired_at[loop]:
+            self._fired_at[loop] = k
+        waiting = self._inputs
+        if not waiting:
             return None  # no input waiting: no tick for this fire to complete
-        for j in sorted((j for j in self._inputs if j <= k), reverse=True):
+        if len(waiting) == 1:  # a lockstep flight's case: the one tick in assembly
+            for j in waiting:
+                return self._due(j) if j <= k else None
+        for j in sorted((j for j in waiting if j <= k), reverse=True):
             due = self._due(j)
             if due is not None:
                 return due
@@ -76,10 +81,11 @@ class TickAssembly:
         """Input ``name`` (one of :data:`INPUTS`) stamped at tick ``k`` arrived, already validated."""
         if k <= self.last_tick:
             return Repeat.LAST if (k == self.last_tick and name == "pose") else None
-        self._inputs[k][name] = values
-        if name == "pose":
-            self.newest_state_tick = max(self.newest_state_tick, k)
-        return self._due(k)
+        inputs = self._inputs[k]
+        inputs[name] = values
+        if name == "pose" and k > self.newest_state_tick:
+            self.newest_state_tick = k
+        return self._due(k) if len(inputs) == len(INPUTS) else None  # a tick is due only with all its inputs
 
     def pending(self, k: int) -> Mapping[str, Any]:
         """The inputs of tick ``k`` received so far (empty once it ran)."""

@@ -60,38 +60,46 @@ def _floats(values) -> list[float]:
     return [float(v) for v in values]
 
 
+def _packable(values):
+    """``values`` for ``struct``'s float64 fields: an array as a list (``struct`` reads Python
+    numbers fastest), any other sequence as it is (it takes every real number there)."""
+    return values.tolist() if isinstance(values, np.ndarray) else values
+
+
 def pose(ns: int, position, euler) -> bytes:
     """geometry_msgs/PoseStamped in the world frame; ``euler`` ZYX (rad) as a unit quaternion."""
-    x, y, z = _floats(position)
+    x, y, z = _packable(position)
+    # Floats for the compiled rotation: integers would compile another version of it, mid-flight.
     return cdr.encode_stamped(ns, WORLD_FRAME, (x, y, z, *quaternion_from_euler(*_floats(euler))))
 
 
 def twist(ns: int, linear, angular, frame: str = WORLD_FRAME) -> bytes:
     """geometry_msgs/TwistStamped."""
-    return cdr.encode_stamped(ns, frame, (*_floats(linear), *_floats(angular)))
+    (vx, vy, vz), (wx, wy, wz) = _packable(linear), _packable(angular)
+    return cdr.encode_stamped(ns, frame, (vx, vy, vz, wx, wy, wz))
 
 
 def accel(ns: int, linear) -> bytes:
     """geometry_msgs/AccelStamped (angular zero)."""
-    x, y, z = _floats(linear)
+    x, y, z = _packable(linear)
     return cdr.encode_stamped(ns, WORLD_FRAME, (x, y, z, 0.0, 0.0, 0.0))
 
 
 def vector(ns: int, v) -> bytes:
     """geometry_msgs/Vector3Stamped."""
-    x, y, z = _floats(v)
+    x, y, z = _packable(v)
     return cdr.encode_stamped(ns, WORLD_FRAME, (x, y, z))
 
 
 def wrench(ns: int, u) -> bytes:
     """geometry_msgs/WrenchStamped in the body frame: ``U = [Tm, Q1, Q2, Q3]`` as force.z and torque."""
-    tm, q1, q2, q3 = _floats(u)
+    tm, q1, q2, q3 = _packable(u)
     return cdr.encode_stamped(ns, BODY_FRAME, (0.0, 0.0, tm, q1, q2, q3))
 
 
 def joint(ns: int, ua) -> bytes:
     """sensor_msgs/JointState: ``Ua`` by actuator name."""
-    return cdr.encode_joint_state(ns, "", ACTUATOR_NAMES, _floats(ua))
+    return cdr.encode_joint_state(ns, "", ACTUATOR_NAMES, _packable(ua))
 
 
 # -- a sensor suite's messages (core -> wire) --------------------------------------------------------

@@ -199,8 +199,11 @@ def speed_table(results: Path) -> str:
                      ("graph_single_afsmc", "in-process graph, SingleThreadedExecutor, AFSMC, 120 s")):
         rows.append((label, _value("{:.0f} us per tick (sim seconds 1 to the end), {:.2f} sim s per wall s (set-up included)",
                                    _at(r, k, "us_per_tick"), _at(r, k, "rtf"))))
+    around = _at(r, "pattern_events", "before_us_per_tick"), _at(r, "pattern_events", "after_us_per_tick")
     rows.append(("its floor: the graph's message pattern with no work in it, per tick",
                  "EventsExecutor " + _value("{:.0f} us", _at(r, "pattern_events", "us_per_tick"))
+                 + (f" (the mean of {around[0]:.0f} and {around[1]:.0f} us: the flight's ticks right before it and right after it)"
+                    if None not in around else "")
                  + ", SingleThreadedExecutor " + _value("{:.0f} us", _at(r, "pattern_single", "us_per_tick"))))
     rows.append(("a bare publish -> callback round trip, EventsExecutor, median",
                  "CDR bytes (what the graph sends) " + _value("{:.1f} us", _at(r, "floor_events_raw", "median_us"))

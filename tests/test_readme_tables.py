@@ -344,3 +344,17 @@ def test_the_study_front_section_is_make_studys_front_md_tracked_apart_from_make
     (other / "front.md").write_text("# Other\n")
     with pytest.raises(SourceError, match="not the front.md of heli-afsmc study front"):
         update(readme, results, [other])
+
+
+def test_the_floor_row_says_it_was_taken_around_the_flight_when_it_was(copy, tmp_path):
+    readme, results = copy
+    run = tmp_path / "out" / "bench"
+    run.mkdir(parents=True)
+    around = dict(BENCH, pattern_events={"us_per_tick": 163.0, "ticks": 120000, "before_us_per_tick": 172.0, "after_us_per_tick": 154.0})
+    (run / "bench.json").write_text(json.dumps(around))
+    update(readme, results, [run], commit=COMMIT)
+    body = sections(readme.read_text())["speed"][1]
+    rows = dict(tuple(c.strip() for c in line.strip("|").split(" | ")) for line in body.splitlines()[4:])
+    assert rows["its floor: the graph's message pattern with no work in it, per tick"] == (
+        "EventsExecutor 163 us (the mean of 172 and 154 us: the flight's ticks right before it and right after it), "
+        "SingleThreadedExecutor not measured")

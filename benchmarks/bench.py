@@ -400,8 +400,8 @@ def _pattern_processes(control_hz: float, seconds: float) -> dict:
     ex.add_node(plant)
     try:
         deadline = time.monotonic() + 60.0
-        # Every publisher matched with each reader the graph has discovered (the recorder reads every topic).
-        while any(not 0 < p.get_subscription_count() >= plant.count_subscribers(p.topic_name) for p in pubs) \
+        # Every publisher matched with each reader the graph has discovered, and with one at least (the recorder reads every topic).
+        while any(p.get_subscription_count() < max(1, plant.count_subscribers(p.topic_name)) for p in pubs) \
                 or plant.count_publishers(topics.ACTUATORS) < 1:
             if time.monotonic() > deadline:
                 raise RuntimeError("pattern benchmark: its publishers did not match their readers in 60 s")
@@ -668,9 +668,9 @@ def main() -> int:
         ("graph_split", "graph", ("afsmc", "20", "split", "events")),
         # The graph's floor: the empty pattern over as many ticks as the flight, right before it and right after it.
         ("pattern_events_before", "pattern", ("events", "full", str(GRAPH_TICKS))),
-        ("graph_afsmc", "graph", ("afsmc", str(GRAPH_S), "plain", "events")),
+        ("graph_afsmc", "graph", ("afsmc", "120", "plain", "events")),
         ("pattern_events_after", "pattern", ("events", "full", str(GRAPH_TICKS))),
-        ("graph_smc", "graph", ("smc", str(GRAPH_S), "plain", "events")),
+        ("graph_smc", "graph", ("smc", "120", "plain", "events")),
         ("graph_single_afsmc", "graph", ("afsmc", "120", "plain", "single")),
         ("processes_lockstep", "processes", ("20", "0")), ("processes_paced", "processes", ("20", "0.5")),
         ("realtime_processes_500", "processes", ("120", "1.0")), ("realtime_in_process_500", "processes", ("120", "1.0", "0", "in_process")),
@@ -734,10 +734,8 @@ def _by_hand(path: Path) -> str:
     return "\n" + text[m.start():] if m else ""
 
 
-GRAPH_S = 120.0
-"""The graph's flight, sim s: the paper's."""
-GRAPH_TICKS = int(GRAPH_S * 500)
-"""Its control ticks (500 Hz): the floor it is held against is flown over as many."""
+GRAPH_TICKS = 120 * 1_000_000_000 // PATTERN_PERIOD_NS
+"""The control ticks of the graph's 120 s flight: the floor it is held against is flown over as many."""
 
 
 def bracketed_floor(before: dict, after: dict) -> dict:

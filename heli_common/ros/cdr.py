@@ -208,7 +208,8 @@ def decode_stamped(data: bytes, count: int) -> tuple[int, str, tuple[float, ...]
     A buffer of the length and frame field of the last one read with ``count`` and a frame_id of
     its length (a topic's messages: one sender, one frame) is read in one unpack; any other is
     parsed field by field."""
-    seen = _seen_stamped.get(count << 8 | data[12]) if len(data) > 12 else None
+    key = count << 8 | data[12] if len(data) > 12 else None
+    seen = _seen_stamped.get(key)
     if seen is not None and len(data) == seen[0] and data.startswith(_LE) and data.startswith(seen[1], 12):
         fields = seen[2].unpack_from(data, 4)
         return fields[0] * 1_000_000_000 + fields[1], seen[3], fields[2:]
@@ -219,7 +220,7 @@ def decode_stamped(data: bytes, count: int) -> tuple[int, str, tuple[float, ...]
         raise CdrError(f"CDR body: expected {count} float64, got {len(data) - off} bytes")
     if e == "<":
         field = data[12:off]
-        _seen_stamped[count << 8 | data[12]] = (len(data), field, struct.Struct(f"<iI{len(field)}x{count}d"), frame)
+        _seen_stamped[key] = (len(data), field, struct.Struct(f"<iI{len(field)}x{count}d"), frame)
     return ns, frame, s.unpack_from(data, off)
 
 

@@ -173,10 +173,7 @@ def _decode(decoder, *args):
 
 
 def _stamped(data: bytes, count: int) -> tuple[int, tuple[float, ...]]:
-    try:
-        ns, _frame, vals = cdr.decode_stamped(data, count)
-    except cdr.CdrError as exc:  # as _decode reports it
-        raise BadMessageError("cdr", None, str(exc)) from None
+    ns, _frame, vals = _decode(cdr.decode_stamped, data, count)
     return ns, vals
 
 

@@ -14,6 +14,7 @@ import os
 import platform
 import re
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -670,6 +671,7 @@ def main() -> int:
         ("pattern_events_before", "pattern", ("events", "full", str(GRAPH_TICKS))),
         ("graph_afsmc", "graph", ("afsmc", "120", "plain", "events")),
         ("pattern_events_after", "pattern", ("events", "full", str(GRAPH_TICKS))),
+        *PAIRED_STEPS,
         ("graph_smc", "graph", ("smc", "120", "plain", "events")),
         ("graph_single_afsmc", "graph", ("afsmc", "120", "plain", "single")),
         ("processes_lockstep", "processes", ("20", "0")), ("processes_paced", "processes", ("20", "0.5")),
@@ -691,6 +693,8 @@ def main() -> int:
         print(f"  {json.dumps(results[key])}", file=sys.stderr, flush=True)
     if "graph_afsmc" in results:
         results["pattern_events"] = bracketed_floor(results["pattern_events_before"], results["pattern_events_after"])
+        results["paired"] = paired_rounds([results[k] for k, kind, _ in PAIRED_STEPS if kind == "pattern"],
+                                          [results[k] for k, kind, _ in PAIRED_STEPS if kind == "graph"])
     results["machine"]["bench_wall_min"] = round((time.monotonic() - started) / 60, 1)
     results["load_after"] = os.getloadavg()
     out = ROOT / "out" / "bench"
@@ -737,6 +741,33 @@ def _by_hand(path: Path) -> str:
 GRAPH_TICKS = 120 * 1_000_000_000 // PATTERN_PERIOD_NS
 """The control ticks of the graph's 120 s flight: the floor it is held against is flown over as many."""
 
+PAIRED_ROUNDS = 5
+PAIRED_FLIGHT_S = 20
+_PAIRED_FLOOR = ("events", "full", str(PAIRED_FLIGHT_S * 1_000_000_000 // PATTERN_PERIOD_NS))
+PAIRED_STEPS = [("paired_floor_0", "pattern", _PAIRED_FLOOR)] + [
+    step for i in range(1, PAIRED_ROUNDS + 1)
+    for step in ((f"paired_graph_{i}", "graph", ("afsmc", str(PAIRED_FLIGHT_S), "plain", "events")), (f"paired_floor_{i}", "pattern", _PAIRED_FLOOR))]
+"""The paired rounds: floor, graph, floor, graph, ... floor, each flight of PAIRED_FLIGHT_S
+between two floors of its ticks, flown one right after another (about 15 s a round)."""
+
+
+def paired_rounds(floors: list[dict], graphs: list[dict]) -> dict:
+    """Each graph flight over the mean of the floors flown right before and right after it, and
+    the median of those ratios over the rounds (``floors`` one longer than ``graphs``: each floor
+    between two flights serves both). A round's floor is seconds from its flight, while the 120 s
+    flight's two floors are a minute apart, and the machine's speed moves in spells of minutes:
+    one run's two floors have differed by half (182 and 272 us per tick, 2026-12-24 22:11 UTC).
+    The median of the rounds is the figure the target holds against the floor."""
+    if len(floors) != len(graphs) + 1 or not graphs:
+        raise ValueError(f"paired rounds: {len(graphs)} flights need {len(graphs) + 1} floors, got {len(floors)}")
+    rounds = []
+    for before, graph, after in zip(floors, graphs, floors[1:]):
+        floor = (before["us_per_tick"] + after["us_per_tick"]) / 2.0
+        rounds.append({"floor_before_us_per_tick": before["us_per_tick"], "graph_us_per_tick": graph["us_per_tick"],
+                       "floor_after_us_per_tick": after["us_per_tick"], "x_floor": graph["us_per_tick"] / floor})
+    ratios = sorted(r["x_floor"] for r in rounds)
+    return {"rounds": rounds, "median_x_floor": statistics.median(ratios), "min_x_floor": ratios[0], "max_x_floor": ratios[-1]}
+
 
 def bracketed_floor(before: dict, after: dict) -> dict:
     """The graph flight's floor: the mean per tick of the empty pattern flown right before the
@@ -748,7 +779,7 @@ def bracketed_floor(before: dict, after: dict) -> dict:
 
 # What `--graph` runs: the in-process graph against the floor, its breakdown, the processes engine in lockstep.
 GUARD_KEYS = ("floor_events_raw", "pattern_events_before", "pattern_events_after", "pattern_events_no_recorder", "pattern_events_one_clock", "graph_split",
-              "graph_afsmc", "processes_lockstep")
+              "graph_afsmc", *(k for k, _kind, _args in PAIRED_STEPS), "processes_lockstep")
 HISTORY = "## History: the in-process graph against the floor"
 HISTORY_COLUMNS = ("date", "commit", "load (1 min, before / after)", "floor: empty pattern (us per tick)",
                    "in-process graph, AFSMC 120 s (us per tick)", "sim s per wall s", "x floor",
@@ -764,7 +795,8 @@ def history_row(r: dict) -> dict:
             "load (1 min, before / after)": f"{r['load_before'][0]:.1f} / {r['load_after'][0]:.1f}",
             "floor: empty pattern (us per tick)": f"{floor:.0f}",
             "in-process graph, AFSMC 120 s (us per tick)": f"{g['us_per_tick']:.0f}",
-            "sim s per wall s": f"{1e6 / g['us_per_tick'] / 500:.2f}", "x floor": f"{g['us_per_tick'] / floor:.2f}",
+            "sim s per wall s": f"{1e6 / g['us_per_tick'] / 500:.2f}",
+            "x floor": f"{g['us_per_tick'] / floor:.2f}" + (f" (paired rounds: median {r['paired']['median_x_floor']:.2f})" if "paired" in r else ""),
             "processes engine, lockstep, AFSMC 20 s (wall s)": f"{r['processes_lockstep']['wall_s']:.2f}"}
 
 
@@ -823,9 +855,27 @@ def guard_report(r: dict, row: dict, before: dict | None) -> str:
         lines += ["", f"Against the run before: the graph's tick x{tick / b_tick:.2f}, the floor's x{floor / b_floor:.2f}, "
                   f"the graph over its floor {tick / floor:.2f} (was {b_tick / b_floor:.2f}); the processes engine in lockstep "
                   f"{r['processes_lockstep']['wall_s']:.2f} s (was {before['processes engine, lockstep, AFSMC 20 s (wall s)']} s)."]
-    met = tick <= TARGET_US_PER_TICK and tick <= TARGET_X_FLOOR * floor
-    lines += ["", f"Target {'met' if met else 'not met'} in this run.", ""]
+    paired = r["paired"]
+    lines += ["", f"Paired rounds: {len(paired['rounds'])} flights of {PAIRED_FLIGHT_S} s (the same AFSMC flight, sim seconds 1 to the end), "
+              f"each between two floors of its ticks flown right before it and right after it, one round after another: a round's "
+              f"floor is seconds from its flight, the 120 s flight's two floors are a minute apart, and this machine's speed "
+              f"moves in spells of minutes.", "",
+              "| round | floor before (us per tick) | graph (us per tick) | floor after (us per tick) | x floor |", "|---|---|---|---|---|"]
+    lines += [f"| {i} | {x['floor_before_us_per_tick']:.0f} | {x['graph_us_per_tick']:.0f} | {x['floor_after_us_per_tick']:.0f} | "
+              f"{x['x_floor']:.2f} |" for i, x in enumerate(paired["rounds"], 1)]
+    lines += ["", f"The graph over its floor, paired rounds: median {paired['median_x_floor']:.2f} "
+              f"({paired['min_x_floor']:.2f} to {paired['max_x_floor']:.2f}); the 120 s flight over its two floors {tick / floor:.2f}."]
+    met = target_met(tick, paired["median_x_floor"])
+    lines += ["", f"Target {'met' if met else 'not met'} in this run: the 120 s flight's tick {tick:.0f} us "
+              f"({'<=' if tick <= TARGET_US_PER_TICK else '>'} {TARGET_US_PER_TICK:.0f}), the paired rounds' median "
+              f"{paired['median_x_floor']:.2f}x the floor ({'<=' if paired['median_x_floor'] <= TARGET_X_FLOOR else '>'} {TARGET_X_FLOOR}).", ""]
     return "\n".join(lines)
+
+
+def target_met(us_per_tick: float, median_x_floor: float) -> bool:
+    """Issue 26's target: the 120 s flight's tick within TARGET_US_PER_TICK, and the graph within
+    TARGET_X_FLOOR of its floor as the paired rounds measure it (:func:`paired_rounds`)."""
+    return us_per_tick <= TARGET_US_PER_TICK and median_x_floor <= TARGET_X_FLOOR
 
 
 def tick_report(r: dict) -> str:

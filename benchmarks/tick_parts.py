@@ -109,10 +109,12 @@ def _parts(ticks: int, out: Path):
                 ("ref_accel", topics.REF_ACCEL), ("u", topics.VIRTUAL_CONTROL), ("force", topics.DEMANDED_FORCE),
                 ("actuators", topics.ACTUATORS), ("clock", topics.CLOCK))  # every per-tick topic of topics.RECORDED
 
+    writers = [(key, recording.writer(topic)) for key, topic in recorded]
+
     def recorder(k: int) -> None:
-        for key, topic in recorded:
+        for key, write in writers:
             data = wire[key]
-            recording.put(topic, data, cdr.stamp_ns(data))
+            write(data, cdr.stamp_ns(data))
 
     publish_state()  # the first state, as the plant sends it when the flight starts
     # A lockstep tick's order: the reference of the state's tick, U, Ua, the plant's step (the next state), the recorder.

@@ -22,6 +22,7 @@ import zlib
 from array import array
 from typing import BinaryIO
 
+import numpy as np
 import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
@@ -41,6 +42,7 @@ from mcap.records import (
 MAGIC = b"\x89MCAP0\r\n"
 COMPRESSIONS = ("zstd", "")
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+_MESSAGE_OPCODE = int(Opcode.MESSAGE)  # an int: struct takes the IntEnum member at about four times the cost
 _MESSAGE_FIELDS = 2 + 4 + 8 + 8  # the record's length without its data
 _CHUNK_HEAD = struct.Struct("<BQQQQII")  # opcode, length, start, end, uncompressed size, its CRC, name length
 _MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, length, channel id, entries' byte length
@@ -74,7 +76,6 @@ class ChunkedMcapWriter:
         self._channels: list[Channel] = []
         self._chunk = bytearray()
         self._chunk_messages = 0
-        self._chunk_start = self._chunk_end = 0
         self._chunk_index: dict[int, array] = {}  # channel id -> flat (log time, offset) pairs of the open chunk
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
@@ -111,27 +112,27 @@ class ChunkedMcapWriter:
             index = self._chunk_index[channel_id] = array("Q")
         index.append(log_time)
         index.append(offset)
-        chunk += _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id, n if sequence is None else sequence, log_time,
+        chunk += _MESSAGE.pack(_MESSAGE_OPCODE, _MESSAGE_FIELDS + len(data), channel_id, n if sequence is None else sequence, log_time,
                                log_time if publish_time is None else publish_time)
         chunk += data
-        if self._chunk_messages:
-            if log_time < self._chunk_start:
-                self._chunk_start = log_time
-            elif log_time > self._chunk_end:
-                self._chunk_end = log_time
-        else:
-            self._chunk_start = self._chunk_end = log_time
         self._chunk_messages += 1
         if len(chunk) > self._chunk_size:
             self._end_chunk()
+
+    def _chunk_span(self) -> tuple[int, int]:
+        """The earliest and the latest log time of the open chunk's messages (it has one at least),
+        from its message indexes: the messages themselves do not keep them."""
+        times = [np.frombuffer(pairs, dtype=np.uint64)[0::2] for pairs in self._chunk_index.values()]
+        return int(min(t.min() for t in times)), int(max(t.max() for t in times))
 
     @property
     def log_time_span(self) -> tuple[int | None, int]:
         """The earliest and the latest log time written, ns (None and 0 before the first message)."""
         first, last = self._start_ns, self._end_ns
         if self._chunk_messages:
-            first = self._chunk_start if first is None else min(first, self._chunk_start)
-            last = max(last, self._chunk_end)
+            start, end = self._chunk_span()
+            first = start if first is None else min(first, start)
+            last = max(last, end)
         return first, last
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -147,13 +148,14 @@ class ChunkedMcapWriter:
     def _end_chunk(self) -> None:
         if not self._chunk_messages:
             return  # schemas and channels stay for the next chunk, as mcap's writer keeps them
+        chunk_start, chunk_end = self._chunk_span()
         records = bytes(self._chunk)
         packed = zstandard.compress(records) if self._compression == "zstd" else records
         name = self._compression.encode()
         body = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(packed)
         stream = self._stream
         chunk_offset = stream.tell()
-        stream.write(_CHUNK_HEAD.pack(Opcode.CHUNK, body, self._chunk_start, self._chunk_end, len(records), zlib.crc32(records), len(name))
+        stream.write(_CHUNK_HEAD.pack(Opcode.CHUNK, body, chunk_start, chunk_end, len(records), zlib.crc32(records), len(name))
                      + name + _U64.pack(len(packed)))
         stream.write(packed)
         index_offset = chunk_offset + 9 + body
@@ -166,11 +168,11 @@ class ChunkedMcapWriter:
             stream.write(_MESSAGE_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 2 + 4 + len(entries), channel_id, len(entries)) + entries)
             length += 9 + 2 + 4 + len(entries)
         self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=chunk_offset,
+            message_start_time=chunk_start, message_end_time=chunk_end, chunk_start_offset=chunk_offset,
             chunk_length=9 + body, message_index_offsets=offsets, message_index_length=length, compression=self._compression,
             compressed_size=len(packed), uncompressed_size=len(records)))
-        self._start_ns = self._chunk_start if self._start_ns is None else min(self._start_ns, self._chunk_start)
-        self._end_ns = max(self._end_ns, self._chunk_end)
+        self._start_ns = chunk_start if self._start_ns is None else min(self._start_ns, chunk_start)
+        self._end_ns = max(self._end_ns, chunk_end)
         self._chunk = bytearray()
         self._chunk_index = {}
         self._chunk_messages = 0

@@ -194,6 +194,7 @@ class HeliBagRecorder(Node):
         command stamped at or after ``end_s``; anything else queued with its stamp (None for an unstamped topic: the writer's newest)."""
         rec = self.recorded[topic] = _Recorded(topic, self.end_ns, self.period_ns)
         recording = self.recording
+        write = recording.writer(topic)
 
         def on_raw(data: bytes) -> None:
             if self.error or recording.error:
@@ -214,7 +215,7 @@ class HeliBagRecorder(Node):
                 return  # the answer to the final state: no tick of the flight
             rec.last_data, rec.last_stamp = data, ns
             try:
-                recording.put(topic, data, ns)
+                write(data, ns)
             except BagWriteError as exc:  # written inline: the bag is failed from here on
                 recording.error = str(exc)
                 self._fail()

@@ -20,6 +20,8 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
+from functools import partial
 
 from heli_bag_recorder.writer import BagWriteError, McapBagWriter
 from heli_common.ros import topics
@@ -60,6 +62,9 @@ class QueuedRecording:
         self._cond = threading.Condition()
         self._idle = False
         self._closing = False
+        self._writers: dict[str, Callable[[bytes, int | None], None]] = {}  # per topic taken
+        self._derived_writers: dict[str, Callable[[bytes, int | None], None]] = {}  # per scene topic derived here
+        self.threaded = threaded
         self._thread = threading.Thread(target=self._run, name="heli_bag_recorder writer", daemon=True)
         if threaded:
             self._thread.start()
@@ -103,25 +108,55 @@ class QueuedRecording:
             if self.error or (closing and not q):
                 return
 
-    def _write(self, topic: str, data: bytes, ns: int | None) -> None:
-        bag = self.bag
-        if ns is None:
-            ns = bag.last_ns
-        self._emit(topic, data, ns)
-        if topic == topics.POSE:
-            try:
-                for scene_topic, scene_data, scene_ns in self.scene.from_pose(data):
-                    self._emit(scene_topic, scene_data, scene_ns)
-            except CdrError:
-                pass  # not a PoseStamped: recorded as it came, with no scene
-        if ns >= self._next_flush:
-            bag.flush()
-            self._next_flush = ns + self.flush_ns
+    def writer(self, topic: str) -> Callable[[bytes, int | None], None]:
+        """What takes ``topic``'s messages, ``(data, ns)`` as :meth:`put` takes them: inline, the
+        write itself, made once per topic so that a message costs no lookup by its topic's name
+        (the recorder's callbacks hold one each); threaded, :meth:`put` of the topic."""
+        return partial(self.put, topic) if self.threaded else self._writer_of(topic)
 
-    def _emit(self, topic: str, data: bytes, ns: int) -> None:
-        self.bag.write(topic, data, ns)
-        for listener in self.listeners:
-            listener(topic, data, ns)
+    def _write(self, topic: str, data: bytes, ns: int | None) -> None:
+        self._writer_of(topic)(data, ns)
+
+    def _writer_of(self, topic: str, derived: bool = False) -> Callable[[bytes, int | None], None]:
+        writers = self._derived_writers if derived else self._writers
+        write = writers.get(topic)
+        if write is None:
+            write = writers[topic] = self._make_writer(topic, derived)
+        return write
+
+    def _make_writer(self, topic: str, derived: bool) -> Callable[[bytes, int | None], None]:
+        """The write of one topic's messages: into the bag, to the listeners, then for a pose its
+        scene right after it, then the flush every ``flush_ns``. A scene message (``derived``) is
+        written within its pose's write, so the chunk's flush comes after the whole scene."""
+        bag, listeners, add = self.bag, self.listeners, self.bag.message_writer(topic)
+        derives = topic == topics.POSE and not derived
+
+        def write(data: bytes, ns: int | None) -> None:
+            if ns is None:
+                ns = bag.last_ns
+            try:
+                add(ns, data)
+            except OSError as exc:
+                raise bag.write_error(exc) from exc
+            for listener in listeners:
+                listener(topic, data, ns)
+            if derived:
+                return
+            if derives:
+                self._write_scene(data)
+            if ns >= self._next_flush:
+                bag.flush()
+                self._next_flush = ns + self.flush_ns
+
+        return write
+
+    def _write_scene(self, pose: bytes) -> None:
+        try:
+            scene = self.scene.from_pose(pose)
+        except CdrError:
+            return  # not a PoseStamped: recorded as it came, with no scene
+        for topic, data, ns in scene:
+            self._writer_of(topic, derived=True)(data, ns)
 
     def close(self) -> None:
         """Write what is queued, then finish the bag (:meth:`McapBagWriter.close`: raises

@@ -11,6 +11,8 @@ writer writes at a fraction of its cost per message.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 from heli_bag_recorder.mcap_writer import ChunkedMcapWriter
@@ -63,7 +65,16 @@ class McapBagWriter:
         try:
             self._w.add_message(self.channels[topic], ns, data)
         except OSError as exc:
-            raise BagWriteError(f"writing bag {self.path} failed: {exc.strerror or exc}") from exc
+            raise self.write_error(exc) from exc
+
+    def message_writer(self, topic: str) -> Callable[[int, bytes], None]:
+        """:meth:`write` of ``topic``'s messages as ``(ns, data)``, with no lookup by topic name: for
+        a caller that writes every message of a flight. It raises the OSError of a file that takes
+        nothing, which :meth:`write_error` turns into the BagWriteError :meth:`write` raises."""
+        return partial(self._w.add_message, self.channels[topic])
+
+    def write_error(self, exc: OSError) -> BagWriteError:
+        return BagWriteError(f"writing bag {self.path} failed: {exc.strerror or exc}")
 
     @property
     def counts(self) -> dict[str, int]:

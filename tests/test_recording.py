@@ -1,5 +1,6 @@
 """The recorder's writer thread writes the bag the recorder wrote in its callbacks: byte for byte."""
 
+import errno
 from pathlib import Path
 
 import pytest
@@ -83,19 +84,51 @@ def test_a_queue_at_its_bound_waits_for_the_writer_and_loses_nothing(tmp_path):
     assert (tmp_path / "queued.mcap").read_bytes() == (tmp_path / "reference.mcap").read_bytes()
 
 
-def test_a_failed_write_is_kept_for_the_recorder_and_ends_the_writing(tmp_path):
+class _FullDisk:
+    """A bag file on a medium that takes nothing more."""
+
+    def tell(self) -> int:
+        return 0
+
+    def write(self, _data) -> int:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def flush(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize("threaded", [True, False], ids=["writer thread", "inline"])
+def test_a_failed_write_is_kept_for_the_recorder_and_ends_the_writing(tmp_path, threaded):
     bag = _bag(tmp_path / "f.mcap")
-    rec = QueuedRecording(bag, FLUSH_NS, [], batch=1)
+    rec = QueuedRecording(bag, FLUSH_NS, [], batch=1, threaded=threaded)
+    rec.put(topics.CLOCK, messages.clock(0), 0)  # in the open chunk: nothing reaches the file yet
+    bag._w._stream = _FullDisk()
+    expected = f"flushing bag {tmp_path / 'f.mcap'} failed: No space left on device"
+    if threaded:
+        rec.put(topics.CLOCK, messages.clock(FLUSH_NS), FLUSH_NS)  # the flush due at FLUSH_NS fails
+        rec._thread.join(timeout=10)  # the writer ends at its first failure
+        assert not rec._thread.is_alive() and rec.error == expected
+        rec.put(topics.CLOCK, messages.clock(FLUSH_NS + PERIOD_NS), FLUSH_NS + PERIOD_NS)  # dropped: the queue has no writer any more
+    else:
+        with pytest.raises(BagWriteError) as failed:  # inline the caller, the recorder's callback, keeps it
+            rec.writer(topics.CLOCK)(messages.clock(FLUSH_NS), FLUSH_NS)
+        assert str(failed.value) == expected
+    with pytest.raises(BagWriteError, match="finishing bag"):
+        rec.close()
 
-    def fail(*_):
-        raise BagWriteError("writing bag f.mcap failed: No space left on device")
 
-    bag.write = fail
-    rec.put(topics.CLOCK, messages.clock(0), 0)
-    rec._thread.join(timeout=10)  # the writer ends at its first failure
-    assert not rec._thread.is_alive() and rec.error == "writing bag f.mcap failed: No space left on device"
-    rec.put(topics.CLOCK, messages.clock(PERIOD_NS), PERIOD_NS)  # dropped: the queue has no writer any more
-    rec.close()
+def test_a_full_chunk_that_cannot_be_written_fails_as_a_write(tmp_path):
+    """The write that fills a chunk writes it to the file; on a full disk it raises what a write raises."""
+    bag = McapBagWriter(tmp_path / "f.mcap", chunk_size=16 * 1024)
+    bag.add_topic(topics.CLOCK, topics.TYPES[topics.CLOCK])
+    rec = QueuedRecording(bag, 10**18, [], threaded=False)
+    bag._w._stream = _FullDisk()
+    write = rec.writer(topics.CLOCK)
+    with pytest.raises(BagWriteError) as failed:
+        for k in range(1000):  # 43 bytes a message record: the chunk (its schema and channel first) fills within them
+            write(messages.clock(k * PERIOD_NS), k * PERIOD_NS)
+    assert str(failed.value) == f"writing bag {tmp_path / 'f.mcap'} failed: No space left on device"
+    assert k > 0  # not the first message: the one that filled the chunk
 
 
 def test_a_listener_that_raises_stops_the_writing_as_a_failed_write_does(tmp_path):

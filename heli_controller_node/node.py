@@ -84,14 +84,12 @@ class HeliControllerNode(Node):
 
     # -- stamps -------------------------------------------------------------------------------
 
-    def _tick_of(self, ns: int) -> int | None:
-        k, rem = divmod(ns, self.period_ns)
-        return None if rem else k
-
     def _on_timer(self, loop: str) -> None:
-        k = self._tick_of(self.get_clock().now().nanoseconds)
-        if k is not None:
-            self._run(self.ticks.timer(loop, k))
+        k, rem = divmod(self.get_clock().now().nanoseconds, self.period_ns)
+        if not rem:  # a fire at a sim time off the tick grid opens no tick
+            due = self.ticks.timer(loop, k)
+            if due is not None:
+                self._run(due)
 
     def _on_input(self, name: str, topic: str, validator, data: bytes) -> None:
         try:
@@ -99,16 +97,18 @@ class HeliControllerNode(Node):
         except BadMessageError as exc:
             self.guard.refused(topic, exc)  # dropped: the last good input of this tick stays
             return
-        k = self._tick_of(ns)
-        if k is not None:
-            self._run(self.ticks.input(name, k, values))
+        k, rem = divmod(ns, self.period_ns)
+        if not rem:  # a stamp off the tick grid belongs to no tick
+            due = self.ticks.input(name, k, values)
+            if due is not None:  # most inputs complete nothing: the tick waits for its others
+                self._run(due)
 
-    def _run(self, due: DueTick | Repeat | None) -> None:
+    def _run(self, due: DueTick | Repeat) -> None:
         if due is Repeat.LAST:
             if self.last_command is not None:
                 self.pub.publish(self.last_command)  # the plant repeated a step: answer it again
             return
-        if due is None or self.refused is not None:
+        if self.refused is not None:
             return
         inputs = due.inputs
         pack_state(inputs["pose"], inputs["twist"], self._meas)

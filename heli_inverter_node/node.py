@@ -60,8 +60,9 @@ class HeliInverterNode(Node):
             self.guard.refused(topics.VIRTUAL_CONTROL, BadMessageError("wrench", None, str(exc)))
             return
         self.clamps.add(clamped, ns)
-        for name in clamped_names(clamped):
-            self.guard.event(f"clamped {name}")
+        if clamped:  # a mask of 0, the usual command, names nothing
+            for name in clamped_names(clamped):
+                self.guard.event(f"clamped {name}")
         self.pub.publish(joint(ns, ua))
 
     def destroy_node(self) -> None:

@@ -115,9 +115,9 @@ class ReaderWindow:
         return min(self.through.items(), key=lambda item: item[1], default=None)
 
     def allows(self, tick: int) -> bool:
-        """Whether the plant may publish the state of ``tick``."""
-        slowest = self.slowest()
-        return slowest is None or tick - slowest[1] <= self.window_ticks
+        """Whether the plant may publish the state of ``tick`` (asked every tick: no names looked at)."""
+        through = self.through
+        return not through or tick - min(through.values()) <= self.window_ticks
 
     def hold(self, now_wall: float) -> None:
         if self.held_since is None:

@@ -164,16 +164,26 @@ def fluid_pressure(ns: int, pressure_pa: float, variance_pa2: float) -> bytes:
 # -- wire -> core: each raises BadMessageError naming the first bad field -------------------------
 
 
+def _malformed(exc: cdr.CdrError) -> BadMessageError:
+    """A malformed buffer, reported as the bad field ``cdr``."""
+    return BadMessageError("cdr", None, str(exc))
+
+
 def _decode(decoder, *args):
-    """``decoder(*args)``, a malformed buffer reported as the bad field ``cdr``."""
+    """``decoder(*args)``, a malformed buffer reported by :func:`_malformed`."""
     try:
         return decoder(*args)
     except cdr.CdrError as exc:
-        raise BadMessageError("cdr", None, str(exc)) from None
+        raise _malformed(exc) from None
 
 
 def _stamped(data: bytes, count: int) -> tuple[int, tuple[float, ...]]:
-    ns, _frame, vals = _decode(cdr.decode_stamped, data, count)
+    """The stamp and the float64 of a stamped message (:func:`_decode` of ``decode_stamped``, in
+    one call less: every input of a tick is one)."""
+    try:
+        ns, _frame, vals = cdr.decode_stamped(data, count)
+    except cdr.CdrError as exc:
+        raise _malformed(exc) from None
     return ns, vals
 
 

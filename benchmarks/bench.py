@@ -899,17 +899,27 @@ def guard_report(r: dict, row: dict, before: dict | None) -> str:
               f"| {paired['quiet_x_floor']:.2f} |",
               "", f"The graph over its floor: quiet {paired['quiet_x_floor']:.2f}; per round median {paired['median_x_floor']:.2f} "
               f"({paired['min_x_floor']:.2f} to {paired['max_x_floor']:.2f}); the 120 s flight over its two floors {tick / floor:.2f}."]
-    met = target_met(tick, paired["quiet_x_floor"])
-    lines += ["", f"Target {'met' if met else 'not met'} in this run: the 120 s flight's tick {tick:.0f} us "
-              f"({'<=' if tick <= TARGET_US_PER_TICK else '>'} {TARGET_US_PER_TICK:.0f}), the paired rounds' quiet ratio "
-              f"{paired['quiet_x_floor']:.2f}x the floor ({'<=' if paired['quiet_x_floor'] <= TARGET_X_FLOOR else '>'} {TARGET_X_FLOOR}).", ""]
+    verdict = target_verdict(tick, paired["quiet_x_floor"], paired["median_x_floor"])
+    lines += ["", f"Target {verdict} in this run: the 120 s flight's tick {tick:.0f} us "
+              f"({'<=' if tick <= TARGET_US_PER_TICK else '>'} {TARGET_US_PER_TICK:.0f}); the graph over its floor "
+              f"{paired['quiet_x_floor']:.2f} on the quiet machine and {paired['median_x_floor']:.2f} per round "
+              f"(both must be <= {TARGET_X_FLOOR} for met, both above for not met).", ""]
     return "\n".join(lines)
 
 
-def target_met(us_per_tick: float, quiet_x_floor: float) -> bool:
-    """Issue 26's target: the 120 s flight's tick within TARGET_US_PER_TICK, and the graph within
-    TARGET_X_FLOOR of its floor on the quiet machine (:func:`paired_rounds`' ``quiet_x_floor``)."""
-    return us_per_tick <= TARGET_US_PER_TICK and quiet_x_floor <= TARGET_X_FLOOR
+def target_verdict(us_per_tick: float, quiet_x_floor: float, median_x_floor: float) -> str:
+    """Issue 26's target in one run: ``met`` when the 120 s flight's tick is within
+    TARGET_US_PER_TICK and the graph within TARGET_X_FLOOR of its floor by both of the paired
+    rounds' figures (:func:`paired_rounds`), ``not met`` when the tick is over or both ratios are,
+    ``undecided`` when the two disagree. They disagree when the machine's speeds fell unevenly on
+    the flights and the floors: the quiet figure is high when the flights never ran at the fast
+    speed the floors did (2.46 against a median of 1.64 at 2026-12-24 22:43 UTC), the median of
+    the rounds is low when most of the run was slow (where the graph's cost over its floor is
+    smaller: about 1.6 that evening, against 1.75 to 1.78 between the quickest stretches of each)."""
+    if us_per_tick > TARGET_US_PER_TICK:
+        return "not met"
+    within = (quiet_x_floor <= TARGET_X_FLOOR, median_x_floor <= TARGET_X_FLOOR)
+    return "met" if all(within) else "not met" if not any(within) else "undecided"
 
 
 def tick_report(r: dict) -> str:

@@ -11,7 +11,7 @@ from benchmarks.bench import (
     paired_rounds,
     percentile,
     read_history,
-    target_met,
+    target_verdict,
 )
 
 
@@ -64,9 +64,11 @@ def test_the_steps_alternate_floor_and_flight_starting_and_ending_with_a_floor()
     assert len({key for key, _kind, _args in PAIRED_STEPS}) == len(PAIRED_STEPS)
 
 
-@pytest.mark.parametrize("tick, ratio, met", [(300.0, 1.74, True), (300.0, 1.76, False), (510.0, 1.5, False), (500.0, 1.75, True)])
-def test_the_target_is_the_tick_and_the_quiet_ratio(tick, ratio, met):
-    assert target_met(tick, ratio) is met
+@pytest.mark.parametrize("tick, quiet, median, verdict", [
+    (300.0, 1.74, 1.70, "met"), (500.0, 1.75, 1.75, "met"), (300.0, 1.76, 1.80, "not met"), (510.0, 1.5, 1.5, "not met"),
+    (300.0, 2.46, 1.64, "undecided"), (300.0, 1.70, 1.80, "undecided")])
+def test_the_target_needs_the_tick_and_both_ratios(tick, quiet, median, verdict):
+    assert target_verdict(tick, quiet, median) == verdict
 
 
 def test_the_guard_judges_by_the_quiet_ratio_and_shows_the_others_too(tmp_path):
@@ -81,7 +83,8 @@ def test_the_guard_judges_by_the_quiet_ratio_and_shows_the_others_too(tmp_path):
     row = history_row(r)
     text = guard_report(r, row, None)
     assert "quiet 1.70; per round median 1.61 (1.59 to 1.64); the 120 s flight over its two floors 1.94." in text
-    assert "Target met in this run: the 120 s flight's tick 441 us (<= 500), the paired rounds' quiet ratio 1.70x the floor (<= 1.75)." in text
+    assert ("Target met in this run: the 120 s flight's tick 441 us (<= 500); the graph over its floor 1.70 on the quiet machine "
+            "and 1.61 per round (both must be <= 1.75 for met, both above for not met).") in text
     assert row["x floor"] == "1.94 (paired rounds, quiet: 1.70)"
     path = tmp_path / "BENCHMARKS.md"
     path.write_text(history_report([row]))

@@ -358,3 +358,18 @@ def test_the_floor_row_says_it_was_taken_around_the_flight_when_it_was(copy, tmp
     assert rows["its floor: the graph's message pattern with no work in it, per tick"] == (
         "EventsExecutor 163 us (the mean of 172 and 154 us: the flight's ticks right before it and right after it), "
         "SingleThreadedExecutor not measured")
+
+
+def test_the_paired_rounds_row_shows_both_ratios_or_that_they_were_not_measured(copy, tmp_path):
+    readme, results = copy
+    run = tmp_path / "out" / "bench"
+    run.mkdir(parents=True)
+    row = "the graph over its floor, paired rounds (20 s flights, each between two floors of its ticks)"
+    for bench, expected in ((BENCH, "not measured"),
+                            (dict(BENCH, paired={"quiet_x_floor": 1.7649, "median_x_floor": 1.6412, "rounds": [{}] * 5}),
+                             "1.76 on the quiet machine (the quickest tenth of each's stretches), 1.64 the median of 5 rounds")):
+        (run / "bench.json").write_text(json.dumps(bench))
+        update(readme, results, [run], commit=COMMIT)
+        body = sections(readme.read_text())["speed"][1]
+        rows = dict(tuple(c.strip() for c in line.strip("|").split(" | ")) for line in body.splitlines()[4:])
+        assert rows[row] == expected

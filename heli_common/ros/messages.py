@@ -201,9 +201,6 @@ def _within(values, bound: float) -> bool:
     return True
 
 
-_QUATERNION_BOUND = 1.0 + QUATERNION_NORM_TOL
-
-
 Vector = tuple[float, float, float]
 """Three floats: what the decoders give (a tuple, not an array: the controller packs them into
 its own arrays, and a tick has nine of them)."""
@@ -222,13 +219,15 @@ def pose_covariance_values(data: bytes) -> tuple[int, tuple[Vector, Vector]]:
 
 
 def _pose(v) -> tuple[Vector, Vector]:
-    pos, quat = v[0:3], v[3:7]
-    qx, qy, qz, qw = quat
-    if not (_within(pos, POSITION_MAX_M) and _within(quat, _QUATERNION_BOUND)
+    x, y, z, qx, qy, qz, qw = v[0:7]
+    b = POSITION_MAX_M
+    # A good message in one expression, no call per field (every tick has two poses). The norm's
+    # check covers the orientation's fields: a NaN, an infinity or a field beyond 1 + tol fails it.
+    if not (-b <= x <= b and -b <= y <= b and -b <= z <= b
             and abs(math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw) - 1.0) <= QUATERNION_NORM_TOL):
-        pos = tuple(check(f"pose.position.{n}", x, POSITION_MAX_M) for n, x in zip("xyz", pos))
-        quat = check_quaternion("pose.orientation", *quat)
-    return pos, euler_from_quaternion(*quat)
+        x, y, z = (check(f"pose.position.{n}", c, POSITION_MAX_M) for n, c in zip("xyz", (x, y, z)))
+        qx, qy, qz, qw = check_quaternion("pose.orientation", qx, qy, qz, qw)
+    return (x, y, z), euler_from_quaternion(qx, qy, qz, qw)
 
 
 def twist_values(data: bytes) -> tuple[int, tuple[Vector, Vector]]:
@@ -244,10 +243,12 @@ def twist_covariance_values(data: bytes) -> tuple[int, tuple[Vector, Vector]]:
 
 
 def _twist(v) -> tuple[Vector, Vector]:
-    lin, ang = v[0:3], v[3:6]
-    if not (_within(lin, VELOCITY_MAX_M_S) and _within(ang, RATE_MAX_RAD_S)):
-        lin = tuple(check(f"twist.linear.{n}", x, VELOCITY_MAX_M_S) for n, x in zip("xyz", lin))
-        ang = tuple(check(f"twist.angular.{n}", x, RATE_MAX_RAD_S) for n, x in zip("xyz", ang))
+    vx, vy, vz, wx, wy, wz = v[0:6]
+    b, r = VELOCITY_MAX_M_S, RATE_MAX_RAD_S
+    if -b <= vx <= b and -b <= vy <= b and -b <= vz <= b and -r <= wx <= r and -r <= wy <= r and -r <= wz <= r:
+        return (vx, vy, vz), (wx, wy, wz)
+    lin = tuple(check(f"twist.linear.{n}", c, VELOCITY_MAX_M_S) for n, c in zip("xyz", (vx, vy, vz)))
+    ang = tuple(check(f"twist.angular.{n}", c, RATE_MAX_RAD_S) for n, c in zip("xyz", (wx, wy, wz)))
     return lin, ang
 
 
@@ -287,10 +288,11 @@ def pressure_values(data: bytes) -> tuple[int, tuple[float, ...]]:
 def accel_values(data: bytes) -> tuple[int, Vector]:
     """AccelStamped -> (ns, linear (3) m/s^2)."""
     ns, v = _stamped(data, 6)
-    lin = v[0:3]
-    if not _within(lin, ACCEL_MAX_M_S2):
-        lin = tuple(check(f"accel.linear.{n}", x, ACCEL_MAX_M_S2) for n, x in zip("xyz", lin))
-    return ns, lin
+    x, y, z = v[0:3]
+    b = ACCEL_MAX_M_S2
+    if -b <= x <= b and -b <= y <= b and -b <= z <= b:
+        return ns, (x, y, z)
+    return ns, tuple(check(f"accel.linear.{n}", c, ACCEL_MAX_M_S2) for n, c in zip("xyz", (x, y, z)))  # type: ignore[return-value]
 
 
 def pack_state(pose: tuple[Vector, Vector], twist: tuple[Vector, Vector], out: np.ndarray) -> np.ndarray:
@@ -308,9 +310,10 @@ def pack_reference(pose: tuple[Vector, Vector], twist: tuple[Vector, Vector], ac
 def wrench_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
     """WrenchStamped -> (ns, U = (Tm, Q1, Q2, Q3))."""
     ns, v = _stamped(data, 6)
-    u = v[2:6]
-    if -THRUST_MAX_N <= u[0] <= THRUST_MAX_N and _within(u[1:4], TORQUE_MAX_NM):
-        return ns, u  # type: ignore[return-value]
+    tm, q1, q2, q3 = v[2:6]
+    t = TORQUE_MAX_NM
+    if -THRUST_MAX_N <= tm <= THRUST_MAX_N and -t <= q1 <= t and -t <= q2 <= t and -t <= q3 <= t:
+        return ns, (tm, q1, q2, q3)
     return ns, (check("wrench.force.z", v[2], THRUST_MAX_N), check("wrench.torque.x", v[3], TORQUE_MAX_NM),
                 check("wrench.torque.y", v[4], TORQUE_MAX_NM), check("wrench.torque.z", v[5], TORQUE_MAX_NM))
 

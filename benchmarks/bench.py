@@ -759,11 +759,11 @@ between two floors of its ticks, flown one right after another (about 15 s a rou
 
 QUIET_PERCENTILE = 10
 """The percentile of the paired rounds' per-stretch figures taken as the machine at its quietest.
-This machine runs in two speeds about 1.5x apart and switches between them within seconds (one
+This machine's speed moves between levels up to about 2x apart and switches within seconds (one
 20 s flight's sim seconds, 2026-12-24 evening: 447, 450, ... 398, then 299, 325, 292; the
-floor's 10000 ticks: 175 or 270 us per tick from one run to the next). A flight and a floor timed
-in different speeds are 1.5x off either way, however close in time; the fast speed is the quiet
-machine the target speaks of. As ``timeit``'s documentation says of its repeats, the low end of
+floor's stretches that night near 135-145, 165, 280 or 320 us per tick). A flight and a floor
+timed at different levels are that far off either way, however close in time; the fastest level
+is the quiet machine the target speaks of. As ``timeit``'s documentation says of its repeats, the low end of
 the figures is the code's own cost and the rest is interference; the 10th percentile rather than
 the minimum, so that one lucky stretch does not make the figure."""
 
@@ -854,7 +854,9 @@ def history_report(rows: list[dict]) -> str:
              "otherwise. The floor is the graph's message pattern with no work in it, measured in the same run: over the "
              "flight's ticks, right before and right after the flight, their mean. "
              "The rows up to 6ff5651 (2026-12-24 17:38 UTC) hold a floor of 5000 ticks taken minutes before the flight, without "
-             "the plant's /heli/actuators_applied and the controller's /heli/demanded_force, which the graph sends every tick.", "",
+             "the plant's /heli/actuators_applied and the controller's /heli/demanded_force, which the graph sends every tick. "
+             "From 4efc055 the x floor cell adds the paired rounds' figure: the median of the rounds at 4efc055, the quiet ratio "
+             "since b325859 (the guard's section says how both are taken).", "",
              "| " + " | ".join(HISTORY_COLUMNS) + " |", "|" + "---|" * len(HISTORY_COLUMNS)]
     lines += ["| " + " | ".join(row.get(c, "") for c in HISTORY_COLUMNS) + " |" for row in rows]
     return "\n".join(lines) + "\n"
@@ -888,9 +890,9 @@ def guard_report(r: dict, row: dict, before: dict | None) -> str:
                   f"{r['processes_lockstep']['wall_s']:.2f} s (was {before['processes engine, lockstep, AFSMC 20 s (wall s)']} s)."]
     paired = r["paired"]
     lines += ["", f"Paired rounds: {len(paired['rounds'])} flights of {PAIRED_FLIGHT_S} s (the same AFSMC flight, sim seconds 1 to the end), "
-              f"each between two floors of its ticks flown right before it and right after it, one round after another. This machine "
-              f"runs in two speeds about 1.5x apart and switches between them within seconds, so a flight and a floor can be timed in "
-              f"different speeds however close they are; the quiet figures are the {QUIET_PERCENTILE}th percentile of every round's "
+              f"each between two floors of its ticks flown right before it and right after it, one round after another. This machine's "
+              f"speed moves between levels up to about 2x apart and switches within seconds, so a flight and a floor can be timed at "
+              f"different levels however close they are; the quiet figures are the {QUIET_PERCENTILE}th percentile of every round's "
               f"flight seconds and of the floors' stretches of as many ticks ({PATTERN_CHUNK_TICKS}), the machine at its fastest.", "",
               "| round | floor before (us per tick) | graph (us per tick) | floor after (us per tick) | x floor |", "|---|---|---|---|---|"]
     lines += [f"| {i} | {x['floor_before_us_per_tick']:.0f} | {x['graph_us_per_tick']:.0f} | {x['floor_after_us_per_tick']:.0f} | "
@@ -912,10 +914,11 @@ def target_verdict(us_per_tick: float, quiet_x_floor: float, median_x_floor: flo
     TARGET_US_PER_TICK and the graph within TARGET_X_FLOOR of its floor by both of the paired
     rounds' figures (:func:`paired_rounds`), ``not met`` when the tick is over or both ratios are,
     ``undecided`` when the two disagree. They disagree when the machine's speeds fell unevenly on
-    the flights and the floors: the quiet figure is high when the flights never ran at the fast
-    speed the floors did (2.46 against a median of 1.64 at 2026-12-24 22:43 UTC), the median of
-    the rounds is low when most of the run was slow (where the graph's cost over its floor is
-    smaller: about 1.6 that evening, against 1.75 to 1.78 between the quickest stretches of each)."""
+    the flights and the floors: the quiet figure is high when the flights never ran at a speed
+    the floors did (2.46 against a median of 1.64 at 2026-12-24 22:43 UTC), the median of the
+    rounds is low when most of the run was at a level where the graph's cost over its floor is
+    smaller (about 1.59 at the level of floors near 280 us that evening, against 1.73 to 1.87 at
+    floors near 165 us and 1.6 to 1.7 at the quickest, near 140 us, BENCHMARKS.md)."""
     if us_per_tick > TARGET_US_PER_TICK:
         return "not met"
     within = (quiet_x_floor <= TARGET_X_FLOOR, median_x_floor <= TARGET_X_FLOOR)

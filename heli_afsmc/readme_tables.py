@@ -207,7 +207,8 @@ def speed_table(results: Path) -> str:
                  + ", SingleThreadedExecutor " + _value("{:.0f} us", _at(r, "pattern_single", "us_per_tick"))))
     paired = r.get("paired")
     rows.append(("the graph over its floor, paired rounds (20 s flights, each between two floors of its ticks)",
-                 _value("{:.2f} on the quiet machine (the quickest tenth of each's stretches), {:.2f} the median of {} rounds",
+                 _value("{:.2f} on the quiet machine (the quickest tenth of the flights' seconds against that of the floors' stretches), "
+                        "{:.2f} the median of {} rounds",
                         _at(paired, "quiet_x_floor"), _at(paired, "median_x_floor"), len(_at(paired, "rounds") or []) or None)))
     rows.append(("a bare publish -> callback round trip, EventsExecutor, median",
                  "CDR bytes (what the graph sends) " + _value("{:.1f} us", _at(r, "floor_events_raw", "median_us"))

@@ -367,7 +367,8 @@ def test_the_paired_rounds_row_shows_both_ratios_or_that_they_were_not_measured(
     row = "the graph over its floor, paired rounds (20 s flights, each between two floors of its ticks)"
     for bench, expected in ((BENCH, "not measured"),
                             (dict(BENCH, paired={"quiet_x_floor": 1.7649, "median_x_floor": 1.6412, "rounds": [{}] * 5}),
-                             "1.76 on the quiet machine (the quickest tenth of each's stretches), 1.64 the median of 5 rounds")):
+                             "1.76 on the quiet machine (the quickest tenth of the flights' seconds against that of the floors' stretches), "
+                             "1.64 the median of 5 rounds")):
         (run / "bench.json").write_text(json.dumps(bench))
         update(readme, results, [run], commit=COMMIT)
         body = sections(readme.read_text())["speed"][1]

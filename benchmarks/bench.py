@@ -785,7 +785,7 @@ def paired_rounds(floors: list[dict], graphs: list[dict]) -> dict:
     :data:`QUIET_PERCENTILE`-th percentile of the flights' sim seconds over that of the floors'
     stretches of as many ticks (``us_per_tick_by_second``, ``us_per_tick_by_chunk``), every round
     pooled. Per round: its flight over the mean of the floors right before and right after it,
-    and the median of those ratios (``median_x_floor``), which mixes the machine's two speeds."""
+    and the median of those ratios (``median_x_floor``), which mixes the machine's speed levels."""
     if len(floors) != len(graphs) + 1 or not graphs:
         raise ValueError(f"paired rounds: {len(graphs)} flights need {len(graphs) + 1} floors, got {len(floors)}")
     rounds = []

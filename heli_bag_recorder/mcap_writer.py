@@ -75,8 +75,7 @@ class ChunkedMcapWriter:
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._chunk = bytearray()
-        self._chunk_messages = 0
-        self._chunk_index: dict[int, array] = {}  # channel id -> flat (log time, offset) pairs of the open chunk
+        self._chunk_index: dict[int, array] = {}  # channel id -> flat (log time, offset) pairs of the open chunk (none: no message)
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self.message_counts: dict[int, int] = {}  # channel id -> messages written, in the order channels first had one
@@ -115,7 +114,6 @@ class ChunkedMcapWriter:
         chunk += _MESSAGE.pack(_MESSAGE_OPCODE, _MESSAGE_FIELDS + len(data), channel_id, n if sequence is None else sequence, log_time,
                                log_time if publish_time is None else publish_time)
         chunk += data
-        self._chunk_messages += 1
         if len(chunk) > self._chunk_size:
             self._end_chunk()
 
@@ -129,7 +127,7 @@ class ChunkedMcapWriter:
     def log_time_span(self) -> tuple[int | None, int]:
         """The earliest and the latest log time written, ns (None and 0 before the first message)."""
         first, last = self._start_ns, self._end_ns
-        if self._chunk_messages:
+        if self._chunk_index:
             start, end = self._chunk_span()
             first = start if first is None else min(first, start)
             last = max(last, end)
@@ -146,7 +144,7 @@ class ChunkedMcapWriter:
         self._stream.flush()
 
     def _end_chunk(self) -> None:
-        if not self._chunk_messages:
+        if not self._chunk_index:
             return  # schemas and channels stay for the next chunk, as mcap's writer keeps them
         chunk_start, chunk_end = self._chunk_span()
         records = bytes(self._chunk)
@@ -175,7 +173,6 @@ class ChunkedMcapWriter:
         self._end_ns = max(self._end_ns, chunk_end)
         self._chunk = bytearray()
         self._chunk_index = {}
-        self._chunk_messages = 0
 
     def finish(self) -> None:
         """End the open chunk and write the data end, the summary and the footer (the stream stays open)."""

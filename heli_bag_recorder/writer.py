@@ -74,6 +74,7 @@ class McapBagWriter:
         return partial(self._w.add_message, self.channels[topic])
 
     def write_error(self, exc: OSError) -> BagWriteError:
+        """The one line of a write to this bag that failed with ``exc``."""
         return BagWriteError(f"writing bag {self.path} failed: {exc.strerror or exc}")
 
     @property

@@ -314,8 +314,8 @@ def wrench_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
     t = TORQUE_MAX_NM
     if -THRUST_MAX_N <= tm <= THRUST_MAX_N and -t <= q1 <= t and -t <= q2 <= t and -t <= q3 <= t:
         return ns, (tm, q1, q2, q3)
-    return ns, (check("wrench.force.z", v[2], THRUST_MAX_N), check("wrench.torque.x", v[3], TORQUE_MAX_NM),
-                check("wrench.torque.y", v[4], TORQUE_MAX_NM), check("wrench.torque.z", v[5], TORQUE_MAX_NM))
+    return ns, (check("wrench.force.z", tm, THRUST_MAX_N), check("wrench.torque.x", q1, TORQUE_MAX_NM),
+                check("wrench.torque.y", q2, TORQUE_MAX_NM), check("wrench.torque.z", q3, TORQUE_MAX_NM))
 
 
 def joint_values(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
